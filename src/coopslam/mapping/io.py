@@ -1,0 +1,130 @@
+"""Map files in ROS ``map_server`` form: an 8-bit PGM image plus a YAML description.
+
+Pixel values written: 0 occupied, 254 free, 205 unknown (``negate: 0``), so ``map_server`` and Nav2 read
+them unchanged with ``occupied_thresh: 0.65`` and ``free_thresh: 0.196``.
+Array convention inside coopslam: row 0 is the *bottom* of the map (smallest y), column 0 the smallest x;
+the PGM is written top row first, as image viewers and map_server expect.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from ..errors import InputError, OutputError
+
+__all__ = ["MapImage", "write_map", "read_map", "OCCUPIED", "FREE", "UNKNOWN"]
+
+OCCUPIED, FREE, UNKNOWN = 0, 254, 205
+OCCUPIED_THRESH = 0.65
+FREE_THRESH = 0.196
+
+
+@dataclass(frozen=True, eq=False)
+class MapImage:
+    """An occupancy map as arrays.
+
+    occupancy: float64 (H, W), probability of occupancy in [0, 1], NaN where unknown; row 0 = min y.
+    resolution: metres per cell. origin: world pose (x, y, yaw) of the lower-left corner of cell (0, 0).
+    """
+
+    occupancy: np.ndarray
+    resolution: float
+    origin: tuple[float, float, float]
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.occupancy.shape  # type: ignore[return-value]
+
+    def trinary(self, occupied_thresh: float = OCCUPIED_THRESH, free_thresh: float = FREE_THRESH) -> np.ndarray:
+        """int8 (H, W): 1 occupied, 0 free, -1 unknown."""
+        p = self.occupancy
+        out = np.full(p.shape, -1, dtype=np.int8)
+        with np.errstate(invalid="ignore"):
+            out[p > occupied_thresh] = 1
+            out[p < free_thresh] = 0
+        return out
+
+    def world_to_cell(self, x, y) -> tuple[np.ndarray, np.ndarray]:
+        """Continuous cell coordinates (column, row) of world points; cell centres are at integer + 0.5."""
+        return (np.asarray(x) - self.origin[0]) / self.resolution, (np.asarray(y) - self.origin[1]) / self.resolution
+
+
+def _pixels(m: MapImage) -> np.ndarray:
+    t = m.trinary()
+    img = np.full(t.shape, UNKNOWN, dtype=np.uint8)
+    img[t == 1] = OCCUPIED
+    img[t == 0] = FREE
+    return img[::-1]  # top row first
+
+
+def write_map(stem: str | Path, m: MapImage) -> tuple[Path, Path]:
+    """Write ``stem.pgm`` and ``stem.yaml``; returns both paths."""
+    stem = Path(stem)
+    pgm, yml = stem.with_suffix(".pgm"), stem.with_suffix(".yaml")
+    img = _pixels(m)
+    h, w = img.shape
+    meta = {
+        "image": pgm.name,
+        "mode": "trinary",
+        "resolution": float(m.resolution),
+        "origin": [float(m.origin[0]), float(m.origin[1]), float(m.origin[2])],
+        "negate": 0,
+        "occupied_thresh": OCCUPIED_THRESH,
+        "free_thresh": FREE_THRESH,
+    }
+    try:
+        with open(pgm, "wb") as f:
+            f.write(f"P5\n# coopslam\n{w} {h}\n255\n".encode("ascii"))
+            f.write(np.ascontiguousarray(img).tobytes())
+        with open(yml, "w") as f:
+            yaml.safe_dump(meta, f, sort_keys=False)
+    except OSError as err:
+        raise OutputError(f"{stem.parent}: cannot write map: {err.strerror or err}") from err
+    return pgm, yml
+
+
+def _read_pgm(path: Path) -> np.ndarray:
+    try:
+        from PIL import Image
+
+        with Image.open(path) as im:
+            return np.asarray(im.convert("L"), dtype=np.uint8)
+    except FileNotFoundError as err:
+        raise InputError(str(path), "map image not found") from err
+    except Exception as err:  # Pillow raises many types for a broken image
+        raise InputError(str(path), f"cannot read map image: {err}") from err
+
+
+def read_map(yaml_path: str | Path) -> MapImage:
+    """Read a map_server YAML + image into a :class:`MapImage` (values as map_server interprets them)."""
+    yaml_path = Path(yaml_path)
+    try:
+        meta = yaml.safe_load(yaml_path.read_text())
+    except FileNotFoundError as err:
+        raise InputError(str(yaml_path), "map file not found") from err
+    except (OSError, yaml.YAMLError) as err:
+        raise InputError(str(yaml_path), f"not a map YAML: {err}") from err
+    if not isinstance(meta, dict) or not {"image", "resolution", "origin"} <= meta.keys():
+        raise InputError(str(yaml_path), "map YAML needs 'image', 'resolution' and 'origin'")
+    img = _read_pgm(yaml_path.parent / str(meta["image"]))
+    negate = int(meta.get("negate", 0))
+    v = img.astype(np.float64)
+    p = v / 255.0 if negate else (255.0 - v) / 255.0
+    occ_t = float(meta.get("occupied_thresh", OCCUPIED_THRESH))
+    free_t = float(meta.get("free_thresh", FREE_THRESH))
+    mode = str(meta.get("mode", "trinary"))
+    if mode == "trinary":
+        unknown = (p <= occ_t) & (p >= free_t)
+        p = np.where(p > occ_t, 1.0, np.where(p < free_t, 0.0, np.nan))
+        p[unknown] = np.nan
+    origin = meta["origin"]
+    try:
+        res = float(meta["resolution"])
+        org = (float(origin[0]), float(origin[1]), float(origin[2]) if len(origin) > 2 else 0.0)
+    except (TypeError, ValueError, IndexError) as err:
+        raise InputError(str(yaml_path), "bad 'resolution' or 'origin'") from err
+    return MapImage(occupancy=np.ascontiguousarray(p[::-1]), resolution=res, origin=org)
