@@ -1,0 +1,11 @@
+"""The hot path: numba functions on plain arrays, each with a plain-NumPy twin in :mod:`.reference`.
+
+Tiled grid layout shared by all kernels (see :mod:`coopslam.mapping.grid`):
+
+- ``table``: int32 (ny_tiles, nx_tiles), tile id per tile of one particle's map, -1 = never written.
+- ``data``: float32 (capacity, T, T, 4): per cell ``[log-odds, mean_dx, mean_dy, hits]``, where
+  ``mean_dx/dy`` is the mean offset of the endpoints that hit the cell from the cell centre (metres).
+- ``stamp``: int32 (capacity, T, T): update marker, so a cell changes at most once per inserted scan.
+- ``geom``: float64 (4,) = ``(origin_x, origin_y, resolution, tile_shift)``; cell (0, 0) of the table has
+  its lower-left corner at the origin; ``T = 1 << tile_shift``.
+"""

@@ -1,0 +1,197 @@
+"""Configuration: one immutable, validated section per component, gathered in :class:`Config`.
+
+Unknown keys are rejected; values are checked once here, so the components can trust them.
+``preset("gmapping")`` is GMapping's own parameter set (ROS ``slam_gmapping`` defaults, see
+docs/PARAMETERS.md); ``preset("improved")`` is ours (PL-ICP matching + classified resampling).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from .errors import ConfigError
+
+__all__ = [
+    "MotionConfig",
+    "MapConfig",
+    "MatcherConfig",
+    "ResamplerConfig",
+    "FilterConfig",
+    "InputConfig",
+    "Config",
+    "preset",
+    "load_config",
+    "PRESETS",
+]
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class MotionConfig(_Section):
+    """Odometry motion model noise (GMapping's ``drawFromMotion``), standard deviations per unit motion.
+
+    GMapping names: srr = trans_from_trans, str = trans_from_rot, srt = rot_from_trans, stt = rot_from_rot,
+    as its code uses them (its documentation swaps the middle two).
+    """
+
+    trans_from_trans: float = Field(0.1, ge=0)  # m of translation noise per m travelled
+    trans_from_rot: float = Field(0.1, ge=0)  # m of translation noise per rad turned
+    rot_from_trans: float = Field(0.2, ge=0)  # rad of heading noise per m travelled
+    rot_from_rot: float = Field(0.2, ge=0)  # rad of heading noise per rad turned
+    lateral_factor: float = Field(0.3, ge=0)  # GMapping's sxy = 0.3 * srr (cross-coupling)
+
+
+class MapConfig(_Section):
+    resolution: float = Field(0.05, gt=0.0, le=1.0)  # metres per cell
+    tile_size: int = Field(16, ge=4, le=256)  # cells per tile side (copy-on-write unit)
+    l_occ: float = 0.85  # log-odds added to a hit cell
+    l_free: float = -0.4  # log-odds added to a traversed cell
+    l_min: float = -2.0
+    l_max: float = 3.5
+    occupied_logodds: float = 0.0  # a cell with log-odds above this counts as occupied for matching
+    export_occupied: float = 0.65  # probability thresholds for the exported map
+    export_free: float = 0.196
+
+    @model_validator(mode="after")
+    def _check(self) -> "MapConfig":
+        if self.tile_size & (self.tile_size - 1):
+            raise ValueError("tile_size must be a power of two")
+        if not self.l_free < 0 < self.l_occ:
+            raise ValueError("need l_free < 0 < l_occ")
+        if not self.l_min < self.occupied_logodds < self.l_max:
+            raise ValueError("need l_min < occupied_logodds < l_max")
+        return self
+
+
+class MatcherConfig(_Section):
+    kind: Literal["hillclimb", "icp", "plicp"] = "plicp"
+    # likelihood (weighting and hillclimb score): GMapping's sigma, lsigma, kernelSize, lskip
+    score_sigma: float = Field(0.05, gt=0)  # GMapping 'sigma': score term exp(-d^2 / score_sigma)
+    likelihood_sigma: float = Field(0.075, gt=0)  # GMapping 'lsigma': log-likelihood -d^2 / likelihood_sigma
+    null_likelihood: float = -0.5  # GMapping nullLikelihood: log term for a beam with no match (/ lsigma)
+    kernel_size: int = Field(1, ge=0, le=5)  # cells searched around each endpoint for scoring
+    likelihood_skip: int = Field(0, ge=0)  # use every (skip+1)-th beam
+    # hillclimb
+    linear_step: float = Field(0.05, gt=0)
+    angular_step: float = Field(0.05, gt=0)
+    refinements: int = Field(5, ge=1)
+    minimum_score: float = Field(0.0, ge=0)  # below it the odometry pose is kept
+    # icp / plicp
+    max_iterations: int = Field(30, ge=1)
+    search_radius: float = Field(0.30, gt=0)  # m, correspondence search radius in the first iterations
+    final_radius: float = Field(0.10, gt=0)  # m, radius once close
+    max_distance: float = Field(0.20, gt=0)  # m, residuals above are outliers
+    trim_fraction: float = Field(0.1, ge=0, lt=0.9)  # worst inlier fraction dropped each iteration
+    epsilon_xy: float = Field(1e-4, gt=0)  # m: converged when a step moves less
+    epsilon_theta: float = Field(1e-4, gt=0)  # rad
+    min_correspondences: int = Field(20, ge=3)
+    prior_weight_xy: float = Field(1.0, ge=0)  # pull towards the predicted pose (1/m^2 per point scale)
+    prior_weight_theta: float = Field(1.0, ge=0)
+
+
+class ResamplerConfig(_Section):
+    kind: Literal["systematic", "classified"] = "classified"
+    neff_threshold: float = Field(0.5, gt=0, le=1.0)  # resample when Neff < threshold * N
+    neff_gate: bool = True  # classified: resample only when the Neff test fires (on by default)
+    high: float = Field(2.0, gt=0)  # classified: w >= high/N is a high-weight particle
+    low: float = Field(0.5, ge=0)  # classified: w < low/N is dropped
+
+    @model_validator(mode="after")
+    def _check(self) -> "ResamplerConfig":
+        if not self.low < self.high:
+            raise ValueError("need low < high")
+        return self
+
+
+class FilterConfig(_Section):
+    particles: int = Field(30, ge=1, le=10000)
+    linear_update: float = Field(1.0, ge=0)  # m travelled before a scan is processed
+    angular_update: float = Field(0.5, ge=0)  # rad turned before a scan is processed
+    temporal_update: float = Field(-1.0)  # s; <= 0 disables
+    obs_gain: float = Field(3.0, gt=0)  # GMapping ogain: weights = exp((l - lmax) / (obs_gain * N))
+    seed: int = 0
+
+
+class InputConfig(_Section):
+    max_range: float | None = Field(None, gt=0)  # beams at or beyond are no-hits (None: from the log)
+    usable_range: float | None = Field(None, gt=0)  # beams beyond are clipped: free space only
+    flaser_fov_steps: Literal["n-1", "n"] = "n-1"
+    odometry: Literal["wheel", "laser", "auto"] = "auto"
+
+
+class Config(_Section):
+    preset: str = "improved"
+    input: InputConfig = InputConfig()
+    filter: FilterConfig = FilterConfig()
+    motion: MotionConfig = MotionConfig()
+    map: MapConfig = MapConfig()
+    matcher: MatcherConfig = MatcherConfig()
+    resampler: ResamplerConfig = ResamplerConfig()
+
+    def updated(self, changes: dict) -> "Config":
+        """A copy with nested ``{"section": {"key": value}}`` changes applied and validated."""
+        data = self.model_dump()
+        for section, values in changes.items():
+            if isinstance(values, dict) and isinstance(data.get(section), dict):
+                data[section].update(values)
+            else:
+                data[section] = values
+        return _validate(data, "configuration")
+
+    def to_yaml(self) -> str:
+        return yaml.safe_dump(self.model_dump(), sort_keys=False)
+
+
+PRESETS: dict[str, dict] = {
+    # GMapping (OpenSLAM C++ / ROS slam_gmapping defaults): hill-climbing matcher, systematic resampling.
+    "gmapping": {
+        "preset": "gmapping",
+        "matcher": {"kind": "hillclimb"},
+        "resampler": {"kind": "systematic"},
+    },
+    # Ours: point-to-line ICP matching and classified resampling.
+    "improved": {
+        "preset": "improved",
+        "matcher": {"kind": "plicp"},
+        "resampler": {"kind": "classified"},
+    },
+}
+
+
+def _validate(data: dict, where: str) -> Config:
+    try:
+        return Config.model_validate(data)
+    except ValidationError as err:
+        first = err.errors()[0]
+        loc = ".".join(str(p) for p in first["loc"])
+        raise ConfigError(f"{where}: {loc}: {first['msg']}") from err
+
+
+def preset(name: str) -> Config:
+    if name not in PRESETS:
+        raise ConfigError(f"unknown preset {name!r} (choose from {', '.join(PRESETS)})")
+    return Config().updated(PRESETS[name])
+
+
+def load_config(path: str | Path) -> Config:
+    """Read a YAML written by :meth:`Config.to_yaml` (or any subset of it, on top of its preset)."""
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except FileNotFoundError as err:
+        raise ConfigError(f"{path}: no such file") from err
+    except (OSError, yaml.YAMLError) as err:
+        raise ConfigError(f"{path}: not a YAML file: {err}") from err
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping of sections")
+    base = preset(str(data.get("preset", "improved")))
+    try:
+        return base.updated(data)
+    except ConfigError as err:
+        raise ConfigError(f"{path}: {err}".replace("configuration: ", "")) from err

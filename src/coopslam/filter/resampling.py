@@ -1,0 +1,93 @@
+"""Resampling schemes behind one interface: ``resample(weights, rng) -> parents or None``.
+
+``weights`` are normalized (sum 1), float64 (N,). The result is an int64 (N,) array of parent indices
+(sorted), or None when the scheme decides not to resample.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from ..config import ResamplerConfig
+
+__all__ = ["Resampler", "SystematicResampler", "ClassifiedResampler", "neff", "systematic_indices", "make_resampler"]
+
+
+def neff(weights: np.ndarray) -> float:
+    """Effective sample size 1 / sum(w^2) of normalized weights."""
+    return float(1.0 / np.sum(np.square(weights)))
+
+
+def systematic_indices(weights: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    """Low-variance (systematic) resampling: n draws with one uniform offset, int64 (n,) sorted."""
+    cum = np.cumsum(weights)
+    cum[-1] = 1.0
+    u = (rng.random() + np.arange(n)) / n
+    return np.searchsorted(cum, u, side="right").astype(np.int64).clip(0, len(weights) - 1)
+
+
+class Resampler(Protocol):
+    def resample(self, weights: np.ndarray, rng: np.random.Generator) -> np.ndarray | None: ...
+
+
+@dataclass(frozen=True)
+class SystematicResampler:
+    """GMapping's scheme: systematic resampling, only when Neff < neff_threshold * N."""
+
+    config: ResamplerConfig
+
+    def resample(self, weights: np.ndarray, rng: np.random.Generator) -> np.ndarray | None:
+        n = len(weights)
+        if neff(weights) >= self.config.neff_threshold * n:
+            return None
+        return systematic_indices(weights, n, rng)
+
+
+@dataclass(frozen=True)
+class ClassifiedResampler:
+    """Classified resampling: particles are classed by N*w against the thresholds ``high`` and ``low``.
+
+    - high (N*w >= high): kept and copied about N*w times (floor, plus one more with the fractional part
+      as probability);
+    - medium (low <= N*w < high): kept once with probability (N*w - low) / (high - low), which grows with w;
+    - low (N*w < low): dropped.
+    The set is then refilled to N by systematic draws among the survivors in proportion to their weights
+    (or cut to N, keeping the heaviest, if the copies overshoot). With ``neff_gate`` the scheme runs only
+    when Neff < neff_threshold * N, like GMapping's.
+    """
+
+    config: ResamplerConfig
+
+    def resample(self, weights: np.ndarray, rng: np.random.Generator) -> np.ndarray | None:
+        c = self.config
+        n = len(weights)
+        if c.neff_gate and neff(weights) >= c.neff_threshold * n:
+            return None
+        nw = n * np.asarray(weights, dtype=np.float64)
+        u = rng.random(n)
+        copies = np.zeros(n, dtype=np.int64)
+        high = nw >= c.high
+        copies[high] = np.floor(nw[high]).astype(np.int64) + (u[high] < nw[high] - np.floor(nw[high]))
+        medium = (nw >= c.low) & ~high
+        copies[medium] = u[medium] < (nw[medium] - c.low) / (c.high - c.low)
+        parents = np.repeat(np.arange(n), copies)
+        if parents.size > n:
+            order = np.argsort(-weights[parents], kind="stable")[:n]
+            parents = parents[order]
+        elif parents.size < n:
+            survivors = np.flatnonzero(copies > 0)
+            if survivors.size == 0:  # every class empty (only possible with low > 1): fall back
+                survivors = np.arange(n)
+            w = weights[survivors] / weights[survivors].sum()
+            extra = survivors[systematic_indices(w, n - parents.size, rng)]
+            parents = np.concatenate((parents, extra))
+        return np.sort(parents)
+
+
+def make_resampler(config: ResamplerConfig) -> Resampler:
+    if config.kind == "systematic":
+        return SystematicResampler(config)
+    return ClassifiedResampler(config)

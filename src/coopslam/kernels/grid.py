@@ -1,0 +1,184 @@
+"""Cell access and scan insertion on the copy-on-write tiled grid (layout in :mod:`coopslam.kernels`)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = ["cell_logodds", "cell_mean", "insert_scan"]
+
+
+@njit(cache=True, inline="always")
+def tile_id(table, shift, ix, iy):
+    """Tile id of global cell (ix, iy), or -1 outside the table or for an unwritten tile."""
+    if ix < 0 or iy < 0:
+        return -1
+    tx = ix >> shift
+    ty = iy >> shift
+    if ty >= table.shape[0] or tx >= table.shape[1]:
+        return -1
+    return table[ty, tx]
+
+
+@njit(cache=True)
+def cell_logodds(table, data, shift, ix, iy):
+    """Log-odds of cell (ix, iy); 0.0 (unknown) where nothing was written."""
+    t = tile_id(table, shift, ix, iy)
+    if t < 0:
+        return 0.0
+    m = (1 << shift) - 1
+    return data[t, iy & m, ix & m, 0]
+
+
+@njit(cache=True)
+def cell_mean(table, data, geom, ix, iy):
+    """World position of the mean endpoint of cell (ix, iy) (its centre if it was never hit)."""
+    shift = int(geom[3])
+    res = geom[2]
+    x = geom[0] + (ix + 0.5) * res
+    y = geom[1] + (iy + 0.5) * res
+    t = tile_id(table, shift, ix, iy)
+    if t >= 0:
+        m = (1 << shift) - 1
+        x += data[t, iy & m, ix & m, 1]
+        y += data[t, iy & m, ix & m, 2]
+    return x, y
+
+
+@njit(cache=True)
+def _writable(table, data, stamp, refcount, free_ids, n_free, tx, ty):
+    """Tile id at (tx, ty) owned by this map alone: copies a shared tile, allocates a new one; -1 if the
+    free stack is empty (the caller sizes it so that this does not happen)."""
+    t = table[ty, tx]
+    if t >= 0 and refcount[t] == 1:
+        return t
+    k = n_free[0] - 1
+    if k < 0:
+        return -1
+    new = free_ids[k]
+    n_free[0] = k
+    if t >= 0:
+        data[new] = data[t]
+        stamp[new] = stamp[t]
+        refcount[t] -= 1
+    else:
+        data[new] = 0.0
+        stamp[new] = 0
+    refcount[new] = 1
+    table[ty, tx] = new
+    return new
+
+
+@njit(cache=True)
+def insert_scan(table, data, stamp, refcount, free_ids, n_free, geom, pose, sensor, pts, hit, marker,
+                l_occ, l_free, l_min, l_max):
+    """Insert one scan into one particle's map (in place), copying shared tiles on first write.
+
+    pose: float64 (3,) robot pose in the world. sensor: float64 (2,) laser origin in the base frame.
+    pts: float64 (m, 2) beam endpoints in the base frame; hit: bool (m,), False for beams clipped at the
+    usable range (free space only). marker: int32 > every earlier marker of this map (update marker).
+    Hit cells first (log-odds += l_occ once, endpoint mean updated for every endpoint), then the free
+    cells of every ray by Bresenham, endpoint cell excluded, skipping cells already updated in this scan.
+    Returns the number of cells written (or -1 if the free stack ran out).
+    """
+    ox, oy, res, shift = geom[0], geom[1], geom[2], int(geom[3])
+    msk = (1 << shift) - 1
+    ny = table.shape[0] << shift
+    nx = table.shape[1] << shift
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    sx = pose[0] + c * sensor[0] - s * sensor[1]
+    sy = pose[1] + s * sensor[0] + c * sensor[1]
+    x0 = int(np.floor((sx - ox) / res))
+    y0 = int(np.floor((sy - oy) / res))
+    m = pts.shape[0]
+    ex = np.empty(m, np.int64)
+    ey = np.empty(m, np.int64)
+    written = 0
+    for i in range(m):
+        wx = pose[0] + c * pts[i, 0] - s * pts[i, 1]
+        wy = pose[1] + s * pts[i, 0] + c * pts[i, 1]
+        ix = int(np.floor((wx - ox) / res))
+        iy = int(np.floor((wy - oy) / res))
+        ex[i] = ix
+        ey[i] = iy
+        if not hit[i] or ix < 0 or iy < 0 or ix >= nx or iy >= ny:
+            continue
+        t = _writable(table, data, stamp, refcount, free_ids, n_free, ix >> shift, iy >> shift)
+        if t < 0:
+            return -1
+        cy = iy & msk
+        cx = ix & msk
+        if stamp[t, cy, cx] != marker:
+            stamp[t, cy, cx] = marker
+            v = data[t, cy, cx, 0] + l_occ
+            data[t, cy, cx, 0] = v if v < l_max else l_max
+            written += 1
+        n = data[t, cy, cx, 3] + 1.0
+        data[t, cy, cx, 3] = n
+        dx = wx - (ox + (ix + 0.5) * res)
+        dy = wy - (oy + (iy + 0.5) * res)
+        data[t, cy, cx, 1] += (dx - data[t, cy, cx, 1]) / n
+        data[t, cy, cx, 2] += (dy - data[t, cy, cx, 2]) / n
+    for i in range(m):
+        x1 = ex[i]
+        y1 = ey[i]
+        ddx = abs(x1 - x0)
+        ddy = -abs(y1 - y0)
+        stx = 1 if x0 < x1 else -1
+        sty = 1 if y0 < y1 else -1
+        err = ddx + ddy
+        x = x0
+        y = y0
+        last_tx = -1
+        last_ty = -1
+        t = -1
+        while not (x == x1 and y == y1):
+            if x >= 0 and y >= 0 and x < nx and y < ny:
+                tx = x >> shift
+                ty = y >> shift
+                if tx != last_tx or ty != last_ty:
+                    t = _writable(table, data, stamp, refcount, free_ids, n_free, tx, ty)
+                    if t < 0:
+                        return -1
+                    last_tx = tx
+                    last_ty = ty
+                cy = y & msk
+                cx = x & msk
+                if stamp[t, cy, cx] != marker:
+                    stamp[t, cy, cx] = marker
+                    v = data[t, cy, cx, 0] + l_free
+                    data[t, cy, cx, 0] = v if v > l_min else l_min
+                    written += 1
+            e2 = 2 * err
+            if e2 >= ddy:
+                err += ddy
+                x += stx
+            if e2 <= ddx:
+                err += ddx
+                y += sty
+    return written
+
+
+@njit(cache=True)
+def scan_tiles_bbox(geom, poses, sensor, pts):
+    """Cell bounding box (ix_min, iy_min, ix_max, iy_max) of the sensors and endpoints of one scan seen
+    from each of ``poses`` (float64 (N, 3)): what the table must cover before insertion."""
+    ox, oy, res = geom[0], geom[1], geom[2]
+    lo_x = 1 << 62
+    lo_y = 1 << 62
+    hi_x = -(1 << 62)
+    hi_y = -(1 << 62)
+    for k in range(poses.shape[0]):
+        c, s = np.cos(poses[k, 2]), np.sin(poses[k, 2])
+        for i in range(-1, pts.shape[0]):
+            px = sensor[0] if i < 0 else pts[i, 0]
+            py = sensor[1] if i < 0 else pts[i, 1]
+            wx = poses[k, 0] + c * px - s * py
+            wy = poses[k, 1] + s * px + c * py
+            ix = int(np.floor((wx - ox) / res))
+            iy = int(np.floor((wy - oy) / res))
+            lo_x = min(lo_x, ix)
+            lo_y = min(lo_y, iy)
+            hi_x = max(hi_x, ix)
+            hi_y = max(hi_y, iy)
+    return lo_x, lo_y, hi_x, hi_y

@@ -1,0 +1,173 @@
+"""Per-particle occupancy maps that share copy-on-write tiles.
+
+A :class:`MapSet` holds N maps (one per particle). Cells live in fixed-size tiles kept in one pool; each
+map is a table of tile ids. Resampling copies tables (references), and a map's first write to a tile it
+shares copies that one tile (see :func:`coopslam.kernels.grid.insert_scan`). Memory therefore grows with
+the area mapped plus the tiles particles changed since they last shared an ancestor, not with
+particles × area. Cell contents: log-odds occupancy, the mean offset of the endpoints that hit the cell
+from its centre (sub-cell accuracy for matching), and the hit count.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..kernels.grid import insert_scan, scan_tiles_bbox
+
+__all__ = ["MapSet"]
+
+
+class MapSet:
+    """N maps of one geometry: resolution (m/cell) and tile_size (cells, a power of two)."""
+
+    def __init__(self, n_maps: int, resolution: float, tile_size: int = 16, capacity: int = 64, margin_tiles: int = 4):
+        if tile_size <= 0 or tile_size & (tile_size - 1):
+            raise ValueError("tile_size must be a power of two")
+        self.n_maps = int(n_maps)
+        self.tile_size = int(tile_size)
+        self.shift = int(tile_size).bit_length() - 1
+        self.resolution = float(resolution)
+        self.margin = int(margin_tiles)
+        self.geom = np.array([0.0, 0.0, self.resolution, float(self.shift)])
+        self.tables = np.full((self.n_maps, 0, 0), -1, dtype=np.int32)
+        self._empty = True
+        t = self.tile_size
+        self.data = np.zeros((capacity, t, t, 4), dtype=np.float32)
+        self.stamp = np.zeros((capacity, t, t), dtype=np.int32)
+        self.refcount = np.zeros(capacity, dtype=np.int32)
+        self.free_ids = np.arange(capacity - 1, -1, -1, dtype=np.int32)
+        self.n_free = np.array([capacity], dtype=np.int64)
+        self.marker = 0
+        self.peak_tiles = 0
+
+    # -- geometry ---------------------------------------------------------------------------------
+    @property
+    def capacity(self) -> int:
+        return int(self.data.shape[0])
+
+    @property
+    def live_tiles(self) -> int:
+        return self.capacity - int(self.n_free[0])
+
+    @property
+    def tile_bytes(self) -> int:
+        return self.data[0].nbytes + self.stamp[0].nbytes
+
+    def ensure_covers(self, ix_lo: int, iy_lo: int, ix_hi: int, iy_hi: int) -> None:
+        """Grow every table (and move the origin by whole tiles) so cells [lo, hi] are inside."""
+        s, t = self.shift, self.tile_size
+        if self._empty:
+            tx0 = (ix_lo >> s) - self.margin
+            ty0 = (iy_lo >> s) - self.margin
+            self.geom[0] += tx0 * t * self.resolution
+            self.geom[1] += ty0 * t * self.resolution
+            nx = (ix_hi >> s) - tx0 + 1 + self.margin
+            ny = (iy_hi >> s) - ty0 + 1 + self.margin
+            self.tables = np.full((self.n_maps, ny, nx), -1, dtype=np.int32)
+            self._empty = False
+            return
+        ny, nx = self.tables.shape[1:]
+        add_left = max(0, -(ix_lo >> s))
+        add_bottom = max(0, -(iy_lo >> s))
+        add_right = max(0, (ix_hi >> s) - nx + 1)
+        add_top = max(0, (iy_hi >> s) - ny + 1)
+        if not (add_left or add_bottom or add_right or add_top):
+            return
+        # grow by at least the margin, and geometrically, so growth is amortized
+        grow = lambda a, n: 0 if a == 0 else max(a + self.margin, n // 2)  # noqa: E731
+        add_left, add_right = grow(add_left, nx), grow(add_right, nx)
+        add_bottom, add_top = grow(add_bottom, ny), grow(add_top, ny)
+        new = np.full((self.n_maps, ny + add_bottom + add_top, nx + add_left + add_right), -1, dtype=np.int32)
+        new[:, add_bottom : add_bottom + ny, add_left : add_left + nx] = self.tables
+        self.tables = new
+        self.geom[0] -= add_left * t * self.resolution
+        self.geom[1] -= add_bottom * t * self.resolution
+
+    def world_to_cell(self, xy: np.ndarray) -> np.ndarray:
+        return np.floor((np.asarray(xy) - self.geom[:2]) / self.resolution).astype(np.int64)
+
+    # -- tiles ------------------------------------------------------------------------------------
+    def _reserve(self, n_tiles: int) -> None:
+        if self.n_free[0] >= n_tiles:
+            return
+        old = self.capacity
+        new_cap = max(2 * old, old + n_tiles - int(self.n_free[0]) + 64)
+        t = self.tile_size
+        data = np.zeros((new_cap, t, t, 4), dtype=np.float32)
+        data[:old] = self.data
+        stamp = np.zeros((new_cap, t, t), dtype=np.int32)
+        stamp[:old] = self.stamp
+        refcount = np.zeros(new_cap, dtype=np.int32)
+        refcount[:old] = self.refcount
+        self.data, self.stamp, self.refcount = data, stamp, refcount
+        nf = int(self.n_free[0])
+        free = np.empty(new_cap, dtype=np.int32)
+        free[: new_cap - old] = np.arange(new_cap - 1, old - 1, -1, dtype=np.int32)
+        free[new_cap - old : new_cap - old + nf] = self.free_ids[:nf]
+        self.free_ids = free
+        self.n_free[0] = nf + new_cap - old
+
+    def _tiles_bound(self, pts: np.ndarray, sensor: np.ndarray) -> int:
+        """An upper bound on the tiles one scan can touch: each ray crosses at most
+        2 * length / tile_length + 2 tiles."""
+        lengths = np.hypot(pts[:, 0] - sensor[0], pts[:, 1] - sensor[1])
+        tile_len = self.tile_size * self.resolution
+        return int(np.sum(2.0 * lengths / tile_len + 3.0)) + 4
+
+    def prepare(self, poses: np.ndarray, sensor: np.ndarray, pts: np.ndarray) -> None:
+        """Make the tables cover one scan seen from each pose (float64 (N, 3))."""
+        lo_x, lo_y, hi_x, hi_y = scan_tiles_bbox(self.geom, np.ascontiguousarray(poses, dtype=np.float64), sensor, pts)
+        self.ensure_covers(lo_x, lo_y, hi_x, hi_y)
+
+    def insert(self, k: int, pose: np.ndarray, sensor: np.ndarray, pts: np.ndarray, hit: np.ndarray,
+               l_occ: float, l_free: float, l_min: float, l_max: float) -> int:
+        """Insert a scan (endpoints in the base frame) into map k at ``pose``; call :meth:`prepare` first."""
+        self._reserve(self._tiles_bound(pts, sensor))
+        self.marker += 1
+        n = insert_scan(self.tables[k], self.data, self.stamp, self.refcount, self.free_ids, self.n_free, self.geom,
+                        np.asarray(pose, dtype=np.float64), sensor, pts, hit, np.int32(self.marker),
+                        l_occ, l_free, l_min, l_max)
+        if n < 0:  # cannot happen: the reserve bounds the tiles a scan touches
+            raise RuntimeError("tile pool exhausted during insertion")
+        self.peak_tiles = max(self.peak_tiles, self.live_tiles)
+        return n
+
+    def resample(self, parents: np.ndarray) -> None:
+        """Map k becomes a copy (sharing every tile) of old map ``parents[k]``; unreferenced tiles are freed."""
+        parents = np.asarray(parents, dtype=np.int64)
+        if parents.shape != (self.n_maps,):
+            raise ValueError("need one parent per map")
+        self.tables = np.ascontiguousarray(self.tables[parents])
+        self._recount()
+
+    def _recount(self) -> None:
+        ids = self.tables[self.tables >= 0]
+        self.refcount = np.bincount(ids, minlength=self.capacity).astype(np.int32)
+        free = np.flatnonzero(self.refcount == 0)[::-1].astype(np.int32)
+        self.free_ids = np.empty(self.capacity, dtype=np.int32)
+        self.free_ids[: free.size] = free
+        self.n_free[0] = free.size
+
+    # -- reading ----------------------------------------------------------------------------------
+    def dense(self, k: int, channel: int = 0) -> tuple[np.ndarray, tuple[float, float]]:
+        """Map k's channel (0 log-odds, 1/2 mean offsets, 3 hits) as a dense float32 (H, W) array cropped
+        to the written tiles (row 0 = min y), and the world (x, y) of its lower-left corner."""
+        table = self.tables[k]
+        t = self.tile_size
+        if table.size == 0 or (table < 0).all():
+            return np.zeros((0, 0), np.float32), (float(self.geom[0]), float(self.geom[1]))
+        rows = np.flatnonzero((table >= 0).any(axis=1))
+        cols = np.flatnonzero((table >= 0).any(axis=0))
+        r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+        sub = table[r0:r1, c0:c1]
+        ok = sub >= 0
+        blocks = self.data[sub[ok], :, :, channel]  # (n, T, T)
+        tmp = np.zeros((sub.shape[0], sub.shape[1], t, t), dtype=np.float32)
+        tmp[ok] = blocks
+        out = tmp.transpose(0, 2, 1, 3).reshape(sub.shape[0] * t, sub.shape[1] * t)
+        origin = (float(self.geom[0] + c0 * t * self.resolution), float(self.geom[1] + r0 * t * self.resolution))
+        return out, origin
+
+    def memory_bytes(self) -> int:
+        """Bytes held by live tiles plus the tables."""
+        return self.live_tiles * self.tile_bytes + self.tables.nbytes

@@ -1,0 +1,92 @@
+"""The scan-matcher interface. Every matcher takes an initial robot pose, the scan's endpoints in the
+base frame and a map, and returns the matched pose, its score and whether it converged.
+
+All three matchers run in :mod:`coopslam.kernels.icp`; the classes here only hold their parameters
+(validated once in :class:`~coopslam.config.MatcherConfig`) and pack them for the kernels.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config import MapConfig, MatcherConfig
+from ..kernels.icp import KIND_CODES, PARAMS, match_all, match_one
+
+__all__ = ["MatchResult", "BatchMatch", "ScanMatcher", "make_matcher"]
+
+
+@dataclass(frozen=True)
+class MatchResult:
+    pose: np.ndarray  # float64 (3,)
+    score: float  # GMapping score at the pose
+    loglik: float  # log-likelihood at the pose (the particle weight update)
+    converged: bool
+    iterations: int  # iterations (icp/plicp) or score evaluations (hillclimb)
+    used_match: bool  # False: too little structure, the initial pose was kept
+
+
+@dataclass(frozen=True)
+class BatchMatch:
+    """Results of matching one scan for every particle, arrays of length N."""
+
+    poses: np.ndarray
+    iterations: np.ndarray
+    converged: np.ndarray
+    used_match: np.ndarray
+    score: np.ndarray
+    loglik: np.ndarray
+    n_matched: np.ndarray
+
+
+class ScanMatcher:
+    """A matcher of the kind named in ``config.kind`` ("hillclimb", "icp" or "plicp")."""
+
+    def __init__(self, config: MatcherConfig, map_config: MapConfig):
+        self.config = config
+        self.kind = config.kind
+        self.code = KIND_CODES[config.kind]
+        res = map_config.resolution
+        values = {
+            "occ": map_config.occupied_logodds,
+            "max_iterations": config.max_iterations,
+            "search_radius_cells": max(1, int(np.ceil(config.search_radius / res))),
+            "final_radius_cells": max(1, int(np.ceil(config.final_radius / res))),
+            "max_distance": config.max_distance,
+            "trim_fraction": config.trim_fraction,
+            "epsilon_xy": config.epsilon_xy,
+            "epsilon_theta": config.epsilon_theta,
+            "min_correspondences": config.min_correspondences,
+            "prior_xy": config.prior_weight_xy,
+            "prior_theta": config.prior_weight_theta,
+            "kernel": config.kernel_size,
+            "score_sigma": config.score_sigma,
+            "likelihood_sigma": config.likelihood_sigma,
+            "null_likelihood": config.null_likelihood,
+            "step": config.likelihood_skip + 1,
+            "linear_step": config.linear_step,
+            "angular_step": config.angular_step,
+            "refinements": config.refinements,
+            "minimum_score": config.minimum_score,
+        }
+        self.params = np.array([float(values[name]) for name in PARAMS])
+
+    def match(self, tables_k: np.ndarray, data: np.ndarray, geom: np.ndarray, pose: np.ndarray,
+              sensor: np.ndarray, pts: np.ndarray) -> MatchResult:
+        """Match against one map (its table ``tables_k`` over the shared tile pool)."""
+        p, it, conv, ok, sc, ll, _ = match_one(self.code, tables_k, data, geom, np.asarray(pose, dtype=np.float64),
+                                               sensor, pts, self.params)
+        return MatchResult(pose=p, score=float(sc), loglik=float(ll), converged=bool(conv), iterations=int(it),
+                           used_match=bool(ok))
+
+    def match_all(self, tables: np.ndarray, data: np.ndarray, geom: np.ndarray, poses: np.ndarray,
+                  sensor: np.ndarray, pts: np.ndarray) -> BatchMatch:
+        """Match every particle k against its own map ``tables[k]`` from ``poses[k]`` (in parallel)."""
+        out = match_all(self.code, tables, data, geom, np.ascontiguousarray(poses, dtype=np.float64), sensor, pts,
+                        self.params)
+        return BatchMatch(*out)
+
+
+def make_matcher(config: MatcherConfig, map_config: MapConfig) -> ScanMatcher:
+    return ScanMatcher(config, map_config)
