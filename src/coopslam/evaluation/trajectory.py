@@ -1,0 +1,121 @@
+"""Planar trajectories and their files in TUM form (``stamp x y z qx qy qz qw``, one pose a line).
+
+Written planar: z = 0 and the quaternion a rotation about z by the yaw. Read from any TUM file: x, y
+and the yaw of the quaternion (its rotation about z, ``atan2(2(wz + xy), w² + x² - y² - z²)``).
+Stamps are written with microseconds (``%.6f``): Unix stamps near 1e9 s need every digit.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError, OutputError
+from ..se2 import wrap_angle
+
+__all__ = ["Trajectory", "write_tum", "read_tum", "yaw_to_quaternion", "quaternion_to_yaw"]
+
+TUM_HEADER = "# timestamp x y z qx qy qz qw"
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """Timed planar poses.
+
+    stamps: float64 (n,), seconds. poses: float64 (n, 3), (x, y, theta) in metres and radians.
+    Stamps are expected in increasing order (metrics sort them when they are not).
+    """
+
+    stamps: np.ndarray
+    poses: np.ndarray
+
+    def __post_init__(self) -> None:
+        stamps = np.asarray(self.stamps, dtype=np.float64).reshape(-1)
+        poses = np.asarray(self.poses, dtype=np.float64)
+        if poses.ndim != 2 or poses.shape[1] != 3:
+            raise ValueError(f"poses must have shape (n, 3), got {poses.shape}")
+        if poses.shape[0] != stamps.shape[0]:
+            raise ValueError(f"{stamps.shape[0]} stamps but {poses.shape[0]} poses")
+        object.__setattr__(self, "stamps", stamps)
+        object.__setattr__(self, "poses", poses)
+
+    def __len__(self) -> int:
+        return int(self.stamps.shape[0])
+
+
+def yaw_to_quaternion(yaw) -> np.ndarray:
+    """Quaternions (qx, qy, qz, qw) of rotations about z: float64 (..., 4) for yaw (...,)."""
+    half = 0.5 * np.asarray(yaw, dtype=np.float64)
+    zero = np.zeros_like(half)
+    return np.stack((zero, zero, np.sin(half), np.cos(half)), axis=-1)
+
+
+def quaternion_to_yaw(q) -> np.ndarray:
+    """Yaw (rotation about z) of quaternions (qx, qy, qz, qw) (..., 4), any scale; float64 (...,)."""
+    q = np.asarray(q, dtype=np.float64)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return wrap_angle(np.arctan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z))
+
+
+def write_tum(path: str | Path, traj: Trajectory) -> None:
+    """Write ``traj`` as a TUM file with a ``#`` header line."""
+    path = Path(path)
+    q = yaw_to_quaternion(traj.poses[:, 2])
+    try:
+        with open(path, "w", encoding="ascii", newline="\n") as f:
+            f.write(TUM_HEADER + "\n")
+            for t, (x, y, _), (qx, qy, qz, qw) in zip(traj.stamps.tolist(), traj.poses.tolist(), q.tolist()):
+                f.write(f"{t:.6f} {x:.9f} {y:.9f} 0 {qx:.9f} {qy:.9f} {qz:.9f} {qw:.9f}\n")
+    except OSError as err:
+        raise OutputError(f"{path}: cannot write: {err.strerror or err}") from err
+
+
+def read_tum(path: str | Path) -> Trajectory:
+    """Read a TUM file (space- or comma-separated; ``#`` comments and blank lines skipped)."""
+    path = Path(path)
+    src = str(path)
+    stamps: list[float] = []
+    rows: list[list[float]] = []
+    try:
+        f = open(path, "rb")  # noqa: SIM115
+    except OSError as err:
+        raise InputError(src, f"cannot open: {err.strerror or err}") from err
+    with f:
+        for lineno, raw in enumerate(f, start=1):
+            try:
+                text = raw.decode("utf-8")
+            except UnicodeDecodeError:
+                raise InputError(src, "not a text file (undecodable bytes)", line=lineno) from None
+            text = text.strip()
+            if not text or text.startswith("#"):
+                continue
+            fields = text.replace(",", " ").split()
+            if len(fields) != 8:
+                raise InputError(src, f"expected 8 fields 'stamp x y z qx qy qz qw', found {len(fields)}", line=lineno)
+            try:
+                values = [float(v) for v in fields]
+            except ValueError:
+                bad = next(v for v in fields if not _is_float(v))
+                raise InputError(src, f"non-numeric value {bad[:40]!r}", line=lineno) from None
+            if not all(math.isfinite(v) for v in values):
+                raise InputError(src, "non-finite value", line=lineno)
+            if not any(values[4:]):
+                raise InputError(src, "zero quaternion", line=lineno)
+            stamps.append(values[0])
+            rows.append(values[1:])
+    if not stamps:
+        raise InputError(src, "no poses in trajectory file")
+    a = np.array(rows, dtype=np.float64)
+    poses = np.column_stack((a[:, 0], a[:, 1], quaternion_to_yaw(a[:, 3:7])))
+    return Trajectory(np.array(stamps, dtype=np.float64), poses)
+
+
+def _is_float(v: str) -> bool:
+    try:
+        float(v)
+    except ValueError:
+        return False
+    return True
