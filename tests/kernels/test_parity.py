@@ -1,0 +1,150 @@
+"""The numba kernels against their plain-NumPy twins (coopslam.kernels.reference), on the synthetic room."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from coopslam.config import MatcherConfig
+from coopslam.kernels.correspond import correspondences
+from coopslam.kernels.icp import P, plicp_match
+from coopslam.kernels.reference import (
+    correspondences_dense,
+    insert_scan_dense,
+    plicp_match_dense,
+    score_scan_dense,
+)
+from coopslam.kernels.scoring import score_scan
+from coopslam.mapping.grid import MapSet
+from coopslam.matching.base import ScanMatcher
+from coopslam.se2 import compose, transform_points
+from tests.synthetic import LOGODDS, MAP, SENSOR, empty_dense, free_poses, full_dense, scan_at
+
+CHANNELS = ("logodds", "mean_dx", "mean_dy", "hits")
+
+
+def _random_scans(rng, n_scans):
+    poses = free_poses(rng, n_scans)
+    # 4 m usable range: beams through the door and down the long axis are clipped (free space only)
+    scans = [scan_at(p, n_beams=int(rng.integers(90, 361)), usable_range=float(rng.uniform(2.0, 4.0)),
+                     sigma=0.005, rng=rng) for p in poses]
+    return poses, scans
+
+
+def _assert_maps_equal(maps: MapSet, k: int, twin: dict):
+    """MapSet.dense(k) equals the twin over the written tiles, and the twin is empty elsewhere."""
+    res, t = maps.resolution, maps.tile_size
+    for ch, key in enumerate(CHANNELS):
+        dense, origin = maps.dense(k, ch)
+        c0 = round((origin[0] - maps.geom[0]) / res)
+        r0 = round((origin[1] - maps.geom[1]) / res)
+        assert c0 % t == 0 and r0 % t == 0
+        h, w = dense.shape
+        np.testing.assert_allclose(dense, twin[key][r0 : r0 + h, c0 : c0 + w], rtol=0, atol=1e-5, err_msg=key)
+        outside = twin[key].copy()
+        outside[r0 : r0 + h, c0 : c0 + w] = 0.0
+        assert not outside.any(), f"{key}: the twin wrote outside MapSet.dense's crop"
+
+
+@pytest.mark.parametrize("tile_size", [8, 16])
+def test_insert_scan_matches_dense_twin(tile_size):
+    rng = np.random.default_rng(7 + tile_size)
+    poses, scans = _random_scans(rng, 6)
+    assert sum(int((~hit).sum()) for _, hit in scans) > 50  # clipped non-hit beams are exercised
+    maps = MapSet(2, MAP.resolution, tile_size)
+    for p, (pts, _) in zip(poses, scans):
+        maps.prepare(p[None, :], SENSOR, pts)
+    assert maps.geom[0] < -3.0 and maps.geom[1] < -2.0  # negative world coordinates, cells >= 0
+    twin = empty_dense(maps)
+    origin = maps.geom[:2].copy()
+    for p, (pts, hit) in zip(poses, scans):
+        n = maps.insert(0, p, SENSOR, pts, hit, *LOGODDS)
+        before = twin["logodds"].copy(), twin["hits"].copy()
+        insert_scan_dense(twin, origin, MAP.resolution, p, SENSOR, pts, hit, *LOGODDS)
+        changed = (twin["logodds"] != before[0]) | (twin["hits"] != before[1])
+        assert n >= changed.sum() > 0  # cells written (clamped ones count as written too)
+    np.testing.assert_array_equal(maps.geom[:2], origin)  # prepared up front: the table never moved
+    assert np.unique(maps.tables[0][maps.tables[0] >= 0]).size > 4  # the scans span many tiles
+    _assert_maps_equal(maps, 0, twin)
+    assert twin["logodds"].max() > LOGODDS[0] and twin["logodds"].min() == LOGODDS[2]  # repeated updates, clamps
+
+    # a copy-on-write sibling: map 1 shares map 0's tiles, then takes two more scans of its own
+    maps.resample(np.array([0, 0]))
+    sib = {key: v.copy() for key, v in twin.items()}
+    for p, (pts, hit) in zip(poses[:2], scans[:2]):
+        maps.insert(1, compose(p, [0.03, -0.02, 0.01]), SENSOR, pts, hit, *LOGODDS)
+        insert_scan_dense(sib, origin, MAP.resolution, compose(p, [0.03, -0.02, 0.01]), SENSOR, pts, hit, *LOGODDS)
+    _assert_maps_equal(maps, 0, twin)
+    _assert_maps_equal(maps, 1, sib)
+
+
+@pytest.fixture(scope="module")
+def random_map():
+    rng = np.random.default_rng(11)
+    poses, scans = _random_scans(rng, 5)
+    maps = MapSet(1, MAP.resolution, MAP.tile_size)
+    for p, (pts, _) in zip(poses, scans):
+        maps.prepare(p[None, :], SENSOR, pts)
+    for p, (pts, hit) in zip(poses, scans):
+        maps.insert(0, p, SENSOR, pts, hit, *LOGODDS)
+    return maps
+
+
+@pytest.mark.parametrize("kernel,step", [(0, 1), (1, 1), (2, 3)])
+def test_score_scan_matches_dense_twin(random_map, kernel, step):
+    maps = random_map
+    grid = full_dense(maps, 0)
+    rng = np.random.default_rng(kernel * 10 + step)
+    for pose in free_poses(rng, 4):
+        pts, _ = scan_at(pose, n_beams=180, max_range=4.0)
+        for dp in ([0.0, 0.0, 0.0], [0.04, -0.03, 0.02], [-0.1, 0.07, -0.05]):
+            p = compose(pose, dp)
+            args = (SENSOR, pts, kernel, 0.0, 0.05, 0.075, -0.5, step)
+            got = score_scan(maps.tables[0], maps.data, maps.geom, p, *args)
+            want = score_scan_dense(grid, maps.geom[:2], maps.resolution, p, *args)
+            assert got[2] == want[2]
+            np.testing.assert_allclose(got[:2], want[:2], rtol=1e-9, atol=1e-9)
+    assert got[2] > 0  # the poses see mapped walls
+
+
+@pytest.mark.parametrize("radius", [1, 2, 4])
+def test_correspondences_match_dense_twin(random_map, radius):
+    maps = random_map
+    grid = full_dense(maps, 0)
+    rng = np.random.default_rng(radius)
+    # points near walls (matches), in free space (none) and outside the table (no tiles)
+    pose = free_poses(rng, 1)[0]
+    near = transform_points(pose, scan_at(pose, n_beams=120, max_range=4.0)[0])
+    near = near + rng.normal(0.0, 0.05, near.shape)
+    far = rng.uniform((-12.0, -12.0), (12.0, 12.0), (200, 2))
+    pts = np.ascontiguousarray(np.vstack((near, far)))
+    count, a, b = correspondences(maps.tables[0], maps.data, maps.geom, pts, radius, 0.0)
+    count_t, a_t, b_t = correspondences_dense(grid, maps.geom[:2], maps.resolution, pts, radius, 0.0)
+    np.testing.assert_array_equal(count, count_t)
+    np.testing.assert_allclose(a, a_t, rtol=0, atol=1e-12)  # NaN where missing, in both
+    np.testing.assert_allclose(b, b_t, rtol=0, atol=1e-12)
+    assert (count == 2).sum() > 50 and (count == 0).sum() > 50
+
+
+@pytest.mark.parametrize("trim,prior", [(0.1, 1.0), (0.0, 0.0), (0.3, 50.0)])
+def test_plicp_match_matches_dense_twin(random_map, trim, prior):
+    maps = random_map
+    grid = full_dense(maps, 0)
+    cfg = MatcherConfig(kind="plicp", trim_fraction=trim, prior_weight_xy=prior, prior_weight_theta=prior)
+    prm = ScanMatcher(cfg, MAP).params
+    rng = np.random.default_rng(int(trim * 10 + prior))
+    cases = 0
+    for pose in free_poses(rng, 3):
+        pts, _ = scan_at(pose, n_beams=180, max_range=4.0, sigma=0.01, rng=rng)
+        for dp in ([0.1, -0.05, 0.03], [-0.12, 0.08, -0.05], [0.0, 0.15, 0.0]):
+            pose0 = compose(pose, dp)
+            got, it, conv, n_used, _ = plicp_match(maps.tables[0], maps.data, maps.geom, pose0, pts, prm)
+            want, it_t, conv_t, n_t = plicp_match_dense(
+                grid, maps.geom[:2], maps.resolution, pose0, pts, prm[P["occ"]], int(prm[P["max_iterations"]]),
+                int(prm[P["search_radius_cells"]]), int(prm[P["final_radius_cells"]]), prm[P["max_distance"]],
+                prm[P["trim_fraction"]], prm[P["epsilon_xy"]], prm[P["epsilon_theta"]],
+                prm[P["min_correspondences"]], prm[P["prior_xy"]], prm[P["prior_theta"]])
+            assert (it, conv, n_used) == (it_t, conv_t, n_t)
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+            cases += it > 2
+    assert cases >= 6  # real multi-iteration runs, not early exits
