@@ -1,0 +1,208 @@
+"""MapSet: scan insertion on a tiny hand-computable grid, copy-on-write tiles shared after resampling,
+tile accounting, and table growth that keeps the content where it is in the world."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from coopslam.kernels.grid import cell_logodds, cell_mean
+from coopslam.mapping.grid import MapSet
+from coopslam.se2 import compose
+from tests.synthetic import LOGODDS, SENSOR, scan_at
+
+L_OCC, L_FREE, L_MIN, L_MAX = LOGODDS
+ZERO = np.zeros(2)
+
+
+def at(maps: MapSet, k: int, x: float, y: float, channel: int = 0) -> float:
+    """Channel value of map k at world (x, y), read from MapSet.dense and its reported origin."""
+    dense, origin = maps.dense(k, channel)
+    ix = int(np.floor((x - origin[0]) / maps.resolution))
+    iy = int(np.floor((y - origin[1]) / maps.resolution))
+    assert 0 <= iy < dense.shape[0] and 0 <= ix < dense.shape[1]
+    return float(dense[iy, ix])
+
+
+def snapshot(maps: MapSet, k: int):
+    return [maps.dense(k, ch) for ch in range(4)]
+
+
+def assert_same(a, b):
+    for (da, oa), (db, ob) in zip(a, b):
+        assert oa == pytest.approx(ob, abs=1e-9)  # the origin is kept in floating point
+        np.testing.assert_array_equal(da, db)
+
+
+# -- insertion on a tiny grid: 0.1 m cells, 4x4-cell tiles --------------------------------------------------
+POSE = np.array([0.05, 0.05, 0.0])  # sensor (at the base) in the centre of a cell
+BEAMS = np.array([[0.42, 0.0], [0.44, 0.01], [0.0, 0.3], [0.62, 0.0]])  # base frame
+HITS = np.array([True, True, False, True])
+
+
+@pytest.fixture
+def tiny():
+    maps = MapSet(1, 0.1, tile_size=4)
+    maps.prepare(POSE[None, :], ZERO, BEAMS)
+    return maps
+
+
+def test_insert_hand_computed_cells(tiny):
+    n = tiny.insert(0, POSE, ZERO, BEAMS, HITS, *LOGODDS)
+    # beams 0 and 1 end in the cell spanning x 0.4..0.5: log-odds once (update marker), both endpoints averaged
+    assert at(tiny, 0, 0.45, 0.05) == pytest.approx(L_OCC)
+    assert at(tiny, 0, 0.45, 0.05, 3) == 2.0
+    assert at(tiny, 0, 0.45, 0.05, 1) == pytest.approx(0.03, abs=1e-6)  # mean of 0.47, 0.49 minus 0.45
+    assert at(tiny, 0, 0.45, 0.05, 2) == pytest.approx(0.005, abs=1e-6)
+    # beam 3 passes that cell: it stays occupied in this scan; the cells before its end become free
+    assert at(tiny, 0, 0.55, 0.05) == pytest.approx(L_FREE)
+    assert at(tiny, 0, 0.65, 0.05) == pytest.approx(L_OCC)
+    for x in (0.05, 0.15, 0.25, 0.35):  # the sensor's cell is updated once although every ray starts there
+        assert at(tiny, 0, x, 0.05) == pytest.approx(L_FREE)
+    # beam 2 is clipped (no hit): free up to its end, the end cell itself untouched
+    for y in (0.15, 0.25):
+        assert at(tiny, 0, 0.05, y) == pytest.approx(L_FREE)
+    assert at(tiny, 0, 0.05, 0.35) == 0.0 and at(tiny, 0, 0.05, 0.35, 3) == 0.0
+    assert n == 9  # 2 hit cells + 7 free cells
+    dense, _ = tiny.dense(0)
+    assert np.count_nonzero(dense) == 9
+
+
+def test_repeated_insertion_accumulates_and_clamps(tiny):
+    tiny.insert(0, POSE, ZERO, BEAMS, HITS, *LOGODDS)
+    tiny.insert(0, POSE, ZERO, BEAMS, HITS, *LOGODDS)
+    assert at(tiny, 0, 0.45, 0.05) == pytest.approx(2 * L_OCC)
+    assert at(tiny, 0, 0.25, 0.05) == pytest.approx(2 * L_FREE)
+    assert at(tiny, 0, 0.45, 0.05, 3) == 4.0
+    assert at(tiny, 0, 0.45, 0.05, 1) == pytest.approx(0.03, abs=1e-6)
+    for _ in range(10):
+        tiny.insert(0, POSE, ZERO, BEAMS, HITS, *LOGODDS)
+    assert at(tiny, 0, 0.45, 0.05) == pytest.approx(L_MAX)
+    assert at(tiny, 0, 0.25, 0.05) == pytest.approx(L_MIN)
+
+
+def test_cell_kernels_read_the_table(tiny):
+    tiny.insert(0, POSE, ZERO, BEAMS, HITS, *LOGODDS)
+    ix, iy = tiny.world_to_cell([0.47, 0.05])
+    assert cell_logodds(tiny.tables[0], tiny.data, tiny.shift, ix, iy) == pytest.approx(L_OCC)
+    np.testing.assert_allclose(cell_mean(tiny.tables[0], tiny.data, tiny.geom, ix, iy), (0.48, 0.055), atol=1e-6)
+    # unwritten and out-of-table cells: unknown, mean at the cell centre
+    assert cell_logodds(tiny.tables[0], tiny.data, tiny.shift, -3, 2) == 0.0
+    assert cell_logodds(tiny.tables[0], tiny.data, tiny.shift, 10_000, 2) == 0.0
+    cx, cy = cell_mean(tiny.tables[0], tiny.data, tiny.geom, -3, 2)
+    assert (cx, cy) == pytest.approx((tiny.geom[0] - 2.5 * 0.1, tiny.geom[1] + 2.5 * 0.1))
+
+
+def test_dense_of_an_empty_map_and_bad_arguments():
+    maps = MapSet(2, 0.05)
+    dense, origin = maps.dense(0)
+    assert dense.shape == (0, 0)
+    with pytest.raises(ValueError):
+        MapSet(1, 0.05, tile_size=12)
+    with pytest.raises(ValueError):
+        maps.resample(np.array([0, 0, 1]))
+
+
+# -- copy-on-write -------------------------------------------------------------------------------------------
+def _maps_with_room(n, poses):
+    scans = [scan_at(p, n_beams=180, usable_range=4.0) for p in poses]
+    maps = MapSet(n, 0.05, 16)
+    for p, (pts, _) in zip(poses, scans):
+        maps.prepare(np.tile(p, (n, 1)), SENSOR, pts)
+    for k in range(n):
+        for p, (pts, hit) in zip(poses, scans):
+            maps.insert(k, compose(p, [0.01 * k, 0.0, 0.0]), SENSOR, pts, hit, *LOGODDS)
+    return maps
+
+
+def test_write_after_resample_leaves_siblings_alone():
+    maps = _maps_with_room(6, [[0.0, 0.0, 0.3], [-1.8, 1.0, 1.2]])
+    maps.resample(np.array([0, 0, 0, 4, 4, 5]))
+    before = [snapshot(maps, k) for k in range(6)]
+    assert_same(before[1], before[0])
+    pts, hit = scan_at([1.5, -0.5, 2.0], n_beams=180, usable_range=4.0)
+    maps.prepare(np.array([[1.5, -0.5, 2.0]]), SENSOR, pts)
+    maps.insert(0, [1.5, -0.5, 2.0], SENSOR, pts, hit, *LOGODDS)
+    for k in range(1, 6):
+        assert_same(snapshot(maps, k), before[k])
+    changed = snapshot(maps, 0)
+    assert not np.array_equal(changed[0][0], before[0][0][0]) or changed[0][1] != before[0][0][1]
+    # the other direction: a write to sibling 1 (sharing map 0's untouched tiles) leaves map 0 alone
+    maps.insert(1, [-1.0, 1.5, 0.0], SENSOR, *scan_at([-1.0, 1.5, 0.0], n_beams=90, usable_range=2.0), *LOGODDS)
+    assert_same(snapshot(maps, 0), changed)
+    assert_same(snapshot(maps, 2), before[2])
+
+
+def test_live_tiles_after_resample_are_shared():
+    n = 20
+    maps = _maps_with_room(n, [[0.0, 0.0, 0.3], [-1.8, 1.0, 1.2]])
+    one_map = int(np.count_nonzero(maps.tables[0] >= 0))
+    owned = sum(int(np.count_nonzero(maps.tables[k] >= 0)) for k in range(n))
+    assert maps.live_tiles == owned  # before resampling every map owns its tiles
+    maps.resample(np.full(n, 7))
+    assert maps.live_tiles == one_map
+    # every particle takes a short scan of its own: only the tiles it touches are copied
+    pts, hit = scan_at([0.5, 0.5, 0.0], n_beams=90, usable_range=1.0)
+    for k in range(n):
+        maps.insert(k, compose([0.5, 0.5, 0.0], [0.0, 0.002 * k, 0.0]), SENSOR, pts, hit, *LOGODDS)
+    touched = int(np.count_nonzero(maps.tables[0] != maps.tables[1]))
+    assert 0 < touched < one_map / 3
+    assert maps.live_tiles <= one_map + n * touched
+    assert maps.live_tiles < 0.25 * n * one_map, (maps.live_tiles, n, one_map)
+    assert maps.memory_bytes() == maps.live_tiles * maps.tile_bytes + maps.tables.nbytes
+
+
+def test_unreferenced_tiles_are_freed_and_reused():
+    n = 8
+    rng = np.random.default_rng(3)
+    maps = _maps_with_room(n, [[0.0, 0.0, 0.3]])
+    for cycle in range(12):
+        parents = np.sort(rng.integers(0, n, n))
+        old_ids = set(np.unique(maps.tables[maps.tables >= 0]).tolist())
+        kept_ids = set(np.unique(maps.tables[parents][maps.tables[parents] >= 0]).tolist())
+        maps.resample(parents)
+        live = maps.tables[maps.tables >= 0]
+        np.testing.assert_array_equal(maps.refcount, np.bincount(live, minlength=maps.capacity))
+        assert maps.live_tiles == len(kept_ids) == np.unique(live).size
+        free = set(maps.free_ids[: maps.n_free[0]].tolist())
+        assert free == set(range(maps.capacity)) - kept_ids  # every dropped tile is free again
+        assert (old_ids - kept_ids) <= free
+        cap = maps.capacity
+        pose = [rng.uniform(-1, 1), rng.uniform(-1, 0.5), rng.uniform(-np.pi, np.pi)]
+        pts, hit = scan_at(pose, n_beams=90, usable_range=1.5)
+        maps.prepare(np.array([pose]), SENSOR, pts)
+        for k in range(n):
+            maps.insert(k, pose, SENSOR, pts, hit, *LOGODDS)
+        if cycle > 2:  # steady state: freed tiles are reused, the pool stops growing
+            assert maps.capacity == cap
+    assert maps.live_tiles <= n * np.count_nonzero(maps.tables[0] >= 0)
+
+
+def test_growth_to_negative_coordinates_keeps_world_positions():
+    pose = np.array([0.5, 0.3, 0.4])
+    maps = MapSet(2, 0.05, 16, margin_tiles=1)
+    pts, hit = scan_at(pose, n_beams=180, usable_range=3.0)
+    maps.prepare(pose[None, :], SENSOR, pts)
+    for k in range(2):
+        maps.insert(k, pose, SENSOR, pts, hit, *LOGODDS)
+    before = snapshot(maps, 1)
+    geom0 = maps.geom.copy()
+    lo_world = (-14.32, -11.73)
+    far = np.array([lo_world[0] + 1.0, lo_world[1] + 1.0, 0.0])
+    far_pts = np.array([[-1.0, -1.0], [1.0, 0.5]])  # the table must now reach below lo_world
+    maps.prepare(far[None, :], SENSOR, far_pts)
+    assert maps.geom[0] <= lo_world[0] and maps.geom[1] <= lo_world[1]
+    shift = (geom0[:2] - maps.geom[:2]) / (maps.tile_size * maps.resolution)
+    np.testing.assert_allclose(shift, np.round(shift), atol=1e-9)  # moved by whole tiles
+    assert_same(snapshot(maps, 1), before)  # same cells at the same world positions
+    # write far away into map 0: its old region keeps its values at the same world positions
+    maps.insert(0, far, SENSOR, far_pts, np.array([True, False]), *LOGODDS)
+    for ch in range(4):
+        (old, o_old), (new, o_new) = before[ch], maps.dense(0, ch)
+        r0 = round((o_old[1] - o_new[1]) / maps.resolution)
+        c0 = round((o_old[0] - o_new[0]) / maps.resolution)
+        assert r0 > 0 and c0 > 0
+        np.testing.assert_array_equal(new[r0 : r0 + old.shape[0], c0 : c0 + old.shape[1]], old)
+    assert at(maps, 0, *lo_world) == pytest.approx(L_OCC)  # the far hit, at its world position
+    world_hit = compose(pose, [*pts[hit][0], 0.0])[:2]
+    assert at(maps, 0, *world_hit) == at(maps, 1, *world_hit) > 0
