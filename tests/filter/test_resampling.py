@@ -1,0 +1,195 @@
+"""Resampling schemes: sizes, the Neff gate, the classes of classified resampling, determinism, and the
+diversity (distinct ancestors) of classified against systematic resampling on the same weights."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from coopslam.config import ResamplerConfig
+from coopslam.filter.resampling import (
+    ClassifiedResampler,
+    SystematicResampler,
+    make_resampler,
+    neff,
+    systematic_indices,
+)
+
+ALWAYS = ResamplerConfig(kind="classified", neff_gate=False)
+CLASSIFIED = ClassifiedResampler(ALWAYS)
+
+
+def weight_vector(rng: np.random.Generator, family: str, n: int) -> np.ndarray:
+    """Normalized random weights of one family: Dirichlet(alpha), log-normal(sigma), or one peak."""
+    kind, _, p = family.partition(":")
+    if kind == "dirichlet":
+        w = rng.dirichlet(np.full(n, float(p)))
+    elif kind == "lognormal":
+        w = np.exp(float(p) * rng.standard_normal(n))
+    else:  # one particle N/2 times heavier than the others
+        w = np.ones(n)
+        w[rng.integers(n)] = n / 2
+    return w / w.sum()
+
+
+FAMILIES = ["dirichlet:0.1", "dirichlet:0.5", "dirichlet:1", "dirichlet:5", "lognormal:0.5", "lognormal:1",
+            "lognormal:2", "peak"]
+
+
+def test_neff():
+    assert neff(np.full(8, 1 / 8)) == pytest.approx(8.0)
+    assert neff(np.array([1.0, 0.0, 0.0])) == pytest.approx(1.0)
+    assert neff(np.array([0.5, 0.5, 0.0, 0.0])) == pytest.approx(2.0)
+
+
+@pytest.mark.parametrize("kind", ["systematic", "classified"])
+@pytest.mark.parametrize("n", [1, 7, 30, 100])
+def test_keeps_n_particles(kind, n):
+    rng = np.random.default_rng(n)
+    res = make_resampler(ResamplerConfig(kind=kind, neff_threshold=1.0, neff_gate=False))
+    for family in FAMILIES:
+        for _ in range(20):
+            w = weight_vector(rng, family, n)
+            parents = res.resample(w, rng)
+            if parents is None:  # systematic at Neff == N (only uniform weights)
+                assert kind == "systematic" and neff(w) >= n - 1e-9
+                continue
+            assert parents.shape == (n,) and parents.dtype == np.int64
+            assert np.all(np.diff(parents) >= 0) and parents.min() >= 0 and parents.max() < n
+
+
+def test_systematic_gate_and_copies():
+    rng = np.random.default_rng(1)
+    res = SystematicResampler(ResamplerConfig(kind="systematic", neff_threshold=0.5))
+    n = 40
+    for family in FAMILIES:
+        for _ in range(50):
+            w = weight_vector(rng, family, n)
+            parents = res.resample(w, rng)
+            if neff(w) >= 0.5 * n:
+                assert parents is None
+            else:
+                # low variance: every particle gets floor(N w) or ceil(N w) copies
+                cnt = np.bincount(parents, minlength=n)
+                assert np.all(np.abs(cnt - n * w) < 1.0 + 1e-9)
+    assert res.resample(np.full(n, 1 / n), rng) is None
+
+
+def test_systematic_indices_follow_the_weights():
+    w = np.array([0.0, 0.25, 0.0, 0.75])
+    for seed in range(20):
+        np.testing.assert_array_equal(np.bincount(systematic_indices(w, 8, np.random.default_rng(seed)), minlength=4),
+                                      [0, 2, 0, 6])
+
+
+def test_classified_drops_low_and_keeps_high():
+    n = 50
+    rng = np.random.default_rng(2)
+    seen = 0
+    for family in FAMILIES:
+        for _ in range(60):
+            w = weight_vector(rng, family, n)
+            nw = n * w
+            if not (nw >= ALWAYS.high).any():
+                continue  # the fallback case is covered below
+            seen += 1
+            cnt = np.bincount(CLASSIFIED.resample(w, rng), minlength=n)
+            assert cnt[nw < ALWAYS.low].sum() == 0, family
+            high = nw >= ALWAYS.high
+            assert np.all(cnt[high] >= np.floor(nw[high])), family
+    assert seen > 300
+
+
+@pytest.mark.xfail(strict=True, reason="BUG: the refill to N draws among survivors in proportion to their full "
+                                      "weights, so high particles get far more than N*w copies (mean excess 1.5-2.4, "
+                                      "45 for a single peak at N=100)")
+def test_classified_high_particle_copies_are_about_nw():
+    n = 100
+    rng = np.random.default_rng(3)
+    excess = []
+    for family in FAMILIES:
+        for _ in range(50):
+            w = weight_vector(rng, family, n)
+            nw = n * w
+            cnt = np.bincount(CLASSIFIED.resample(w, rng), minlength=n)
+            high = nw >= ALWAYS.high
+            excess.extend(cnt[high] - nw[high])
+    excess = np.array(excess)
+    assert np.all(np.abs(excess) <= 1.0), f"{np.mean(np.abs(excess) > 1):.0%} off by more than 1, max {excess.max():.1f}"
+
+
+@pytest.mark.xfail(strict=True, reason="BUG: when no particle is high and every medium one loses its draw, the "
+                                      "fallback refills from all particles, low ones included (the comment says "
+                                      "this needs low > 1)")
+def test_classified_never_keeps_a_low_particle():
+    w = np.array([0.3, 0.3, 0.3, 0.1])  # N*w = 1.2, 1.2, 1.2 (medium) and 0.4 (low)
+    kept_low = sum(3 in CLASSIFIED.resample(w, np.random.default_rng(seed)) for seed in range(400))
+    assert kept_low == 0, f"the low particle survived in {kept_low} of 400 runs"
+
+
+def test_classified_medium_survival_grows_with_weight():
+    # 10 medium particles with N*w from 0.6 to 1.9 and one heavy particle; 2000 seeded runs
+    n = 20
+    nw = np.concatenate((np.linspace(0.6, 1.9, 10), np.full(9, 0.1)))
+    nw = np.append(nw, n - nw.sum())
+    w = nw / n
+    runs = 2000
+    alive = np.zeros(n)
+    for seed in range(runs):
+        alive += np.bincount(CLASSIFIED.resample(w, np.random.default_rng(seed)), minlength=n) > 0
+    freq = alive[:10] / runs
+    want = (nw[:10] - ALWAYS.low) / (ALWAYS.high - ALWAYS.low)
+    np.testing.assert_allclose(freq, want, atol=4 * np.sqrt(0.25 / runs))
+    assert np.all(np.diff(freq) > -0.02) and freq[-1] - freq[0] > 0.7
+    assert alive[10:19].sum() == 0 and alive[19] == runs
+
+
+def test_classified_neff_gate():
+    n = 30
+    flat = np.full(n, 1 / n)
+    gated = ClassifiedResampler(ResamplerConfig(kind="classified", neff_gate=True, neff_threshold=0.5))
+    assert gated.resample(flat, np.random.default_rng(0)) is None
+    skewed = weight_vector(np.random.default_rng(0), "dirichlet:0.1", n)
+    assert neff(skewed) < 0.5 * n and gated.resample(skewed, np.random.default_rng(0)) is not None
+    for seed in range(20):  # without the gate it always resamples, even at Neff == N
+        assert CLASSIFIED.resample(flat, np.random.default_rng(seed)).shape == (n,)
+
+
+@pytest.mark.parametrize("kind", ["systematic", "classified"])
+def test_deterministic_for_a_seeded_generator(kind):
+    res = make_resampler(ResamplerConfig(kind=kind, neff_threshold=1.0, neff_gate=False))
+    w = weight_vector(np.random.default_rng(9), "lognormal:1", 60)
+    a = [res.resample(w, np.random.default_rng(4)) for _ in range(3)]
+    for b in a[1:]:
+        np.testing.assert_array_equal(a[0], b)
+    others = [res.resample(w, np.random.default_rng(s)) for s in range(5, 15)]
+    assert any(not np.array_equal(a[0], o) for o in others)
+
+
+def test_diversity_classified_against_systematic():
+    """Distinct ancestors on the same weights, 200 vectors per family at N = 30 and N = 100.
+
+    Measured (seeded): classified keeps 40-67 % of systematic's distinct ancestors (e.g. Dirichlet(1),
+    N=100: 31 vs 63; the most skewed Dirichlet(0.1): 65-67 %) and 18-22 % with one peak; it never keeps
+    more in any of the 3,200 vectors. A medium particle (N*w between 0.5 and 2) survives only with
+    probability (N*w - 0.5) / 1.5, e.g. 1/3 at N*w = 1, where systematic resampling keeps every particle
+    with N*w >= 1; the refill then goes to the survivors in proportion to their weights.
+    """
+    lines, ratios, more = [], [], 0
+    for n in (30, 100):
+        rng = np.random.default_rng(n)
+        for family in FAMILIES:
+            cls, sys_ = [], []
+            for _ in range(200):
+                w = weight_vector(rng, family, n)
+                cls.append(np.unique(CLASSIFIED.resample(w, rng)).size)
+                sys_.append(np.unique(systematic_indices(w, n, rng)).size)
+            cls, sys_ = np.array(cls), np.array(sys_)
+            more += int(np.sum(cls > sys_))
+            ratios.append(cls.mean() / sys_.mean())
+            lines.append(f"N={n} {family}: classified {cls.mean():.1f}, systematic {sys_.mean():.1f} "
+                         f"({ratios[-1]:.0%}, more in {int(np.sum(cls > sys_))})")
+    report = "; ".join(lines)
+    print(report)
+    assert more <= 32, report  # in at most 1 % of the vectors has classified more distinct ancestors
+    assert max(ratios) < 0.75 and np.mean(ratios) < 0.55, report
