@@ -91,8 +91,8 @@ class MatcherConfig(_Section):
     epsilon_xy: float = Field(1e-4, gt=0)  # m: converged when a step moves less
     epsilon_theta: float = Field(1e-4, gt=0)  # rad
     min_correspondences: int = Field(20, ge=3)
-    prior_weight_xy: float = Field(1.0, ge=0)  # pull towards the predicted pose (1/m^2 per point scale)
-    prior_weight_theta: float = Field(1.0, ge=0)
+    prior_weight_xy: float = Field(0.0, ge=0)  # pull towards the predicted pose (information, 1/m^2)
+    prior_weight_theta: float = Field(0.0, ge=0)  # (information, 1/rad^2)
 
 
 class ResamplerConfig(_Section):
@@ -116,6 +116,9 @@ class FilterConfig(_Section):
     temporal_update: float = Field(-1.0)  # s; <= 0 disables
     obs_gain: float = Field(3.0, gt=0)  # GMapping ogain: weights = exp((l - lmax) / (obs_gain * N))
     seed: int = 0
+    # poses of the scans between processed ones: "odometry" carries the last processed pose forward by
+    # odometry (GMapping); "matched" also scan-matches each of them against the best particle's map
+    fill: Literal["odometry", "matched"] = "odometry"
 
 
 class InputConfig(_Section):
@@ -160,6 +163,7 @@ PRESETS: dict[str, dict] = {
         "preset": "improved",
         "matcher": {"kind": "plicp"},
         "resampler": {"kind": "classified"},
+        "filter": {"fill": "matched"},
     },
 }
 

@@ -13,6 +13,7 @@ import numpy as np
 
 from ..config import Config
 from ..mapping.grid import MapSet
+from ..se2 import compose, relative
 from ..matching.base import ScanMatcher, make_matcher
 from .motion import OdometryMotionModel
 from .resampling import Resampler, make_resampler, neff
@@ -114,6 +115,16 @@ class RBPF:
             self.maps.insert(k, self.poses[k], sensor, pts, hit, mc.l_occ, mc.l_free, mc.l_min, mc.l_max)
             self.nodes[k] = TrajectoryNode(self.poses[k].copy(), index, self.nodes[k])
         self.stats.updates += 1
+
+    def track(self, odom: np.ndarray, sensor: np.ndarray, pts: np.ndarray) -> tuple[int, np.ndarray]:
+        """Locate a scan that is not processed: predict the best particle's pose by odometry from its
+        last processed scan, scan-match against its map (nothing is inserted). Returns that processed
+        scan's index and the scan's pose relative to the particle's pose there."""
+        b = self.best
+        pred = compose(self.poses[b], relative(self._odom, odom))
+        r = self.matcher.match(self.maps.tables[b], self.maps.data, self.maps.geom, pred, sensor, pts)
+        pose = r.pose if r.used_match else pred
+        return self.nodes[b].index, relative(self.poses[b], pose)
 
     def best_path(self) -> tuple[np.ndarray, np.ndarray]:
         """Processed-scan indices and poses of the best particle, oldest first."""

@@ -112,13 +112,17 @@ def plicp_match(table, data, geom, pose0, pts, prm):
                 for b in range(3):
                     h[a, b] += jac[i, a] * jac[i, b]
         rms = np.sqrt(sse / max(n_used, 1))
-        h[0, 0] += prm[_PXY]
-        h[1, 1] += prm[_PXY]
-        h[2, 2] += prm[_PT]
+        damp = 1e-9 * (h[0, 0] + h[1, 1] + h[2, 2])  # keeps a degenerate (corridor) system solvable
+        h[0, 0] += prm[_PXY] + damp
+        h[1, 1] += prm[_PXY] + damp
+        h[2, 2] += prm[_PT] + damp
         g[0] += prm[_PXY] * (pose[0] - pose0[0])
         g[1] += prm[_PXY] * (pose[1] - pose0[1])
         g[2] += prm[_PT] * _wrap(pose[2] - pose0[2])
         delta = -np.linalg.solve(h, g)
+        if not (np.isfinite(delta[0]) and np.isfinite(delta[1]) and np.isfinite(delta[2])):
+            n_used = 0
+            break
         pose[0] += delta[0]
         pose[1] += delta[1]
         pose[2] = _wrap(pose[2] + delta[2])

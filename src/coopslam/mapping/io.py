@@ -16,7 +16,7 @@ import yaml
 
 from ..errors import InputError, OutputError
 
-__all__ = ["MapImage", "write_map", "read_map", "OCCUPIED", "FREE", "UNKNOWN"]
+__all__ = ["MapImage", "write_map", "read_map", "map_pixels", "OCCUPIED", "FREE", "UNKNOWN"]
 
 OCCUPIED, FREE, UNKNOWN = 0, 254, 205
 OCCUPIED_THRESH = 0.65
@@ -53,19 +53,27 @@ class MapImage:
         return (np.asarray(x) - self.origin[0]) / self.resolution, (np.asarray(y) - self.origin[1]) / self.resolution
 
 
-def _pixels(m: MapImage) -> np.ndarray:
-    t = m.trinary()
+def _pixels(m: MapImage, occupied_thresh: float, free_thresh: float) -> np.ndarray:
+    t = m.trinary(occupied_thresh, free_thresh)
     img = np.full(t.shape, UNKNOWN, dtype=np.uint8)
     img[t == 1] = OCCUPIED
     img[t == 0] = FREE
     return img[::-1]  # top row first
 
 
-def write_map(stem: str | Path, m: MapImage) -> tuple[Path, Path]:
-    """Write ``stem.pgm`` and ``stem.yaml``; returns both paths."""
+def map_pixels(m: MapImage, occupied_thresh: float = OCCUPIED_THRESH, free_thresh: float = FREE_THRESH) -> np.ndarray:
+    """The uint8 (H, W) image written to the PGM, top row first (0 occupied, 254 free, 205 unknown)."""
+    return _pixels(m, occupied_thresh, free_thresh)
+
+
+def write_map(stem: str | Path, m: MapImage, occupied_thresh: float = OCCUPIED_THRESH,
+              free_thresh: float = FREE_THRESH) -> tuple[Path, Path]:
+    """Write ``stem.pgm`` and ``stem.yaml``; returns both paths. Cells with probability above
+    ``occupied_thresh`` are written occupied, below ``free_thresh`` free, the rest unknown; the YAML
+    always carries map_server's standard thresholds, which read those three pixel values back exactly."""
     stem = Path(stem)
     pgm, yml = stem.with_suffix(".pgm"), stem.with_suffix(".yaml")
-    img = _pixels(m)
+    img = _pixels(m, occupied_thresh, free_thresh)
     h, w = img.shape
     meta = {
         "image": pgm.name,

@@ -1,0 +1,165 @@
+"""Plain-NumPy twins of the numba kernels, on dense grids, for parity tests. Slow and simple on purpose.
+
+Dense grids: ``logodds``, ``mean_dx``, ``mean_dy``, ``hits``: float64 (H, W), row = y cell, column = x
+cell; ``origin`` (x, y) is the world position of the lower-left corner of cell (0, 0).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["bresenham", "insert_scan_dense", "score_scan_dense", "correspondences_dense", "plicp_match_dense"]
+
+
+def bresenham(x0: int, y0: int, x1: int, y1: int) -> list[tuple[int, int]]:
+    """Cells from (x0, y0) towards (x1, y1), the end cell excluded (integer Bresenham)."""
+    out = []
+    dx, dy = abs(x1 - x0), -abs(y1 - y0)
+    sx, sy = (1 if x0 < x1 else -1), (1 if y0 < y1 else -1)
+    err = dx + dy
+    x, y = x0, y0
+    while (x, y) != (x1, y1):
+        out.append((x, y))
+        e2 = 2 * err
+        if e2 >= dy:
+            err += dy
+            x += sx
+        if e2 <= dx:
+            err += dx
+            y += sy
+    return out
+
+
+def _world(pose, pts):
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    return np.column_stack((pose[0] + c * pts[:, 0] - s * pts[:, 1], pose[1] + s * pts[:, 0] + c * pts[:, 1]))
+
+
+def insert_scan_dense(grid: dict, origin, res, pose, sensor, pts, hit, l_occ, l_free, l_min, l_max) -> None:
+    """Twin of :func:`coopslam.kernels.grid.insert_scan` on a dict of dense arrays (keys logodds,
+    mean_dx, mean_dy, hits), in place."""
+    lo, mdx, mdy, nh = grid["logodds"], grid["mean_dx"], grid["mean_dy"], grid["hits"]
+    touched = np.zeros(lo.shape, bool)
+    w = _world(pose, pts)
+    s = _world(pose, np.asarray(sensor, float).reshape(1, 2))[0]
+    cells = np.floor((w - origin) / res).astype(int)
+    c0 = np.floor((s - origin) / res).astype(int)
+    for (ix, iy), (wx, wy), h in zip(cells, w, hit):
+        if not h:
+            continue
+        if not touched[iy, ix]:
+            touched[iy, ix] = True
+            lo[iy, ix] = min(l_max, lo[iy, ix] + l_occ)
+        nh[iy, ix] += 1
+        cx = origin[0] + (ix + 0.5) * res
+        cy = origin[1] + (iy + 0.5) * res
+        mdx[iy, ix] += ((wx - cx) - mdx[iy, ix]) / nh[iy, ix]
+        mdy[iy, ix] += ((wy - cy) - mdy[iy, ix]) / nh[iy, ix]
+    for ix, iy in cells:
+        for x, y in bresenham(c0[0], c0[1], ix, iy):
+            if not touched[y, x]:
+                touched[y, x] = True
+                lo[y, x] = max(l_min, lo[y, x] + l_free)
+
+
+def _cell_means(grid, origin, res, ix, iy):
+    h, w = grid["logodds"].shape
+    inside = (ix >= 0) & (iy >= 0) & (ix < w) & (iy < h)
+    jx, jy = np.clip(ix, 0, w - 1), np.clip(iy, 0, h - 1)
+    lo = np.where(inside, grid["logodds"][jy, jx], 0.0)
+    mx = origin[0] + (ix + 0.5) * res + np.where(inside, grid["mean_dx"][jy, jx], 0.0)
+    my = origin[1] + (iy + 0.5) * res + np.where(inside, grid["mean_dy"][jy, jx], 0.0)
+    return lo, mx, my
+
+
+def score_scan_dense(grid, origin, res, pose, sensor, pts, kernel, occ, score_sigma, lik_sigma, null_lik, step):
+    """Twin of :func:`coopslam.kernels.scoring.score_scan`."""
+    pts = pts[::step]
+    w = _world(pose, pts)
+    s = _world(pose, np.asarray(sensor, float).reshape(1, 2))[0]
+    b = w - s
+    bn = np.hypot(b[:, 0], b[:, 1])
+    bn[bn == 0] = np.inf
+    f = np.rint(-1.41421356 * b / bn[:, None]).astype(int)
+    cell = np.floor((w - origin) / res).astype(int)
+    best = np.full(len(w), np.inf)
+    for yy in range(-kernel, kernel + 1):
+        for xx in range(-kernel, kernel + 1):
+            ix, iy = cell[:, 0] + xx, cell[:, 1] + yy
+            lo, mx, my = _cell_means(grid, origin, res, ix, iy)
+            lof, _, _ = _cell_means(grid, origin, res, ix + f[:, 0], iy + f[:, 1])
+            ok = (lo > occ) & ~(lof > occ)
+            d2 = np.where(ok, (mx - w[:, 0]) ** 2 + (my - w[:, 1]) ** 2, np.inf)
+            best = np.minimum(best, d2)
+    found = np.isfinite(best)
+    score = float(np.exp(-best[found] / score_sigma).sum())
+    loglik = float((-best[found] / lik_sigma).sum() + (~found).sum() * null_lik / lik_sigma)
+    return score, loglik, int(found.sum())
+
+
+def correspondences_dense(grid, origin, res, world_pts, radius, occ):
+    """Twin of :func:`coopslam.kernels.correspond.correspondences` (ties broken in the same scan order)."""
+    cell = np.floor((world_pts - origin) / res).astype(int)
+    cand_d2, cand_x, cand_y = [], [], []
+    for yy in range(-radius, radius + 1):
+        for xx in range(-radius, radius + 1):
+            lo, mx, my = _cell_means(grid, origin, res, cell[:, 0] + xx, cell[:, 1] + yy)
+            d2 = (mx - world_pts[:, 0]) ** 2 + (my - world_pts[:, 1]) ** 2
+            cand_d2.append(np.where(lo > occ, d2, np.inf))
+            cand_x.append(mx)
+            cand_y.append(my)
+    d2 = np.stack(cand_d2, axis=1)
+    xs, ys = np.stack(cand_x, axis=1), np.stack(cand_y, axis=1)
+    order = np.argsort(d2, axis=1, kind="stable")[:, :2]
+    rows = np.arange(len(world_pts))[:, None]
+    dd = d2[rows, order]
+    a = np.column_stack((xs[rows[:, 0], order[:, 0]], ys[rows[:, 0], order[:, 0]]))
+    b = np.column_stack((xs[rows[:, 0], order[:, 1]], ys[rows[:, 0], order[:, 1]]))
+    count = np.isfinite(dd).sum(axis=1)
+    a[count < 1] = np.nan
+    b[count < 2] = np.nan
+    return count, a, b
+
+
+def plicp_match_dense(grid, origin, res, pose0, pts, occ, max_iterations, r0, r1, max_distance, trim, eps_xy,
+                      eps_theta, min_corr, prior_xy, prior_theta):
+    """Twin of :func:`coopslam.kernels.icp.plicp_match`: the same algorithm, vectorized over points."""
+    pose = np.array(pose0, dtype=float)
+    radius = r0
+    it, conv, n_used = 0, False, 0
+    for it in range(1, max_iterations + 1):
+        c, s = np.cos(pose[2]), np.sin(pose[2])
+        w = _world(pose, pts)
+        count, a, b = correspondences_dense(grid, origin, res, w, radius, occ)
+        d2a = np.sum((a - w) ** 2, axis=1)
+        u = b - a
+        un = np.hypot(u[:, 0], u[:, 1])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            n = np.column_stack((-u[:, 1], u[:, 0])) / un[:, None]
+            r = np.sum(n * (w - a), axis=1)
+            ok = (count >= 2) & (d2a <= 4 * max_distance**2) & (un >= 0.2 * res) & (np.abs(r) <= max_distance)
+        k = int(ok.sum())
+        if k < min_corr:
+            n_used = k
+            break
+        r, n, p = r[ok], n[ok], pts[ok]
+        if trim > 0:
+            thr = np.sort(np.abs(r))[max(1, int(np.ceil((1 - trim) * k))) - 1]
+            keep = np.abs(r) <= thr
+            r, n, p = r[keep], n[keep], p[keep]
+        n_used = len(r)
+        j = np.column_stack((n[:, 0], n[:, 1], n[:, 0] * (-s * p[:, 0] - c * p[:, 1]) + n[:, 1] * (c * p[:, 0] - s * p[:, 1])))
+        h = j.T @ j
+        h = h + np.diag([prior_xy, prior_xy, prior_theta]) + 1e-9 * np.trace(h) * np.eye(3)
+        dth0 = (pose[2] - pose0[2] + np.pi) % (2 * np.pi) - np.pi
+        g = j.T @ r + np.array([prior_xy, prior_xy, prior_theta]) * np.array([pose[0] - pose0[0], pose[1] - pose0[1], dth0])
+        delta = -np.linalg.solve(h, g)
+        pose = pose + delta
+        pose[2] = (pose[2] + np.pi) % (2 * np.pi) - np.pi
+        step = np.hypot(delta[0], delta[1])
+        if step < eps_xy and abs(delta[2]) < eps_theta and radius == r1:
+            conv = True
+            break
+        if step < 0.5 * res:
+            radius = r1
+    return pose, it, conv, n_used

@@ -1,0 +1,285 @@
+"""The mapping pipeline: read a log, run the filter over it, and produce the map, the trajectory and a
+run report. :func:`build_map` does the work in memory; :func:`run` adds the output folder.
+
+Outputs of :func:`write_outputs`: ``map.pgm`` + ``map.yaml`` (map_server), ``map.png`` (map with the
+trajectory), ``trajectory.tum`` (one pose per input scan), ``config.yaml``, ``report.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import resource
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .config import Config
+from .datasets.base import Dataset, DatasetOptions, open_dataset
+from .errors import InputError, OutputError
+from .evaluation.trajectory import Trajectory, write_tum
+from .filter.rbpf import RBPF
+from .mapping.io import MapImage, map_pixels, write_map
+from .se2 import compose, relative
+from .types import Scan
+
+__all__ = ["MappingResult", "build_map", "run", "write_outputs", "warm_up", "dataset_options", "example_log"]
+
+log = logging.getLogger("coopslam.pipeline")
+
+
+@dataclass
+class MappingResult:
+    map: MapImage
+    trajectory: Trajectory  # one pose per input scan (between processed scans: carried by odometry)
+    processed: Trajectory  # the best particle's poses at the processed scans
+    report: dict
+    config: Config
+
+
+def example_log() -> Path:
+    """The small example log bundled with the package (a simulated hen-house aisle)."""
+    return Path(__file__).parent / "data" / "example.clf.gz"
+
+
+def dataset_options(config: Config, **extra) -> DatasetOptions:
+    return DatasetOptions(flaser_fov_steps=config.input.flaser_fov_steps, max_range=config.input.max_range, **extra)
+
+
+def _peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def warm_up(config: Config) -> float:
+    """Compile (or load from numba's cache) every kernel the run will use; returns the seconds spent."""
+    t0 = time.perf_counter()
+    cfg = config.updated({"filter": {"particles": 2}})
+    f = RBPF(cfg, np.random.default_rng(0))
+    a = np.linspace(-np.pi, np.pi, 32, endpoint=False)
+    pts = np.column_stack((2 * np.cos(a), 2 * np.sin(a)))
+    hit = np.ones(len(pts), bool)
+    for i in range(3):
+        f.process(i, np.array([0.1 * i, 0.0, 0.0]), np.zeros(2), pts, hit)
+    f.maps.dense(0)
+    return time.perf_counter() - t0
+
+
+def _scan_arrays(scan: Scan, usable: float | None) -> tuple[np.ndarray, np.ndarray, int, int]:
+    """Endpoints (base frame) of the usable beams, which are hits, and counts of (invalid, clipped)."""
+    r = scan.ranges
+    with np.errstate(invalid="ignore"):
+        valid = np.isfinite(r) & (r > max(scan.range_min, 0.0)) & (r < scan.range_max)
+    rr = r.copy()
+    hit = valid.copy()
+    n_clip = 0
+    if usable is not None:
+        clip = valid & (r > usable)
+        n_clip = int(clip.sum())
+        rr[clip] = usable
+        hit &= ~clip
+    a = scan.angles()[valid]
+    rr = rr[valid]
+    x, y = rr * np.cos(a), rr * np.sin(a)
+    ox, oy, ot = scan.laser_offset
+    c, s = np.cos(ot), np.sin(ot)
+    pts = np.column_stack((ox + c * x - s * y, oy + s * x + c * y))
+    return np.ascontiguousarray(pts), np.ascontiguousarray(hit[valid]), int((~valid).sum()), n_clip
+
+
+def _progress(enabled: bool):
+    if not enabled:
+        return None
+    try:
+        from tqdm import tqdm
+    except ImportError:  # pragma: no cover - tqdm is a dependency
+        return None
+    return tqdm(unit=" scans", desc="mapping", file=sys.stderr, dynamic_ncols=True, mininterval=0.5)
+
+
+def _to_map_image(f: RBPF) -> MapImage:
+    lo, origin = f.maps.dense(f.best, 0)
+    hits, _ = f.maps.dense(f.best, 3)
+    p = 1.0 - 1.0 / (1.0 + np.exp(lo.astype(np.float64)))
+    unknown = (np.abs(lo) < 1e-6) & (hits == 0)
+    p[unknown] = np.nan
+    return MapImage(occupancy=p, resolution=f.config.map.resolution, origin=(origin[0], origin[1], 0.0))
+
+
+def build_map(dataset: Dataset, config: Config, progress: bool = False) -> MappingResult:
+    """Run the filter over a dataset. Raises InputError for data it cannot use (no scans, no odometry)."""
+    compile_s = warm_up(config)
+    rng = np.random.default_rng(config.filter.seed)
+    f = RBPF(config, rng)
+    fc = config.filter
+    usable = config.input.usable_range
+    stamps: list[float] = []
+    odoms: list[np.ndarray] = []
+    last_processed: list[int] = []  # per input scan: index of the newest processed scan at or before it
+    tracked: dict[int, tuple[int, np.ndarray]] = {}  # fill == "matched": scan -> (processed scan, relative pose)
+    track = fc.fill == "matched"
+    processed_at = -1
+    moved = 0.0
+    turned = 0.0
+    prev_odom: np.ndarray | None = None
+    last_update_stamp = -np.inf
+    invalid_beams = clipped_beams = 0
+    t_proc = 0.0
+    bar = _progress(progress)
+    t_start = time.perf_counter()
+    for i, scan in enumerate(dataset):
+        if scan.odom is None:
+            raise InputError(scan.source or dataset.name, "scan has no odometry (wheel odometry is required here)")
+        odom = np.asarray(scan.odom, dtype=np.float64)
+        if prev_odom is not None:
+            d = relative(prev_odom, odom)
+            moved += float(np.hypot(d[0], d[1]))
+            turned += abs(float(d[2]))
+        prev_odom = odom
+        stamps.append(scan.stamp)
+        odoms.append(odom)
+        due = processed_at < 0 or moved >= fc.linear_update or turned >= fc.angular_update or (
+            fc.temporal_update > 0 and scan.stamp - last_update_stamp >= fc.temporal_update)
+        if due:
+            pts, hit, n_bad, n_clip = _scan_arrays(scan, usable)
+            invalid_beams += n_bad
+            clipped_beams += n_clip
+            if hit.sum() >= 3:
+                t0 = time.perf_counter()
+                f.process(i, odom, np.ascontiguousarray(scan.laser_offset[:2]), pts, hit)
+                t_proc += time.perf_counter() - t0
+                processed_at = i
+                moved = turned = 0.0
+                last_update_stamp = scan.stamp
+        elif track:
+            pts, hit, _, _ = _scan_arrays(scan, usable)
+            if hit.sum() >= 3:
+                t0 = time.perf_counter()
+                tracked[i] = f.track(odom, np.ascontiguousarray(scan.laser_offset[:2]), np.ascontiguousarray(pts[hit]))
+                t_proc += time.perf_counter() - t0
+        last_processed.append(processed_at)
+        if bar is not None:
+            bar.update(1)
+            if f.stats.updates and i % 50 == 0:
+                bar.set_postfix(processed=f.stats.updates, refresh=False)
+    if bar is not None:
+        bar.close()
+    wall = time.perf_counter() - t_start
+    if not stamps:
+        raise InputError(dataset.name, "no laser scans")
+    if f.stats.updates == 0:
+        raise InputError(dataset.name, "no scan had enough valid beams to map")
+
+    # poses of every input scan: the best particle's pose at the processed scan before it, carried forward
+    # by the odometry since then
+    idx, best = f.best_path()
+    pose_of = {int(k): p for k, p in zip(idx, best)}
+    stamps_a = np.asarray(stamps)
+    odom_a = np.asarray(odoms)
+    lp = np.asarray(last_processed)
+    poses = np.empty((len(stamps), 3))
+    ok = lp >= 0
+    base = np.array([pose_of[int(k)] for k in lp[ok]])
+    poses[ok] = compose(base, relative(odom_a[lp[ok]], odom_a[ok]))
+    for i, (k, rel) in tracked.items():
+        if k in pose_of:
+            poses[i] = compose(pose_of[k], rel)
+    if not ok.all():  # scans before the first usable one: carried backwards from it
+        first = int(idx[0])
+        poses[~ok] = compose(pose_of[first], relative(odom_a[first], odom_a[~ok]))
+
+    stats = dataset.stats
+    duration = float(stamps_a[-1] - stamps_a[0]) if len(stamps_a) > 1 else 0.0
+    m = _to_map_image(f)
+    report = {
+        "input": str(dataset.name),
+        "preset": config.preset,
+        "matcher": config.matcher.kind,
+        "resampler": config.resampler.kind,
+        "particles": fc.particles,
+        "seed": fc.seed,
+        "scans_read": len(stamps),
+        "scans_processed": f.stats.updates,
+        "read": stats.as_dict(),
+        "beams_no_hit_at_processed_scans": invalid_beams,
+        "beams_clipped_to_usable_range": clipped_beams,
+        "filter": f.stats.summary(fc.particles),
+        "compile_seconds": compile_s,
+        "wall_seconds": wall,
+        "filter_seconds": t_proc,
+        "ms_per_processed_scan": 1000.0 * t_proc / max(f.stats.updates, 1),
+        "scans_tracked": len(tracked),
+        "data_duration_seconds": duration,
+        "real_time_factor": duration / wall if wall > 0 else None,
+        "peak_rss_mb": _peak_rss_mb(),
+        "map_tiles_peak": f.maps.peak_tiles,
+        "map_tile_bytes": f.maps.tile_bytes,
+        "map_memory_peak_mb": f.maps.peak_tiles * f.maps.tile_bytes / 2**20,
+        "map_size_cells": list(m.shape),
+        "map_area_m2_known": float(np.isfinite(m.occupancy).sum() * config.map.resolution**2),
+    }
+    if stats.skipped_backwards_stamps or stats.skipped_duplicate_stamps:
+        log.warning("%s: skipped %d backwards and %d duplicate stamps", dataset.name,
+                    stats.skipped_backwards_stamps, stats.skipped_duplicate_stamps)
+    return MappingResult(map=m, trajectory=Trajectory(stamps_a, poses), processed=Trajectory(stamps_a[idx], best),
+                         report=report, config=config)
+
+
+def _check_writable(out_dir: Path) -> None:
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        probe = out_dir / ".coopslam-write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as err:
+        raise OutputError(f"{out_dir}: cannot write output folder: {err.strerror or err}") from err
+
+
+def _draw_png(path: Path, result: MappingResult) -> None:
+    from PIL import Image, ImageDraw
+
+    mc = result.config.map
+    img = map_pixels(result.map, mc.export_occupied, mc.export_free)
+    h, w = img.shape
+    scale = max(1, min(4, 2000 // max(h, w, 1)))
+    rgb = Image.fromarray(img).convert("RGB").resize((w * scale, h * scale), Image.NEAREST)
+    ox, oy, _ = result.map.origin
+    res = result.map.resolution
+    xy = result.trajectory.poses[:, :2]
+    px = (xy[:, 0] - ox) / res * scale
+    py = (h - (xy[:, 1] - oy) / res) * scale
+    draw = ImageDraw.Draw(rgb)
+    if len(px) > 1:
+        draw.line(list(zip(px.tolist(), py.tolist())), fill=(220, 30, 30), width=max(1, scale // 2))
+    rgb.save(path)
+
+
+def write_outputs(result: MappingResult, out_dir: str | Path) -> dict[str, Path]:
+    """Write every output file of a finished run into ``out_dir``."""
+    out_dir = Path(out_dir)
+    _check_writable(out_dir)
+    mc = result.config.map
+    try:
+        pgm, yml = write_map(out_dir / "map", result.map, mc.export_occupied, mc.export_free)
+        write_tum(out_dir / "trajectory.tum", result.trajectory)
+        _draw_png(out_dir / "map.png", result)
+        (out_dir / "config.yaml").write_text(result.config.to_yaml())
+        (out_dir / "report.json").write_text(json.dumps(result.report, indent=2) + "\n")
+    except OSError as err:
+        raise OutputError(f"{out_dir}: cannot write outputs: {err.strerror or err}") from err
+    return {"pgm": pgm, "yaml": yml, "trajectory": out_dir / "trajectory.tum", "png": out_dir / "map.png",
+            "config": out_dir / "config.yaml", "report": out_dir / "report.json"}
+
+
+def run(input_path: str | Path, out_dir: str | Path | None, config: Config, progress: bool = False,
+        dataset: Dataset | None = None) -> MappingResult:
+    """Map ``input_path`` with ``config``; write the outputs to ``out_dir`` (if given) only on success."""
+    if out_dir is not None:
+        _check_writable(Path(out_dir))
+    ds = dataset or open_dataset(input_path, dataset_options(config))
+    result = build_map(ds, config, progress=progress)
+    if out_dir is not None:
+        write_outputs(result, out_dir)
+    return result
