@@ -49,7 +49,14 @@ def robot_messages(m: Msgs, *, odom_topic=True, tf_odom=True, static=True, scans
     for k in range(scans):
         t_ns = T0 + 50 * MS + k * 100 * MS
         ranges = [1.0 + k, 2.0, 3.0, 4.0, 5.0 + k]
-        out.append((scan_topic, SCAN, t_ns + MS, m.laserscan(t_ns, "laser", ranges, angle_min=-1.0, angle_increment=0.5, range_max=20.0)))
+        out.append(
+            (
+                scan_topic,
+                SCAN,
+                t_ns + MS,
+                m.laserscan(t_ns, "laser", ranges, angle_min=-1.0, angle_increment=0.5, range_max=20.0),
+            )
+        )
     return sorted(out, key=lambda x: x[2])
 
 
@@ -122,7 +129,10 @@ def test_base_frame_option_moves_odometry_to_that_frame(tmp_path):
         "/tf_static",
         TFM,
         T0,
-        m.tf(m.transform(T0, "base_footprint", "base_link", (0.1, 0, 0.1), (0, 0, 0, 1)), m.transform(T0, "base_link", "laser", *mount)),
+        m.tf(
+            m.transform(T0, "base_footprint", "base_link", (0.1, 0, 0.1), (0, 0, 0, 1)),
+            m.transform(T0, "base_link", "laser", *mount),
+        ),
     )
     bag = write_bag(tmp_path / "robot", "sqlite3", msgs, m)
     s = next(iter(RosbagDataset(bag, DatasetOptions(base_frame="base_link"))))
@@ -159,7 +169,14 @@ def test_upside_down_and_clockwise_lasers_keep_geometry(tmp_path):
         mount_t, mount_q = (0.1, -0.2, 0.3), rpy_quat(roll, 0, 0.4)
         msgs = robot_messages(m, scans=0, mount=(mount_t, mount_q))
         ranges = [1.0, 2.0, 3.0, 4.0]
-        msgs.append(("/scan", SCAN, T0 + 60 * MS, m.laserscan(T0 + 60 * MS, "laser", ranges, angle_min=0.3, angle_increment=inc)))
+        msgs.append(
+            (
+                "/scan",
+                SCAN,
+                T0 + 60 * MS,
+                m.laserscan(T0 + 60 * MS, "laser", ranges, angle_min=0.3, angle_increment=inc),
+            )
+        )
         bag = write_bag(tmp_path / f"flip{roll:.0f}{inc}", "mcap", msgs, m)
         s = next(iter(RosbagDataset(bag)))
         assert s.angle_increment > 0
@@ -175,7 +192,9 @@ def test_scan_topic_choice_errors(tmp_path):
     m = Msgs(False)
     msgs = robot_messages(m) + robot_messages(m, scan_topic="/scan_rear", static=False, odom_topic=False, tf_odom=False)
     bag = write_bag(tmp_path / "two", "mcap", sorted(msgs, key=lambda x: x[2]), m)
-    with pytest.raises(InputError, match=r"several scan topics.*--scan-topic.*/scan \(sensor_msgs/msg/LaserScan, 10 msgs\).*/scan_rear"):
+    with pytest.raises(
+        InputError, match=r"several scan topics.*--scan-topic.*/scan \(sensor_msgs/msg/LaserScan, 10 msgs\).*/scan_rear"
+    ):
         RosbagDataset(bag)
     assert len(list(RosbagDataset(bag, DatasetOptions(scan_topic="scan_rear")))) == 10
     with pytest.raises(InputError, match="scan topic '/lidar' is not in the bag; scan topics: /scan"):
@@ -192,7 +211,9 @@ def test_no_scan_topic_and_ambiguous_odometry(tmp_path):
     bag = write_bag(tmp_path / "noscan", "ros1", only_odom, m)
     with pytest.raises(InputError, match="no LaserScan, PointCloud2 or Livox CustomMsg topic.*topics: /odom"):
         RosbagDataset(bag)
-    msgs = robot_messages(m) + [("/odometry/filtered", ODOM, T0 + i * MS, m.odometry(T0 + i * MS, 0, 0, 0)) for i in range(3)]
+    msgs = robot_messages(m) + [
+        ("/odometry/filtered", ODOM, T0 + i * MS, m.odometry(T0 + i * MS, 0, 0, 0)) for i in range(3)
+    ]
     bag = write_bag(tmp_path / "twoodom", "ros1", sorted(msgs, key=lambda x: x[2]), m)
     with pytest.raises(InputError, match="several odometry topics.*/odom.*/odometry/filtered"):
         RosbagDataset(bag)
@@ -271,3 +292,17 @@ def test_iterating_twice_gives_the_same_scans_and_fresh_stats(tmp_path):
     a, b = list(ds), list(ds)
     assert [s.stamp for s in a] == [s.stamp for s in b]
     assert ds.stats.scans == 10
+
+
+def test_base_frame_fallbacks_without_odometry(tmp_path):
+    m = Msgs(False)
+    scan = ("/scan", SCAN, T0 + 60 * MS, m.laserscan(T0 + 60 * MS, "laser", [1.0, 2.0]))
+    rigid = ("/tf_static", TFM, T0, m.tf(m.transform(T0, "chassis", "laser", (0.3, 0, 0.2), yaw_quat(0.1))))
+    ds = RosbagDataset(write_bag(tmp_path / "rigid", "mcap", [rigid, scan], m))
+    s = next(iter(ds))
+    assert ds.plan().base_frame == "chassis"
+    np.testing.assert_allclose(s.laser_offset, [0.3, 0, 0.1], atol=1e-12)
+    assert any("root of the laser's rigid TF tree" in n for n in ds.stats.notes)
+    moving = ("/tf", TFM, T0, m.tf(m.transform(T0, "world", "laser", (0, 0, 0), (0, 0, 0, 1))))
+    with pytest.raises(InputError, match="choose --base-frame among: laser, world"):
+        list(RosbagDataset(write_bag(tmp_path / "moving", "mcap", [moving, scan], m)))

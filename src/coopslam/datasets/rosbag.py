@@ -22,7 +22,8 @@ follow REP-105 (``map → odom → base_link``/``base_footprint`` ``→`` sensor
   ambiguous or unknown choice raises :class:`~coopslam.errors.InputError` listing the candidates.
   ``odom_topic`` may also be ``"tf"`` (odometry from ``odom → base`` in TF) or ``"none"``.
   The base frame is the odometry's ``child_frame_id``, else the child of ``odom`` in ``/tf``, else
-  ``base_footprint`` or ``base_link``; with no TF at all the scans stay in the laser frame (noted).
+  ``base_footprint`` or ``base_link`` (the one nearer the TF root), else the root of the laser's rigid
+  (all-static) TF tree; with no TF at all the scans stay in the laser frame (noted).
 
 Reading is two passes over the bag: the first reads only TF and odometry (small messages, kept in
 compact arrays), the second streams the scan topic one message at a time, so memory does not grow with
@@ -121,7 +122,7 @@ def _cannot_open(path: Path, err: BaseException) -> InputError:
             "check failed; ROS C Turtle's rosbag, before 1.1.15, wrote index-data records with a wrong size, "
             "which ROS's own rosbag tolerates and rosbags does not). rosbags has no unindexed or reindexing "
             "mode to fall back on. Rewrite the bag with ROS 1's rosbag, which writes fresh index records "
-            "(e.g. `rosbag filter in.bag out.bag \"True\"`), and read the new file.",
+            '(e.g. `rosbag filter in.bag out.bag "True"`), and read the new file.',
         )
     text = " ".join(str(a) for a in err.args) or type(err).__name__
     return InputError(str(path), f"rosbags cannot read this bag: {text}")
@@ -249,7 +250,9 @@ def choose_scan_topic(summary: BagSummary, options: DatasetOptions) -> TopicSumm
         want = options.scan_topic if options.scan_topic.startswith("/") else "/" + options.scan_topic
         t = summary.topic(want) or summary.topic(options.scan_topic)
         if t is None:
-            raise InputError(src, f"scan topic {options.scan_topic!r} is not in the bag; scan topics: {_topic_list(candidates)}")
+            raise InputError(
+                src, f"scan topic {options.scan_topic!r} is not in the bag; scan topics: {_topic_list(candidates)}"
+            )
         if t.msgtype not in SCAN_TYPES:
             raise InputError(
                 src,
@@ -277,9 +280,13 @@ def choose_odometry_topic(summary: BagSummary, options: DatasetOptions) -> str |
             return want.lower()
         t = summary.topic(want if want.startswith("/") else "/" + want) or summary.topic(want)
         if t is None:
-            raise InputError(src, f"odometry topic {want!r} is not in the bag; odometry topics: {_topic_list(candidates)}")
+            raise InputError(
+                src, f"odometry topic {want!r} is not in the bag; odometry topics: {_topic_list(candidates)}"
+            )
         if t.msgtype != ODOMETRY_TYPE:
-            raise InputError(src, f"topic {t.name} is {t.msgtype}, not nav_msgs/Odometry; odometry topics: {_topic_list(candidates)}")
+            raise InputError(
+                src, f"topic {t.name} is {t.msgtype}, not nav_msgs/Odometry; odometry topics: {_topic_list(candidates)}"
+            )
         return t.name
     if len(candidates) > 1:
         raise InputError(
@@ -379,7 +386,8 @@ def _stamp(header, bag_ns: int) -> float:
 
 
 def _yaw_of(q) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    """Heading of a quaternion's x axis (any scale)."""
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), q.w * q.w + q.x * q.x - q.y * q.y - q.z * q.z)
 
 
 def _norm(frame: str) -> str:
@@ -441,7 +449,9 @@ class RosbagDataset:
                         parent, child = ts.header.frame_id, ts.child_frame_id
                         try:
                             if static:
-                                tf.set_static(parent, child, Transform.from_quat((tr.x, tr.y, tr.z), (q.x, q.y, q.z, q.w)))
+                                tf.set_static(
+                                    parent, child, Transform.from_quat((tr.x, tr.y, tr.z), (q.x, q.y, q.z, q.w))
+                                )
                             else:
                                 quat_to_matrix((q.x, q.y, q.z, q.w))  # rejects zero quaternions
                                 tf.add_dynamic(
@@ -465,10 +475,14 @@ class RosbagDataset:
         arr = np.frombuffer(odom, dtype=np.float64).reshape(-1, 4) if odom else np.zeros((0, 4))
         notes = []
         if tf.conflicts:
-            notes.append(f"{tf.conflicts} TF transforms ignored (a second parent for a frame, a loop, or a bad quaternion)")
+            notes.append(
+                f"{tf.conflicts} TF transforms ignored (a second parent for a frame, a loop, or a bad quaternion)"
+            )
         if rejected:
             notes.append(f"{rejected} odometry messages ignored (stamp not after the previous one, or not finite)")
-        return _Motion(tf, arr[:, 0].copy(), arr[:, 1:].copy(), odom_frame, odom_child, n_odom, rejected, _norm(scan_frame), notes)
+        return _Motion(
+            tf, arr[:, 0].copy(), arr[:, 1:].copy(), odom_frame, odom_child, n_odom, rejected, _norm(scan_frame), notes
+        )
 
     def _scan_header(self, reader, conn, raw, bag_ns) -> tuple[float, str]:
         if conn.msgtype in LIVOX_MSGTYPES:
@@ -488,7 +502,9 @@ class RosbagDataset:
             want = _norm(want)
             if want not in frames and want not in (m.odom_child, m.scan_frame):
                 known = sorted(frames | {f for f in (m.odom_child, m.scan_frame) if f})
-                raise InputError(src, f"base frame {want!r} is not in the bag's TF; frames: {', '.join(known) or 'none'}")
+                raise InputError(
+                    src, f"base frame {want!r} is not in the bag's TF; frames: {', '.join(known) or 'none'}"
+                )
             return want, notes
         if self._odom_choice not in ("none", "tf") and m.odom_child:
             return m.odom_child, notes
@@ -498,19 +514,29 @@ class RosbagDataset:
             if len(kids) == 1:
                 return kids[0], notes
             if len(kids) > 1:
-                raise InputError(src, f"frame {of!r} has several children in /tf ({', '.join(kids)}); choose one with --base-frame")
+                raise InputError(
+                    src, f"frame {of!r} has several children in /tf ({', '.join(kids)}); choose one with --base-frame"
+                )
         named = [f for f in BASE_FRAME_NAMES if f in frames]
         if len(named) == 2:
-            # REP-105: base_footprint is base_link's projection on the floor; take the one nearer the root.
-            a, b = named
-            return (a if a in self._ancestors(tf, b) else b if b in self._ancestors(tf, a) else "base_link"), notes
+            # REP-120: base_footprint is base_link's projection on the floor; the one nearer the TF root is
+            # the one odometry moves.
+            fp, bl = named
+            return (fp if fp in self._ancestors(tf, bl) else bl), notes
         if named:
             return named[0], notes
         if m.scan_frame and m.scan_frame in frames:
-            root = self._ancestors(tf, m.scan_frame)[-1]
-            if root != m.scan_frame and len(frames) > 1:
-                candidates = ", ".join(sorted(frames))
-                raise InputError(src, f"no base_link/base_footprint in TF and no odometry; choose --base-frame among: {candidates}")
+            chain = self._ancestors(tf, m.scan_frame)
+            if all(tf.is_static(f) for f in chain[:-1]):
+                notes.append(
+                    f"no base_link/base_footprint in TF: {chain[-1]!r}, "
+                    "the root of the laser's rigid TF tree, is the base"
+                )
+                return chain[-1], notes
+            known = ", ".join(sorted(frames))
+            raise InputError(
+                src, f"no base_link/base_footprint in TF and no odometry; choose --base-frame among: {known}"
+            )
         notes.append("no base frame in TF: scans are taken in the laser frame (laser offset identity)")
         return m.scan_frame or "laser", notes
 
@@ -542,7 +568,9 @@ class RosbagDataset:
                     if tf.can_transform(child, base):
                         offset = tf.lookup(child, base, None).planar()
                     else:
-                        notes.append(f"odometry is of frame {child!r}, not connected to base {base!r} in TF: used as is")
+                        notes.append(
+                            f"odometry is of frame {child!r}, not connected to base {base!r} in TF: used as is"
+                        )
                 track = _OdomTrack(m.odom_stamps, m.odom_poses, offset)
                 odom_desc, odom_frame = f"topic {choice} ({m.odom_frame} -> {child})", m.odom_frame
         elif choice != "none":
@@ -573,7 +601,9 @@ class RosbagDataset:
                 notes.append(f"laser frame {scan_frame!r} not connected to {base!r} in TF: laser at the base origin")
         else:
             if not (scan_frame and tf.can_transform(base, scan_frame)) and scan_frame != base:
-                notes.append(f"cloud frame {scan_frame!r} not connected to {base!r} in TF: lidar taken at the base origin, level")
+                notes.append(
+                    f"cloud frame {scan_frame!r} not connected to {base!r} in TF: lidar taken at the base origin, level"
+                )
             if base != FLOOR_FRAME and tf.can_transform(FLOOR_FRAME, base):
                 floor = FLOOR_FRAME
             elif base != FLOOR_FRAME:
@@ -653,7 +683,10 @@ class RosbagDataset:
         finally:
             self._report(state)
         if stats.scans == 0:
-            raise InputError(str(self.path), f"no usable scans on {self.scan.name}" + (f" ({'; '.join(stats.notes)})" if stats.notes else ""))
+            raise InputError(
+                str(self.path),
+                f"no usable scans on {self.scan.name}" + (f" ({'; '.join(stats.notes)})" if stats.notes else ""),
+            )
 
     def _report(self, state: _IterState) -> None:
         stats = self.stats
@@ -739,7 +772,9 @@ class RosbagDataset:
         if not (math.isfinite(amin) and math.isfinite(inc) and inc != 0.0):
             raise InputError(str(self.path), f"{source}: bad beam angles (angle_min {amin}, increment {inc})")
         rmin = float(msg.range_min) if math.isfinite(msg.range_min) and msg.range_min > 0 else 0.0
-        rmax = float(msg.range_max) if math.isfinite(msg.range_max) and msg.range_max > rmin else DEFAULT_LASER_MAX_RANGE
+        rmax = (
+            float(msg.range_max) if math.isfinite(msg.range_max) and msg.range_max > rmin else DEFAULT_LASER_MAX_RANGE
+        )
         if self.options.max_range is not None:
             rmax = min(rmax, float(self.options.max_range))
         ok, odom = self._odom_at(stamp, state)
