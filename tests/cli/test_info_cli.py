@@ -8,7 +8,9 @@ import pytest
 from coopslam.cli.info import bag_options
 from coopslam.cli.main import build_parser, main
 
-_spec = importlib.util.spec_from_file_location("rosbag_writing", Path(__file__).resolve().parents[1] / "datasets" / "rosbag_writing.py")
+_spec = importlib.util.spec_from_file_location(
+    "rosbag_writing", Path(__file__).resolve().parents[1] / "datasets" / "rosbag_writing.py"
+)
 rw = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(rw)
 
@@ -19,7 +21,14 @@ DEMO = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "rosbag"
 
 def small_bag(tmp_path, storage="mcap", two_scans=False):
     m = rw.Msgs(storage == "ros1")
-    msgs = [("/tf_static", "tf2_msgs/msg/TFMessage", T0, m.tf(m.transform(T0, "base_link", "laser", (0.25, 0, 0.2), rw.yaw_quat(0.0))))]
+    msgs = [
+        (
+            "/tf_static",
+            "tf2_msgs/msg/TFMessage",
+            T0,
+            m.tf(m.transform(T0, "base_link", "laser", (0.25, 0, 0.2), rw.yaw_quat(0.0))),
+        )
+    ]
     for i in range(11):
         t = T0 + i * 100 * MS
         msgs.append(("/odom", "nav_msgs/msg/Odometry", t, m.odometry(t, 0.1 * i, 0, 0)))
@@ -76,12 +85,32 @@ def test_info_on_the_demo_bag_explains_the_index_problem(capsys):
 
 def test_bag_options_from_arguments():
     args = build_parser().parse_args(
-        ["info", "x.bag", "--scan-topic", "/points", "--odom-topic", "tf", "--base-frame", "base_footprint",
-         "--min-height", "0.4", "--max-height", "2", "--cloud-resolution", "0.25", "--deskew"]
+        [
+            "info",
+            "x.bag",
+            "--scan-topic",
+            "/points",
+            "--odom-topic",
+            "tf",
+            "--base-frame",
+            "base_footprint",
+            "--min-height",
+            "0.4",
+            "--max-height",
+            "2",
+            "--cloud-resolution",
+            "0.25",
+            "--deskew",
+        ]
     )
     o = bag_options(args)
     assert (o.scan_topic, o.odom_topic, o.base_frame, o.min_height, o.max_height, o.deskew) == (
-        "/points", "tf", "base_footprint", 0.4, 2.0, True
+        "/points",
+        "tf",
+        "base_footprint",
+        0.4,
+        2.0,
+        True,
     )
     assert o.cloud_angular_resolution == pytest.approx(math.radians(0.25))
     assert bag_options(build_parser().parse_args(["info", "x.bag"])).cloud_angular_resolution is None

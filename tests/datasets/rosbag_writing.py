@@ -26,7 +26,9 @@ class Msgs:
         self.ros1 = ros1
         self.ts = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
         if "tf2_msgs/msg/TFMessage" not in self.ts.fielddefs:
-            self.ts.register(get_types_from_msg("geometry_msgs/TransformStamped[] transforms", "tf2_msgs/msg/TFMessage"))
+            self.ts.register(
+                get_types_from_msg("geometry_msgs/TransformStamped[] transforms", "tf2_msgs/msg/TFMessage")
+            )
         register_livox_types(self.ts)
 
     def T(self, name: str):
@@ -41,7 +43,9 @@ class Msgs:
             return H(seq=seq, stamp=self.time(t_ns), frame_id=frame)
         return H(stamp=self.time(t_ns), frame_id=frame)
 
-    def laserscan(self, t_ns, frame, ranges, angle_min=-math.pi / 2, angle_increment=None, range_min=0.1, range_max=30.0):
+    def laserscan(
+        self, t_ns, frame, ranges, angle_min=-math.pi / 2, angle_increment=None, range_min=0.1, range_max=30.0
+    ):
         ranges = np.asarray(ranges, dtype=np.float32)
         if angle_increment is None:
             angle_increment = math.pi / (len(ranges) - 1)
@@ -66,7 +70,9 @@ class Msgs:
 
     def odometry(self, t_ns, x, y, yaw, frame="odom", child="base_link"):
         P = self.T("geometry_msgs/msg/Point")
-        pose = self.T("geometry_msgs/msg/Pose")(position=P(x=float(x), y=float(y), z=0.0), orientation=self.quat(yaw_quat(yaw)))
+        pose = self.T("geometry_msgs/msg/Pose")(
+            position=P(x=float(x), y=float(y), z=0.0), orientation=self.quat(yaw_quat(yaw))
+        )
         twist = self.T("geometry_msgs/msg/Twist")(linear=self.vec((0, 0, 0)), angular=self.vec((0, 0, 0)))
         return self.T("nav_msgs/msg/Odometry")(
             header=self.header(t_ns, frame),
@@ -77,7 +83,9 @@ class Msgs:
 
     def transform(self, t_ns, parent, child, xyz, quat):
         tr = self.T("geometry_msgs/msg/Transform")(translation=self.vec(xyz), rotation=self.quat(quat))
-        return self.T("geometry_msgs/msg/TransformStamped")(header=self.header(t_ns, parent), child_frame_id=child, transform=tr)
+        return self.T("geometry_msgs/msg/TransformStamped")(
+            header=self.header(t_ns, parent), child_frame_id=child, transform=tr
+        )
 
     def tf(self, *transforms):
         return self.T("tf2_msgs/msg/TFMessage")(transforms=list(transforms))

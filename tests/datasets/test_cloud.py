@@ -29,8 +29,10 @@ def bin_of(proj, bearing):
 def test_tilted_lidar_points_hand_computed():
     # Lidar 1.0 m above the floor, 0.2 m ahead of the base, pitched 30 deg down.
     ext = Transform.from_quat((0.2, 0.0, 1.0), rpy_quat(0, math.radians(30), 0))
-    proj = CloudProjection(min_height=0.3, max_height=1.5, angular_resolution=math.radians(1), range_min=0.1, range_max=20)
-    c, s = math.cos(math.radians(30)), math.sin(math.radians(30))
+    proj = CloudProjection(
+        min_height=0.3, max_height=1.5, angular_resolution=math.radians(1), range_min=0.1, range_max=20
+    )
+    c = math.cos(math.radians(30))
     pts = np.array(
         [
             [1.0, 0.0, 0.0],  # -> (0.2 + c, 0, 0.5): in the band, bearing 0
@@ -110,7 +112,9 @@ def test_projection_options_validated_and_from_dataset_options():
         CloudProjection(angular_resolution=0.0)
     with pytest.raises(ConfigError):
         CloudProjection(range_min=5.0, range_max=4.0)
-    p = CloudProjection.from_options(DatasetOptions(min_height=0.2, max_height=2.5, cloud_angular_resolution=math.radians(0.25), max_range=12.0))
+    p = CloudProjection.from_options(
+        DatasetOptions(min_height=0.2, max_height=2.5, cloud_angular_resolution=math.radians(0.25), max_range=12.0)
+    )
     assert (p.min_height, p.max_height, p.range_max, p.n_bins) == (0.2, 2.5, 12.0, 1440)
     d = CloudProjection.from_options(DatasetOptions())
     assert (d.min_height, d.max_height, d.n_bins) == (0.5, 1.8, 720)
@@ -158,23 +162,86 @@ def test_pointcloud2_layouts(ros1):
     cases = {
         "xyz packed": (fill(layout([("x", "f4", 0), ("y", "f4", 4), ("z", "f4", 8)], 12), XYZ), None),
         "velodyne time f32": (
-            fill(layout([("x", "f4", 0), ("y", "f4", 4), ("z", "f4", 8), ("intensity", "f4", 16), ("ring", "u2", 20), ("time", "f4", 24)], 32), XYZ, time=rel, intensity=9),
+            fill(
+                layout(
+                    [
+                        ("x", "f4", 0),
+                        ("y", "f4", 4),
+                        ("z", "f4", 8),
+                        ("intensity", "f4", 16),
+                        ("ring", "u2", 20),
+                        ("time", "f4", 24),
+                    ],
+                    32,
+                ),
+                XYZ,
+                time=rel,
+                intensity=9,
+            ),
             rel,
         ),
         "ouster t u32 ns": (
-            fill(layout([("x", "f4", 0), ("y", "f4", 4), ("z", "f4", 8), ("intensity", "f4", 16), ("t", "u4", 20), ("reflectivity", "u2", 24), ("ring", "u1", 26)], 48), XYZ, t=(rel * 1e9).round()),
+            fill(
+                layout(
+                    [
+                        ("x", "f4", 0),
+                        ("y", "f4", 4),
+                        ("z", "f4", 8),
+                        ("intensity", "f4", 16),
+                        ("t", "u4", 20),
+                        ("reflectivity", "u2", 24),
+                        ("ring", "u1", 26),
+                    ],
+                    48,
+                ),
+                XYZ,
+                t=(rel * 1e9).round(),
+            ),
             rel,
         ),
         "hesai timestamp f64 abs s": (
-            fill(layout([("x", "f4", 0), ("y", "f4", 4), ("z", "f4", 8), ("intensity", "f4", 12), ("timestamp", "f8", 16), ("ring", "u2", 24)], 32), XYZ, timestamp=stamp + rel),
+            fill(
+                layout(
+                    [
+                        ("x", "f4", 0),
+                        ("y", "f4", 4),
+                        ("z", "f4", 8),
+                        ("intensity", "f4", 12),
+                        ("timestamp", "f8", 16),
+                        ("ring", "u2", 24),
+                    ],
+                    32,
+                ),
+                XYZ,
+                timestamp=stamp + rel,
+            ),
             rel,
         ),
         "livox2 timestamp f64 abs ns": (
-            fill(layout([("x", "f4", 0), ("y", "f4", 4), ("z", "f4", 8), ("intensity", "f4", 12), ("tag", "u1", 16), ("line", "u1", 17), ("timestamp", "f8", 18)], 26), XYZ, timestamp=T0 + rel * 1e9),
+            fill(
+                layout(
+                    [
+                        ("x", "f4", 0),
+                        ("y", "f4", 4),
+                        ("z", "f4", 8),
+                        ("intensity", "f4", 12),
+                        ("tag", "u1", 16),
+                        ("line", "u1", 17),
+                        ("timestamp", "f8", 18),
+                    ],
+                    26,
+                ),
+                XYZ,
+                timestamp=T0 + rel * 1e9,
+            ),
             rel,
         ),
         "livox2 offset_time u32 ns": (
-            fill(layout([("x", "f4", 0), ("y", "f4", 4), ("z", "f4", 8), ("offset_time", "u4", 12)], 16), XYZ, offset_time=(rel * 1e9).round()),
+            fill(
+                layout([("x", "f4", 0), ("y", "f4", 4), ("z", "f4", 8), ("offset_time", "u4", 12)], 16),
+                XYZ,
+                offset_time=(rel * 1e9).round(),
+            ),
             rel,
         ),
         "xyz f64": (fill(layout([("x", "f8", 0), ("y", "f8", 8), ("z", "f8", 16)], 24), XYZ), None),
@@ -182,8 +249,16 @@ def test_pointcloud2_layouts(ros1):
     for name, (arr, want_t) in cases.items():
         for big in (False, True):
             msg = m.pointcloud2(T0, "lidar", arr, big_endian=big)
-            raw = m.ts.serialize_ros1(msg, "sensor_msgs/msg/PointCloud2") if ros1 else m.ts.serialize_cdr(msg, "sensor_msgs/msg/PointCloud2")
-            back = m.ts.deserialize_ros1(raw, "sensor_msgs/msg/PointCloud2") if ros1 else m.ts.deserialize_cdr(raw, "sensor_msgs/msg/PointCloud2")
+            raw = (
+                m.ts.serialize_ros1(msg, "sensor_msgs/msg/PointCloud2")
+                if ros1
+                else m.ts.serialize_cdr(msg, "sensor_msgs/msg/PointCloud2")
+            )
+            back = (
+                m.ts.deserialize_ros1(raw, "sensor_msgs/msg/PointCloud2")
+                if ros1
+                else m.ts.deserialize_cdr(raw, "sensor_msgs/msg/PointCloud2")
+            )
             pts = decode_pointcloud2(back)
             np.testing.assert_allclose(pts.xyz, XYZ, atol=1e-6, err_msg=name)
             if want_t is None:

@@ -43,11 +43,21 @@ def static_tf(m):
 
 
 def odometry(m, speed=0.0):
-    return [("/odom", ODOM, T0 + i * 50 * MS, m.odometry(T0 + i * 50 * MS, speed * i * 0.05, 0, 0, child="base_footprint")) for i in range(21)]
+    return [
+        ("/odom", ODOM, T0 + i * 50 * MS, m.odometry(T0 + i * 50 * MS, speed * i * 0.05, 0, 0, child="base_footprint"))
+        for i in range(21)
+    ]
 
 
 def ouster_dtype():
-    return np.dtype({"names": ["x", "y", "z", "intensity", "t", "ring"], "formats": ["f4", "f4", "f4", "f4", "u4", "u2"], "offsets": [0, 4, 8, 16, 20, 24], "itemsize": 32})
+    return np.dtype(
+        {
+            "names": ["x", "y", "z", "intensity", "t", "ring"],
+            "formats": ["f4", "f4", "f4", "f4", "u4", "u2"],
+            "offsets": [0, 4, 8, 16, 20, 24],
+            "itemsize": 32,
+        }
+    )
 
 
 def cloud(m, kind, t_ns, pts, offsets_ns):
@@ -96,7 +106,11 @@ def test_height_band_and_resolution_options(tmp_path):
     m = Msgs(False)
     msgs = [static_tf(m), *odometry(m), cloud(m, "pc2", T0 + 100 * MS, LIDAR_PTS, np.zeros(len(LIDAR_PTS)))]
     bag = write_bag(tmp_path / "cloud", "mcap", msgs, m)
-    s = next(iter(RosbagDataset(bag, DatasetOptions(min_height=0.2, max_height=2.5, cloud_angular_resolution=math.radians(1)))))
+    s = next(
+        iter(
+            RosbagDataset(bag, DatasetOptions(min_height=0.2, max_height=2.5, cloud_angular_resolution=math.radians(1)))
+        )
+    )
     assert s.n_beams == 360
     # now (2, 0, 0) at 0.366 m and (0, 0, 1) at 1.99 m are kept too; both fall in bin 0, where the
     # upward point, at (0.3 + s, 0, 1.99) in the base, is the nearest
@@ -116,7 +130,9 @@ def test_no_floor_frame_is_noted(tmp_path):
         m.transform(T0, "base_link", "lidar_mount", (0.3, 0, 0.95), (0, 0, 0, 1)),
         m.transform(T0, "lidar_mount", "lidar", (0, 0, 0.1), rpy_quat(0, math.radians(20), 0)),
     )
-    odo = [("/odom", ODOM, T0 + i * 50 * MS, m.odometry(T0 + i * 50 * MS, 0, 0, 0, child="base_link")) for i in range(5)]
+    odo = [
+        ("/odom", ODOM, T0 + i * 50 * MS, m.odometry(T0 + i * 50 * MS, 0, 0, 0, child="base_link")) for i in range(5)
+    ]
     msgs = [("/tf_static", TFM, T0, tfm), *odo, cloud(m, "livox", T0 + 100 * MS, LIDAR_PTS, np.zeros(len(LIDAR_PTS)))]
     ds = RosbagDataset(write_bag(tmp_path / "nofloor", "sqlite3", msgs, m))
     s = next(iter(ds))
@@ -161,6 +177,10 @@ def test_deskew_without_times_or_odometry_is_noted(tmp_path):
 
 def test_only_empty_clouds_is_an_error(tmp_path):
     m = Msgs(False)
-    msgs = [static_tf(m), cloud(m, "pc2", T0 + 100 * MS, np.zeros((0, 3)), []), cloud(m, "pc2", T0 + 200 * MS, np.full((2, 3), np.nan), [0, 0])]
+    msgs = [
+        static_tf(m),
+        cloud(m, "pc2", T0 + 100 * MS, np.zeros((0, 3)), []),
+        cloud(m, "pc2", T0 + 200 * MS, np.full((2, 3), np.nan), [0, 0]),
+    ]
     with pytest.raises(InputError, match="no usable scans on /points.*2 empty scans or clouds skipped"):
         list(RosbagDataset(write_bag(tmp_path / "empty", "mcap", msgs, m)))

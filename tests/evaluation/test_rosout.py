@@ -46,7 +46,7 @@ def test_written_bag_reads_back(tmp_path, name):
     assert sorted(p.name for p in tmp_path.iterdir()) == [name]  # no temporary left behind
     got = read_back(out)
     assert set(got) == {"/map", "/trajectory", "/tf"}
-    (t_map, grid, conn), = got["/map"]
+    ((t_map, grid, conn),) = got["/map"]
     assert t_map == round(T * 1e9)
     assert conn.msgtype == "nav_msgs/msg/OccupancyGrid"
     assert grid.header.frame_id == "map"
@@ -55,7 +55,7 @@ def test_written_bag_reads_back(tmp_path, name):
     assert (grid.info.origin.position.x, grid.info.origin.position.y) == (-1.0, 2.0)
     assert 2 * math.atan2(grid.info.origin.orientation.z, grid.info.origin.orientation.w) == pytest.approx(0.3)
     np.testing.assert_array_equal(grid.data, [0, 20, -1, 100, 50, 100])
-    (_, path, _), = got["/trajectory"]
+    ((_, path, _),) = got["/trajectory"]
     assert len(path.poses) == 5
     for ps, s, p in zip(path.poses, stamps, poses):
         assert ps.header.stamp.sec + 1e-9 * ps.header.stamp.nanosec == pytest.approx(s, abs=1e-6)

@@ -17,10 +17,16 @@ def add_bag_arguments(parser: argparse.ArgumentParser) -> None:
     """The ROS-bag selection and point-cloud projection options (``--scan-topic`` ... ``--deskew``)."""
     g = parser.add_argument_group("ROS bags")
     g.add_argument("--scan-topic", metavar="TOPIC", help="LaserScan, PointCloud2 or Livox CustomMsg topic")
-    g.add_argument("--odom-topic", metavar="TOPIC", help="nav_msgs/Odometry topic, or 'tf' (odom -> base in /tf), or 'none'")
+    g.add_argument(
+        "--odom-topic", metavar="TOPIC", help="nav_msgs/Odometry topic, or 'tf' (odom -> base in /tf), or 'none'"
+    )
     g.add_argument("--base-frame", metavar="FRAME", help="robot base frame (default: the odometry's child frame)")
-    g.add_argument("--min-height", type=float, metavar="M", help="point clouds: lowest kept point above the floor (default 0.5)")
-    g.add_argument("--max-height", type=float, metavar="M", help="point clouds: highest kept point above the floor (default 1.8)")
+    g.add_argument(
+        "--min-height", type=float, metavar="M", help="point clouds: lowest kept point above the floor (default 0.5)"
+    )
+    g.add_argument(
+        "--max-height", type=float, metavar="M", help="point clouds: highest kept point above the floor (default 1.8)"
+    )
     g.add_argument(
         "--cloud-resolution", type=float, metavar="DEG", help="point clouds: bearing bin width, degrees (default 0.5)"
     )
@@ -140,7 +146,11 @@ def _run_log(path, options, as_json: bool) -> int:
         beams.add(scan.n_beams)
     stats = ds.stats.as_dict()
     if as_json:
-        print(json.dumps({"path": str(path), "scans": n, "start": first, "end": last, "beams": sorted(beams), "stats": stats}))
+        print(
+            json.dumps(
+                {"path": str(path), "scans": n, "start": first, "end": last, "beams": sorted(beams), "stats": stats}
+            )
+        )
         return 0
     print(f"log:       {path}")
     if first is not None:

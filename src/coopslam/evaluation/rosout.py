@@ -85,7 +85,9 @@ class _Builder:
             translation=t["geometry_msgs/msg/Vector3"](x=float(x), y=float(y), z=0.0),
             rotation=t["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2)),
         )
-        return t["geometry_msgs/msg/TransformStamped"](header=self.header(ns, parent), child_frame_id=child, transform=tr)
+        return t["geometry_msgs/msg/TransformStamped"](
+            header=self.header(ns, parent), child_frame_id=child, transform=tr
+        )
 
     def grid(self, ns: int, frame: str, m: MapImage):
         h, w = m.shape
@@ -96,7 +98,9 @@ class _Builder:
             height=int(h),
             origin=self.pose(*m.origin),
         )
-        return self.t["nav_msgs/msg/OccupancyGrid"](header=self.header(ns, frame), info=info, data=occupancy_grid_data(m))
+        return self.t["nav_msgs/msg/OccupancyGrid"](
+            header=self.header(ns, frame), info=info, data=occupancy_grid_data(m)
+        )
 
     def path(self, ns: int, frame: str, stamps: np.ndarray, poses: np.ndarray):
         ps = self.t["geometry_msgs/msg/PoseStamped"]
@@ -109,7 +113,17 @@ def _latched():
 
     zero = QosTime(0, 0)
     return [
-        Qos(QosHistory.KEEP_LAST, 1, QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL, zero, zero, QosLiveliness.AUTOMATIC, zero, False)
+        Qos(
+            QosHistory.KEEP_LAST,
+            1,
+            QosReliability.RELIABLE,
+            QosDurability.TRANSIENT_LOCAL,
+            zero,
+            zero,
+            QosLiveliness.AUTOMATIC,
+            zero,
+            False,
+        )
     ]
 
 
@@ -144,7 +158,9 @@ def write_bag_out(
         m2o_s = stamps
         m2o = compose(poses, inverse(odom_poses)) if odom_poses is not None else np.zeros((stamps.size, 3))
     else:
-        m2o_s, m2o = _check_poses("map_to_odom", stamps if map_to_odom_stamps is None else map_to_odom_stamps, map_to_odom)
+        m2o_s, m2o = _check_poses(
+            "map_to_odom", stamps if map_to_odom_stamps is None else map_to_odom_stamps, map_to_odom
+        )
     b = _Builder()
     first = _ns(min(stamps[0], m2o_s[0]) if m2o_s.size else stamps[0])
     last = _ns(stamps[-1])
@@ -182,14 +198,20 @@ def write_bag_out(
     return path
 
 
-def _write(folder: Path, b: _Builder, m: MapImage, stamps, poses, tf_items, first: int, last: int, map_frame: str) -> None:
+def _write(
+    folder: Path, b: _Builder, m: MapImage, stamps, poses, tf_items, first: int, last: int, map_frame: str
+) -> None:
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.rosbag2.errors import WriterError
 
     try:
         with Writer(folder, version=9, storage_plugin=StoragePlugin.MCAP) as w:
-            c_map = w.add_connection("/map", "nav_msgs/msg/OccupancyGrid", typestore=b.ts, offered_qos_profiles=_latched())
-            c_path = w.add_connection("/trajectory", "nav_msgs/msg/Path", typestore=b.ts, offered_qos_profiles=_latched())
+            c_map = w.add_connection(
+                "/map", "nav_msgs/msg/OccupancyGrid", typestore=b.ts, offered_qos_profiles=_latched()
+            )
+            c_path = w.add_connection(
+                "/trajectory", "nav_msgs/msg/Path", typestore=b.ts, offered_qos_profiles=_latched()
+            )
             c_tf = w.add_connection("/tf", "tf2_msgs/msg/TFMessage", typestore=b.ts)
             w.write(c_map, first, b.ts.serialize_cdr(b.grid(last, map_frame, m), "nav_msgs/msg/OccupancyGrid"))
             w.write(c_path, first, b.ts.serialize_cdr(b.path(last, map_frame, stamps, poses), "nav_msgs/msg/Path"))
