@@ -54,8 +54,8 @@ class ClassifiedResampler:
       as probability);
     - medium (low <= N*w < high): kept once with probability (N*w - low) / (high - low), which grows with w;
     - low (N*w < low): dropped.
-    The set is then refilled to N by systematic draws among the survivors in proportion to their weights
-    (or cut to N, keeping the heaviest, if the copies overshoot). With ``neff_gate`` the scheme runs only
+    The set is then refilled to N by systematic draws among the survivors in proportion to how far their
+    copies fall short of N*w (or cut to N, keeping the heaviest, if the copies overshoot). With ``neff_gate`` the scheme runs only
     when Neff < neff_threshold * N, like GMapping's.
     """
 
@@ -78,13 +78,23 @@ class ClassifiedResampler:
             order = np.argsort(-weights[parents], kind="stable")[:n]
             parents = parents[order]
         elif parents.size < n:
-            survivors = np.flatnonzero(copies > 0)
-            if survivors.size == 0:  # every class empty (only possible with low > 1): fall back
-                survivors = np.arange(n)
-            w = weights[survivors] / weights[survivors].sum()
-            extra = survivors[systematic_indices(w, n - parents.size, rng)]
-            parents = np.concatenate((parents, extra))
+            parents = np.concatenate((parents, self._refill(nw, copies, high | medium, n - parents.size, rng)))
         return np.sort(parents)
+
+    @staticmethod
+    def _refill(nw: np.ndarray, copies: np.ndarray, eligible: np.ndarray, k: int, rng: np.random.Generator) -> np.ndarray:
+        """k more particles: drawn among the survivors in proportion to how far their copies fall short
+        of N*w (so a particle ends near N*w copies); if none falls short, in proportion to N*w; never a
+        low-weight particle."""
+        survivors = np.flatnonzero(copies > 0)
+        if survivors.size == 0:  # every medium particle lost its draw: draw among the eligible ones
+            survivors = np.flatnonzero(eligible)
+        if survivors.size == 0:  # no particle reaches `low` (only possible with low > 1): the heaviest
+            survivors = np.array([int(np.argmax(nw))])
+        need = np.maximum(nw[survivors] - copies[survivors], 0.0)
+        if need.sum() <= 0.0:
+            need = nw[survivors]
+        return survivors[systematic_indices(need / need.sum(), k, rng)]
 
 
 def make_resampler(config: ResamplerConfig) -> Resampler:
