@@ -1,0 +1,120 @@
+"""Configuration: unknown keys rejected, the two presets, YAML round trip, invalid values as ConfigError."""
+
+from __future__ import annotations
+
+import pydantic
+import pytest
+import yaml
+
+from coopslam.config import PRESETS, Config, MapConfig, MatcherConfig, ResamplerConfig, load_config, preset
+from coopslam.errors import ConfigError
+
+
+def test_presets():
+    g = preset("gmapping")
+    assert (g.preset, g.matcher.kind, g.resampler.kind) == ("gmapping", "hillclimb", "systematic")
+    i = preset("improved")
+    assert (i.preset, i.matcher.kind, i.resampler.kind) == ("improved", "plicp", "classified")
+    assert set(PRESETS) == {"gmapping", "improved"}
+    assert g.motion == i.motion and g.map == i.map and g.filter.particles == i.filter.particles
+    with pytest.raises(ConfigError, match="unknown preset"):
+        preset("cartographer")
+
+
+@pytest.mark.parametrize("changes,where", [
+    ({"matcher": {"kernal_size": 2}}, "matcher.kernal_size"),
+    ({"filters": {"particles": 2}}, "filters"),
+    ({"map": {"resolution": 0.05, "origin": [0, 0]}}, "map.origin"),
+])
+def test_unknown_keys_rejected(changes, where):
+    with pytest.raises(ConfigError, match=where.replace(".", r"\.")):
+        Config().updated(changes)
+    with pytest.raises(pydantic.ValidationError):
+        MatcherConfig(kernal_size=2)
+
+
+@pytest.mark.parametrize("changes", [
+    {"map": {"resolution": -0.05}},
+    {"map": {"resolution": 0.0}},
+    {"map": {"tile_size": 12}},
+    {"map": {"l_free": 0.4}},
+    {"map": {"occupied_logodds": 5.0}},
+    {"matcher": {"kind": "ndt"}},
+    {"matcher": {"trim_fraction": 0.95}},
+    {"matcher": {"min_correspondences": 2}},
+    {"resampler": {"low": 2.0, "high": 1.5}},
+    {"resampler": {"neff_threshold": 0.0}},
+    {"filter": {"particles": 0}},
+    {"filter": {"particles": "many"}},
+    {"motion": {"trans_from_trans": -0.1}},
+    {"input": {"odometry": "gps"}},
+])
+def test_invalid_values_give_config_error(changes):
+    with pytest.raises(ConfigError):
+        Config().updated(changes)
+
+
+def test_sections_are_frozen_and_updated_copies():
+    cfg = preset("improved")
+    with pytest.raises(pydantic.ValidationError):
+        cfg.filter.particles = 3  # type: ignore[misc]
+    new = cfg.updated({"filter": {"particles": 5}, "matcher": {"max_iterations": 7}})
+    assert (new.filter.particles, new.matcher.max_iterations) == (5, 7)
+    assert new.filter.obs_gain == cfg.filter.obs_gain and new.matcher.kind == "plicp"  # the rest kept
+    assert cfg.filter.particles == 30  # the original is unchanged
+
+
+def test_load_config_round_trip(tmp_path):
+    cfg = preset("gmapping").updated({
+        "filter": {"particles": 7, "seed": 42},
+        "map": {"resolution": 0.025, "tile_size": 32},
+        "matcher": {"score_sigma": 0.07},
+        "resampler": {"neff_threshold": 0.4},
+        "input": {"usable_range": 12.5},
+    })
+    path = tmp_path / "config.yaml"
+    path.write_text(cfg.to_yaml())
+    back = load_config(path)
+    assert back == cfg
+    assert back.to_yaml() == cfg.to_yaml()
+    assert list(yaml.safe_load(cfg.to_yaml())) == ["preset", "input", "filter", "motion", "map", "matcher", "resampler"]
+
+
+def test_load_config_subset_on_its_preset(tmp_path):
+    path = tmp_path / "c.yaml"
+    path.write_text("preset: gmapping\nfilter:\n  particles: 5\n")
+    cfg = load_config(path)
+    assert cfg.matcher.kind == "hillclimb" and cfg.resampler.kind == "systematic" and cfg.filter.particles == 5
+    path.write_text("matcher:\n  kind: icp\n")  # no preset: the improved one
+    cfg = load_config(path)
+    assert cfg.preset == "improved" and cfg.matcher.kind == "icp" and cfg.resampler.kind == "classified"
+    path.write_text("")
+    assert load_config(path) == preset("improved")
+
+
+@pytest.mark.parametrize("text,match", [
+    ("map:\n  resolution: -1\n", r"map\.resolution"),
+    ("matcher:\n  bogus: 1\n", r"matcher\.bogus"),
+    ("- a\n- b\n", "mapping"),
+    ("map: [unclosed\n", "not a YAML file"),
+    ("preset: nonesuch\n", "unknown preset"),
+])
+def test_load_config_errors_name_the_file(tmp_path, text, match):
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=match) as err:
+        load_config(path)
+    assert "bad.yaml" in str(err.value) or "unknown preset" in str(err.value)
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(ConfigError, match="no such file"):
+        load_config(tmp_path / "nope.yaml")
+
+
+def test_section_validators_directly():
+    with pytest.raises(pydantic.ValidationError, match="power of two"):
+        MapConfig(tile_size=24)
+    with pytest.raises(pydantic.ValidationError, match="low < high"):
+        ResamplerConfig(low=1.0, high=1.0)
+    assert MapConfig(tile_size=64).tile_size == 64
