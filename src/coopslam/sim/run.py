@@ -1,0 +1,178 @@
+"""Simulate a hen house run: the log a robot would record, its true trajectory, and the truth file.
+
+Outputs in ``out_dir``: ``henhouse.clf`` (CARMEN: ``ODOM`` + ``ROBOTLASER1`` per scan, stamps
+``start_stamp + k / rate``), ``groundtruth.tum`` (the robot's true poses at the scan stamps, in the
+ground-truth frame where the first pose is (0, 0, 0)), ``truth.yaml`` (:mod:`coopslam.sim.truth`).
+Odometry starts at (0, 0, 0) too. Same parameters and seed → byte-identical files (a plain log;
+gzip headers carry the time of writing).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ConfigError, OutputError
+from ..se2 import compose, relative, transform_points, inverse, wrap_angle
+from .henhouse import OUTLINE_KINDS, Henhouse
+from .odometry import simulate_odometry
+from .params import SimulationParams
+from .path import Route, route_clearance, smooth_route
+from .sensor import ANGLE_MIN, scan_ranges
+from .truth import HenhouseTruth, TruthLine, TruthQuantity, write_truth
+
+__all__ = ["SimulationResult", "simulate_henhouse", "plan_route", "henhouse_truth"]
+
+CLEARANCE_STEP = 0.25  # metres of route between clearance checks
+
+Progress = Callable[[int, int], None]
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    log: Path
+    groundtruth: Path
+    truth: Path
+    n_scans: int
+    distance: float  # metres driven
+    duration: float  # seconds
+    min_clearance: float  # metres between the robot's outline and the nearest obstacle
+
+
+def plan_route(house: Henhouse, params: SimulationParams) -> tuple[Route, float]:
+    """The smoothed route in the house frame and its smallest clearance; ConfigError when the robot
+    does not fit."""
+    try:
+        route = smooth_route(house.route(params.path), params.path.turn_radius)
+    except ValueError as err:
+        raise ConfigError(str(err)) from err
+    n = int(np.ceil(route.length / CLEARANCE_STEP)) + 1
+    check = route.poses(np.linspace(0.0, route.length, n))
+    p = params.path
+    gap, at = route_clearance(house.static_world(), check, p.robot_length, p.robot_width)
+    if gap < p.min_clearance:
+        x, y, _ = check[at]
+        raise ConfigError(
+            f"the robot ({p.robot_length} x {p.robot_width} m) comes within {gap:.3f} m of an obstacle at "
+            f"({x:.2f}, {y:.2f}) in the house frame (min_clearance {p.min_clearance} m)"
+        )
+    return route, gap
+
+
+def henhouse_truth(
+    house: Henhouse, start: np.ndarray, params: SimulationParams, seed: int | None, files: dict
+) -> HenhouseTruth:
+    """The truth of ``house`` in the frame of the robot's start pose ``start`` (house frame)."""
+    to_gt = inverse(start)
+
+    def gt(p) -> tuple[float, float]:
+        x, y = transform_points(to_gt, np.array([p], dtype=np.float64))[0]
+        return float(x), float(y)
+
+    lines = house.checked_truth_lines()
+    quantities = []
+    for name in ("house_length", "aisle_width", "row_length"):
+        sel = tuple(TruthLine(ln.label, gt(ln.p_from), gt(ln.p_to)) for ln in lines if ln.quantity == name)
+        if sel:
+            quantities.append(TruthQuantity(name, house.true_length(name), sel))
+    world = house.static_world()
+    keep = np.isin(world.segment_kind, [world.kinds.index(k) for k in OUTLINE_KINDS if k in world.kinds])
+    seg = world.segments[keep]
+    seg_gt = np.hstack((transform_points(to_gt, seg[:, :2]), transform_points(to_gt, seg[:, 2:])))
+    ckeep = np.isin(world.circle_kind, [world.kinds.index(k) for k in OUTLINE_KINDS if k in world.kinds])
+    circ = world.circles[ckeep]
+    circ_gt = np.column_stack((transform_points(to_gt, circ[:, :2]), circ[:, 2])) if circ.size else circ
+    return HenhouseTruth(
+        quantities=tuple(quantities),
+        lengths=house.lengths(),
+        start_in_house=(float(start[0]), float(start[1]), float(start[2])),
+        outline_segments=seg_gt,
+        outline_segment_kinds=tuple(world.kinds[k] for k in world.segment_kind[keep]),
+        outline_circles=circ_gt.reshape(-1, 3),
+        outline_circle_kinds=tuple(world.kinds[k] for k in world.circle_kind[ckeep]),
+        files=files,
+        seed=seed,
+        params=params.model_dump(mode="json"),
+    )
+
+
+def simulate_henhouse(
+    params: SimulationParams,
+    out_dir: str | Path,
+    rng: np.random.Generator | int = 0,
+    *,
+    log_name: str = "henhouse.clf",
+    progress: Progress | None = None,
+) -> SimulationResult:
+    """Simulate the run and write the log, ground truth and truth file into ``out_dir``.
+
+    rng: a generator, or an int seed (recorded in the truth file). Three independent streams are
+    spawned from it: movers, sensor, odometry. log_name: ending in ``.gz`` writes a gzipped log.
+    progress: called as ``progress(scans_done, scans_total)`` while the log is written."""
+    from ..datasets.carmen_writer import CarmenWriter, format_robotlaser1
+    from ..evaluation.trajectory import Trajectory, write_tum
+
+    seed = rng if isinstance(rng, (int, np.integer)) else None
+    gen = np.random.default_rng(rng) if seed is not None else rng
+    rng_world, rng_sensor, rng_odom = gen.spawn(3)
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise OutputError(f"{out}: cannot create: {err.strerror or err}") from err
+
+    house = Henhouse(params.layout)
+    route, gap = plan_route(house, params)
+    sensor = params.sensor
+    true_house = route.sample(params.path.speed, sensor.rate_hz)
+    world = house.world(rng_world)
+    start = true_house[0]
+    truth_poses = relative(start, true_house)
+    odom = simulate_odometry(truth_poses, params.odometry, rng_odom)
+    n = true_house.shape[0]
+    stamps = params.start_stamp + np.arange(n) / sensor.rate_hz
+    dt = 1.0 / sensor.rate_hz
+    steps = relative(odom[:-1], odom[1:])
+    tv = np.concatenate(([0.0], np.hypot(steps[:, 0], steps[:, 1]) / dt))
+    rv = np.concatenate(([0.0], steps[:, 2] / dt))
+    offset = np.asarray(sensor.offset, dtype=np.float64)
+    inc = np.deg2rad(sensor.angular_resolution_deg)
+
+    log_path = out / log_name
+    with CarmenWriter(log_path) as w:
+        w.comment(
+            "coopslam simulated hen house: Livox Mid-360 as a 2D scan, wheel odometry\n"
+            f"seed {seed if seed is not None else 'from a generator'}; truth in truth.yaml, poses in groundtruth.tum"
+        )
+        w.param("robot_front_laser_max", float(sensor.range_max))
+        every = max(n // 100, 1)
+        for k in range(n):
+            ranges = scan_ranges(world, true_house[k], sensor, float(stamps[k] - params.start_stamp), rng_sensor)
+            w.odom(odom[k], float(stamps[k]), tv=float(tv[k]), rv=float(rv[k]))
+            w.write(
+                format_robotlaser1(
+                    ranges,
+                    compose(odom[k], offset),
+                    odom[k],
+                    float(stamps[k]),
+                    start_angle=ANGLE_MIN,
+                    angular_resolution=inc,
+                    maximum_range=sensor.range_max,
+                    accuracy=sensor.range_noise,
+                    tv=float(tv[k]),
+                    rv=float(rv[k]),
+                    hostname=w.hostname,
+                )
+            )
+            if progress is not None and (k % every == 0 or k == n - 1):
+                progress(k + 1, n)
+
+    gt_path = out / "groundtruth.tum"
+    write_tum(gt_path, Trajectory(stamps, np.column_stack((truth_poses[:, :2], wrap_angle(truth_poses[:, 2])))))
+    files = {"log": log_path.name, "groundtruth": gt_path.name}
+    truth = henhouse_truth(house, start, params, None if seed is None else int(seed), files)
+    truth_path = write_truth(out / "truth.yaml", truth)
+    return SimulationResult(log_path, gt_path, truth_path, n, route.distance, float(stamps[-1] - stamps[0]), gap)

@@ -1,0 +1,87 @@
+import numpy as np
+import pytest
+
+from coopslam.datasets.carmen import CarmenLog
+from coopslam.evaluation.trajectory import read_tum
+from coopslam.sim.params import SimulationParams
+from coopslam.sim.run import simulate_henhouse
+from coopslam.sim.truth import read_truth, write_truth
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    out = tmp_path_factory.mktemp("tiny")
+    calls = []
+    res = simulate_henhouse(SimulationParams.preset("tiny"), out, 0, progress=lambda k, n: calls.append((k, n)))
+    return out, res, calls
+
+
+def test_writes_log_groundtruth_and_truth(tiny):
+    out, res, calls = tiny
+    assert {p.name for p in out.iterdir()} == {"henhouse.clf", "groundtruth.tum", "truth.yaml"}
+    scans = list(CarmenLog(res.log))
+    gt = read_tum(res.groundtruth)
+    assert len(scans) == len(gt) == res.n_scans
+    np.testing.assert_allclose([s.stamp for s in scans], gt.stamps)
+    np.testing.assert_allclose(gt.poses[0], 0.0, atol=1e-12)
+    np.testing.assert_allclose(scans[0].odom, 0.0, atol=1e-12)
+    np.testing.assert_allclose(scans[0].laser_offset, [0.15, 0.0, 0.0], atol=1e-5)
+    assert scans[0].n_beams == 360 and scans[0].range_max == 40.0
+    assert calls[-1] == (res.n_scans, res.n_scans)
+
+
+def test_scans_see_the_house_from_the_true_poses(tiny):
+    _, res, _ = tiny
+    truth = read_truth(res.truth)
+    gt = read_tum(res.groundtruth)
+    scans = list(CarmenLog(res.log))
+    # At the start the robot faces along the first aisle: the end wall behind it is at x = -near/2.
+    s = scans[0]
+    back = s.ranges[0]  # beam 0 points backwards
+    assert back - s.laser_offset[0] == pytest.approx(truth.lengths["near_cross_aisle"] / 2, abs=0.08)
+    # Most beams return; about 1% drop out (range 0).
+    r = np.concatenate([sc.ranges for sc in scans])
+    assert 0.003 < np.mean(r == 0.0) < 0.03
+
+
+def test_odometry_drifts_from_the_truth(tiny):
+    _, res, _ = tiny
+    gt = read_tum(res.groundtruth)
+    odom = np.array([s.odom for s in CarmenLog(res.log)])
+    err = np.hypot(*(odom[:, :2] - gt.poses[:, :2]).T)
+    assert err[0] == 0.0 and 0.01 < err[-1] < 2.0
+
+
+def test_same_seed_same_bytes_other_seed_other_log(tmp_path, tiny):
+    out, _, _ = tiny
+    simulate_henhouse(SimulationParams.preset("tiny"), tmp_path / "a", 0)
+    simulate_henhouse(SimulationParams.preset("tiny"), tmp_path / "b", 1)
+    for name in ("henhouse.clf", "groundtruth.tum", "truth.yaml"):
+        assert (tmp_path / "a" / name).read_bytes() == (out / name).read_bytes()
+    assert (tmp_path / "b" / "henhouse.clf").read_bytes() != (out / "henhouse.clf").read_bytes()
+    assert (tmp_path / "b" / "groundtruth.tum").read_bytes() == (out / "groundtruth.tum").read_bytes()
+
+
+def test_truth_file_round_trip(tmp_path, tiny):
+    _, res, _ = tiny
+    truth = read_truth(res.truth)
+    assert [q.name for q in truth.quantities] == ["house_length", "aisle_width", "row_length"]
+    assert truth.quantity("house_length").true_length == 10.0
+    assert all(len(q.lines) >= 4 for q in truth.quantities)
+    assert truth.seed == 0 and truth.files == {"log": "henhouse.clf", "groundtruth": "groundtruth.tum"}
+    assert SimulationParams.model_validate(truth.params) == SimulationParams.preset("tiny")
+    write_truth(tmp_path / "t.yaml", truth)
+    assert (tmp_path / "t.yaml").read_bytes() == res.truth.read_bytes()
+
+
+def test_truth_lines_are_in_the_ground_truth_frame(tiny):
+    _, res, _ = tiny
+    truth = read_truth(res.truth)
+    near = truth.lengths["near_cross_aisle"]
+    start_x = truth.start_in_house[0]
+    assert start_x == pytest.approx(near / 2)
+    # The end walls in the outline sit at x = -start_x and x = house_length - start_x.
+    walls = truth.outline_segments[[k == "end_wall" for k in truth.outline_segment_kinds]]
+    np.testing.assert_allclose(sorted(walls[:, 0]), [-start_x, 10.0 - start_x], atol=1e-6)
+    first = truth.quantity("house_length").lines[0]
+    assert -start_x < first.p_from[0] < first.p_to[0] < 10.0 - start_x
