@@ -1,0 +1,56 @@
+"""``coopslam measure MAP.yaml --from X1,Y1 --to X2,Y2``: the distance between two edges of a map."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+__all__ = ["register", "run"]
+
+
+def _point(text: str) -> tuple[float, float]:
+    try:
+        x, y = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected X,Y in metres, got {text!r}") from None
+    return x, y
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "measure",
+        help="measure the distance between two edges of a map",
+        description=(
+            "The distance between the first obstacle face met from FROM looking towards TO and the first met "
+            "from TO looking back, located below cell size from the occupancy profile. Both points in the free "
+            "space between two walls: the inner width. Points either side of an object: its length. "
+            "Negative coordinates: write --from=-1.5,2."
+        ),
+    )
+    p.add_argument("map", metavar="MAP.yaml", help="map_server map")
+    p.add_argument("--from", dest="p_from", type=_point, required=True, metavar="X1,Y1", help="first point, m")
+    p.add_argument("--to", dest="p_to", type=_point, required=True, metavar="X2,Y2", help="second point, m")
+    p.add_argument(
+        "--band", type=float, default=3.0, metavar="CELLS", help="width of the band of parallel lines (default 3)"
+    )
+    p.add_argument("--threshold", type=float, default=0.5, help="occupancy of a face (default 0.5)")
+    p.add_argument(
+        "--face", choices=["centre", "boundary"], default="centre",
+        help="a face is the centre of the first occupied cell (default) or its boundary",
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..evaluation.measure import measure_line
+    from ..mapping.io import read_map
+
+    m = read_map(args.map)
+    r = measure_line(m, args.p_from, args.p_to, threshold=args.threshold, band=args.band, face=args.face)
+    if args.json:
+        print(json.dumps({"map": str(args.map), **r.as_dict()}))
+    else:
+        print(f"length: {r.length:.4f} m")
+        print(f"edges:  ({r.edge_from[0]:.4f}, {r.edge_from[1]:.4f}) and ({r.edge_to[0]:.4f}, {r.edge_to[1]:.4f})")
+    return 0
