@@ -100,9 +100,10 @@ def test_classified_drops_low_and_keeps_high():
     assert seen > 300
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: the refill to N draws among survivors in proportion to their full "
-                                      "weights, so high particles get far more than N*w copies (mean excess 1.5-2.4, "
-                                      "45 for a single peak at N=100)")
+@pytest.mark.xfail(strict=True, reason="BUG: the refill to N goes to the survivors only; the N*w of the medium "
+                                      "particles that lost their draw has nowhere else to go, so high particles get "
+                                      "more than N*w + 1 copies (10-30 % of them on random weights; a single peak "
+                                      "at N=100 gets ~84 copies for N*w = 33.6)")
 def test_classified_high_particle_copies_are_about_nw():
     n = 100
     rng = np.random.default_rng(3)
@@ -118,11 +119,10 @@ def test_classified_high_particle_copies_are_about_nw():
     assert np.all(np.abs(excess) <= 1.0), f"{np.mean(np.abs(excess) > 1):.0%} off by more than 1, max {excess.max():.1f}"
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: when no particle is high and every medium one loses its draw, the "
-                                      "fallback refills from all particles, low ones included (the comment says "
-                                      "this needs low > 1)")
 def test_classified_never_keeps_a_low_particle():
-    w = np.array([0.3, 0.3, 0.3, 0.1])  # N*w = 1.2, 1.2, 1.2 (medium) and 0.4 (low)
+    # N*w = 1.2, 1.2, 1.2 (medium) and 0.4 (low): in ~15 % of runs every medium particle loses its draw and
+    # the refill must still not fall back to the low one (it did before 7eaa59c: 32 of 400 runs)
+    w = np.array([0.3, 0.3, 0.3, 0.1])
     kept_low = sum(3 in CLASSIFIED.resample(w, np.random.default_rng(seed)) for seed in range(400))
     assert kept_low == 0, f"the low particle survived in {kept_low} of 400 runs"
 
@@ -173,7 +173,7 @@ def test_diversity_classified_against_systematic():
     N=100: 31 vs 63; the most skewed Dirichlet(0.1): 65-67 %) and 18-22 % with one peak; it never keeps
     more in any of the 3,200 vectors. A medium particle (N*w between 0.5 and 2) survives only with
     probability (N*w - 0.5) / 1.5, e.g. 1/3 at N*w = 1, where systematic resampling keeps every particle
-    with N*w >= 1; the refill then goes to the survivors in proportion to their weights.
+    with N*w >= 1; the refill then goes to the survivors only.
     """
     lines, ratios, more = [], [], 0
     for n in (30, 100):
