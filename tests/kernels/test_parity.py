@@ -126,6 +126,15 @@ def test_correspondences_match_dense_twin(random_map, radius):
     assert (count == 2).sum() > 50 and (count == 0).sum() > 50
 
 
+def _plicp_twin(maps, grid, pose0, pts, prm):
+    """plicp_match_dense with the kernel's parameter vector unpacked."""
+    return plicp_match_dense(
+        grid, maps.geom[:2], maps.resolution, pose0, pts, prm[P["occ"]], int(prm[P["max_iterations"]]),
+        int(prm[P["search_radius_cells"]]), int(prm[P["final_radius_cells"]]), prm[P["max_distance"]],
+        prm[P["trim_fraction"]], prm[P["epsilon_xy"]], prm[P["epsilon_theta"]], prm[P["min_correspondences"]],
+        prm[P["prior_xy"]], prm[P["prior_theta"]])
+
+
 @pytest.mark.parametrize("trim,prior", [(0.1, 1.0), (0.0, 0.0), (0.3, 50.0)])
 def test_plicp_match_matches_dense_twin(random_map, trim, prior):
     maps = random_map
@@ -139,12 +148,33 @@ def test_plicp_match_matches_dense_twin(random_map, trim, prior):
         for dp in ([0.1, -0.05, 0.03], [-0.12, 0.08, -0.05], [0.0, 0.15, 0.0]):
             pose0 = compose(pose, dp)
             got, it, conv, n_used, _ = plicp_match(maps.tables[0], maps.data, maps.geom, pose0, pts, prm)
-            want, it_t, conv_t, n_t = plicp_match_dense(
-                grid, maps.geom[:2], maps.resolution, pose0, pts, prm[P["occ"]], int(prm[P["max_iterations"]]),
-                int(prm[P["search_radius_cells"]]), int(prm[P["final_radius_cells"]]), prm[P["max_distance"]],
-                prm[P["trim_fraction"]], prm[P["epsilon_xy"]], prm[P["epsilon_theta"]],
-                prm[P["min_correspondences"]], prm[P["prior_xy"]], prm[P["prior_theta"]])
+            want, it_t, conv_t, n_t = _plicp_twin(maps, grid, pose0, pts, prm)
             assert (it, conv, n_used) == (it_t, conv_t, n_t)
             np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
             cases += it > 2
     assert cases >= 6  # real multi-iteration runs, not early exits
+
+
+def test_plicp_parity_in_a_featureless_corridor():
+    # two parallel walls, ends out of range: nothing constrains x; with no prior the system is near-singular
+    corridor = np.array([(-8.0, -1.0, 8.0, -1.0), (-8.0, 1.0, 8.0, 1.0)])
+    poses = np.array([[-0.5, 0.1, 0.0], [0.5, -0.2, 0.05]])
+    scans = [scan_at(p, n_beams=360, max_range=3.0, usable_range=3.0, segments=corridor) for p in poses]
+    maps = MapSet(1, MAP.resolution, MAP.tile_size)
+    for p, (pts, _) in zip(poses, scans):
+        maps.prepare(p[None, :], SENSOR, pts)
+    for p, (pts, hit) in zip(poses, scans):
+        maps.insert(0, p, SENSOR, pts, hit, *LOGODDS)
+    grid = full_dense(maps, 0)
+    prm = ScanMatcher(MatcherConfig(kind="plicp", prior_weight_xy=0.0, prior_weight_theta=0.0), MAP).params
+    truth = np.array([0.1, 0.0, 0.02])
+    pts = np.ascontiguousarray(scan_at(truth, n_beams=360, max_range=3.0, segments=corridor)[0])
+    for dp in ([0.1, -0.05, 0.03], [0.0, 0.1, 0.0]):
+        pose0 = compose(truth, dp)
+        got, it, conv, n_used, _ = plicp_match(maps.tables[0], maps.data, maps.geom, pose0, pts, prm)
+        want, it_t, conv_t, n_t = _plicp_twin(maps, grid, pose0, pts, prm)
+        assert (it, conv, n_used) == (it_t, conv_t, n_t)
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+        assert np.all(np.isfinite(got))
+        assert abs(got[1] - truth[1]) < 0.005 and abs(got[2] - truth[2]) < 0.002  # y and heading found
+        assert abs(got[0] - pose0[0]) < 0.01  # x is not observable: it stays where it started
