@@ -45,6 +45,7 @@ class MotionConfig(_Section):
     rot_from_trans: float = Field(0.2, ge=0)  # rad of heading noise per m travelled
     rot_from_rot: float = Field(0.2, ge=0)  # rad of heading noise per rad turned
     lateral_factor: float = Field(0.3, ge=0)  # GMapping's sxy = 0.3 * srr (cross-coupling)
+    matched_scale: float = Field(0.25, ge=0)  # noise of scan-matched increments, as a fraction of the above
 
 
 class MapConfig(_Section):
@@ -119,6 +120,12 @@ class FilterConfig(_Section):
     # poses of the scans between processed ones: "odometry" carries the last processed pose forward by
     # odometry (GMapping); "matched" also scan-matches each of them against the best particle's map
     fill: Literal["odometry", "matched"] = "odometry"
+    # motion input of the filter: "odometry" (GMapping) or "matched": the increment found by scan-matching
+    # every scan against the best particle's map (needs no wheel odometry; used with --odometry laser)
+    proposal: Literal["odometry", "matched"] = "odometry"
+    # a tracked scan's match is rejected (the prediction kept) if it moves the pose farther than this
+    track_gate_xy: float = Field(0.15, gt=0)  # m
+    track_gate_theta: float = Field(0.1, gt=0)  # rad
 
 
 class InputConfig(_Section):

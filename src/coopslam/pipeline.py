@@ -116,50 +116,70 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
     fc = config.filter
     usable = config.input.usable_range
     stamps: list[float] = []
-    odoms: list[np.ndarray] = []
-    last_processed: list[int] = []  # per input scan: index of the newest processed scan at or before it
-    tracked: dict[int, tuple[int, np.ndarray]] = {}  # fill == "matched": scan -> (processed scan, relative pose)
-    track = fc.fill == "matched"
-    processed_at = -1
-    moved = 0.0
-    turned = 0.0
+    owner: list[int] = []  # per input scan: index of the processed scan its relative pose refers to
+    rels: list[np.ndarray] = []  # per input scan: pose relative to the best particle's pose at owner
+    first_odoms: list[np.ndarray | None] = []  # odometry of the scans before the first processed one
+    mode = config.input.odometry
+    laser = mode == "laser"
+    notes: list[str] = []
+    k_last = -1
+    rel = np.zeros(3)
+    inc_laser = np.zeros(3)  # laser odometry: the last increment, a constant-velocity guess for the next
+    moved = turned = 0.0
     prev_odom: np.ndarray | None = None
     last_update_stamp = -np.inf
     invalid_beams = clipped_beams = 0
-    t_proc = 0.0
+    t_proc = t_track = 0.0
+    n_tracked = 0
     bar = _progress(progress)
     t_start = time.perf_counter()
     for i, scan in enumerate(dataset):
-        if scan.odom is None:
-            raise InputError(scan.source or dataset.name, "scan has no odometry (wheel odometry is required here)")
-        odom = np.asarray(scan.odom, dtype=np.float64)
-        if prev_odom is not None:
-            d = relative(prev_odom, odom)
-            moved += float(np.hypot(d[0], d[1]))
-            turned += abs(float(d[2]))
-        prev_odom = odom
+        if scan.odom is None and not laser:
+            if mode == "wheel" or prev_odom is not None:
+                raise InputError(scan.source or dataset.name, "scan has no odometry (wheel odometry is required "
+                                 "here; --odometry laser maps from the laser alone)")
+            laser = True
+            notes.append("no wheel odometry in the input: laser odometry (scan-to-map PL-ICP) used instead")
+            log.warning("%s: %s", dataset.name, notes[-1])
+        odom = None if laser else np.asarray(scan.odom, dtype=np.float64)
         stamps.append(scan.stamp)
-        odoms.append(odom)
-        due = processed_at < 0 or moved >= fc.linear_update or turned >= fc.angular_update or (
+        sensor = np.ascontiguousarray(scan.laser_offset[:2])
+        pts, hit, n_bad, n_clip = _scan_arrays(scan, usable)
+        usable_scan = int(hit.sum()) >= 3
+        if k_last >= 0:
+            inc = inc_laser if laser else relative(prev_odom, odom)
+            guess = compose(rel, inc)
+            if (laser or fc.fill == "matched" or fc.proposal == "matched") and usable_scan:
+                t0 = time.perf_counter()
+                new_rel = f.track(guess, sensor, np.ascontiguousarray(pts[hit]))
+                t_track += time.perf_counter() - t0
+                n_tracked += 1
+            else:
+                new_rel = guess
+            step = relative(rel, new_rel)
+            if laser:
+                inc_laser = step
+            moved += float(np.hypot(step[0], step[1]))
+            turned += abs(float(step[2]))
+            rel = new_rel
+        elif odom is not None:
+            first_odoms.append(odom)
+        prev_odom = odom
+        due = k_last < 0 or moved >= fc.linear_update or turned >= fc.angular_update or (
             fc.temporal_update > 0 and scan.stamp - last_update_stamp >= fc.temporal_update)
-        if due:
-            pts, hit, n_bad, n_clip = _scan_arrays(scan, usable)
+        if due and usable_scan:
             invalid_beams += n_bad
             clipped_beams += n_clip
-            if hit.sum() >= 3:
-                t0 = time.perf_counter()
-                f.process(i, odom, np.ascontiguousarray(scan.laser_offset[:2]), pts, hit)
-                t_proc += time.perf_counter() - t0
-                processed_at = i
-                moved = turned = 0.0
-                last_update_stamp = scan.stamp
-        elif track:
-            pts, hit, _, _ = _scan_arrays(scan, usable)
-            if hit.sum() >= 3:
-                t0 = time.perf_counter()
-                tracked[i] = f.track(odom, np.ascontiguousarray(scan.laser_offset[:2]), np.ascontiguousarray(pts[hit]))
-                t_proc += time.perf_counter() - t0
-        last_processed.append(processed_at)
+            t0 = time.perf_counter()
+            delta = rel if (laser or fc.proposal == "matched") else None
+            f.process(i, odom, sensor, pts, hit, delta=delta)
+            t_proc += time.perf_counter() - t0
+            k_last = i
+            rel = np.zeros(3)
+            moved = turned = 0.0
+            last_update_stamp = scan.stamp
+        owner.append(k_last)
+        rels.append(rel.copy())
         if bar is not None:
             bar.update(1)
             if f.stats.updates and i % 50 == 0:
@@ -172,27 +192,28 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
     if f.stats.updates == 0:
         raise InputError(dataset.name, "no scan had enough valid beams to map")
 
-    # poses of every input scan: the best particle's pose at the processed scan before it, carried forward
-    # by the odometry since then
+    # every input scan's pose: the best particle's pose at its processed scan, composed with the scan's
+    # pose relative to it (odometry, or scan-matched with fill "matched")
     idx, best = f.best_path()
     pose_of = {int(k): p for k, p in zip(idx, best)}
     stamps_a = np.asarray(stamps)
-    odom_a = np.asarray(odoms)
-    lp = np.asarray(last_processed)
+    own = np.asarray(owner)
+    ok = own >= 0
     poses = np.empty((len(stamps), 3))
-    ok = lp >= 0
-    base = np.array([pose_of[int(k)] for k in lp[ok]])
-    poses[ok] = compose(base, relative(odom_a[lp[ok]], odom_a[ok]))
-    for i, (k, rel) in tracked.items():
-        if k in pose_of:
-            poses[i] = compose(pose_of[k], rel)
-    if not ok.all():  # scans before the first usable one: carried backwards from it
+    poses[ok] = compose(np.array([pose_of[int(k)] for k in own[ok]]), np.asarray(rels)[ok])
+    if not ok.all():  # scans before the first usable one: carried backwards from it by odometry
         first = int(idx[0])
-        poses[~ok] = compose(pose_of[first], relative(odom_a[first], odom_a[~ok]))
+        before = np.flatnonzero(~ok)
+        if len(first_odoms) > before.size:
+            o = np.asarray(first_odoms)
+            poses[before] = compose(pose_of[first], relative(o[-1], o[: before.size]))
+        else:
+            poses[before] = pose_of[first]
 
     stats = dataset.stats
     duration = float(stamps_a[-1] - stamps_a[0]) if len(stamps_a) > 1 else 0.0
     m = _to_map_image(f)
+    best_tiles = int((f.maps.tables[f.best] >= 0).sum())
     report = {
         "input": str(dataset.name),
         "preset": config.preset,
@@ -210,13 +231,18 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
         "wall_seconds": wall,
         "filter_seconds": t_proc,
         "ms_per_processed_scan": 1000.0 * t_proc / max(f.stats.updates, 1),
-        "scans_tracked": len(tracked),
+        "scans_tracked": n_tracked,
+        "odometry": "laser" if laser else "wheel",
+        "notes": notes,
+        "tracking_seconds": t_track,
         "data_duration_seconds": duration,
         "real_time_factor": duration / wall if wall > 0 else None,
         "peak_rss_mb": _peak_rss_mb(),
         "map_tiles_peak": f.maps.peak_tiles,
         "map_tile_bytes": f.maps.tile_bytes,
         "map_memory_peak_mb": f.maps.peak_tiles * f.maps.tile_bytes / 2**20,
+        "map_tiles_best": best_tiles,
+        "map_tiles_best_mb": best_tiles * f.maps.tile_bytes / 2**20,
         "map_size_cells": list(m.shape),
         "map_area_m2_known": float(np.isfinite(m.occupancy).sum() * config.map.resolution**2),
     }

@@ -100,23 +100,25 @@ def test_classified_drops_low_and_keeps_high():
     assert seen > 300
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: the refill to N goes to the survivors only; the N*w of the medium "
-                                      "particles that lost their draw has nowhere else to go, so high particles get "
-                                      "more than N*w + 1 copies (10-30 % of them on random weights; a single peak "
-                                      "at N=100 gets ~84 copies for N*w = 33.6)")
 def test_classified_high_particle_copies_are_about_nw():
+    """A high particle gets floor(N*w) or ceil(N*w) copies, and more only when every medium particle is
+    already kept (the dropped low weight must then go to the survivors)."""
     n = 100
     rng = np.random.default_rng(3)
-    excess = []
+    checked = 0
     for family in FAMILIES:
         for _ in range(50):
             w = weight_vector(rng, family, n)
             nw = n * w
             cnt = np.bincount(CLASSIFIED.resample(w, rng), minlength=n)
             high = nw >= ALWAYS.high
-            excess.extend(cnt[high] - nw[high])
-    excess = np.array(excess)
-    assert np.all(np.abs(excess) <= 1.0), f"{np.mean(np.abs(excess) > 1):.0%} off by more than 1, max {excess.max():.1f}"
+            medium = (nw >= ALWAYS.low) & ~high
+            assert np.all(cnt[high] >= np.floor(nw[high])), family
+            if np.all(cnt[medium] > 0):
+                continue  # every medium already in: the survivors absorb the slots left (e.g. a single peak)
+            checked += high.sum()
+            assert np.all(cnt[high] <= np.ceil(nw[high])), (family, cnt[high], nw[high])
+    assert checked > 50
 
 
 def test_classified_never_keeps_a_low_particle():
@@ -128,20 +130,23 @@ def test_classified_never_keeps_a_low_particle():
 
 
 def test_classified_medium_survival_grows_with_weight():
-    # 10 medium particles with N*w from 0.6 to 1.9 and one heavy particle; 2000 seeded runs
+    # 16 medium particles with N*w from 0.5 to 1.0, 3 low ones, one heavy one: after the heavy copies
+    # there are fewer slots than medium particles, so some must go; 2000 seeded runs
     n = 20
-    nw = np.concatenate((np.linspace(0.6, 1.9, 10), np.full(9, 0.1)))
+    nw = np.concatenate((np.linspace(0.5, 1.0, 16), np.full(3, 0.1)))
     nw = np.append(nw, n - nw.sum())
     w = nw / n
     runs = 2000
     alive = np.zeros(n)
     for seed in range(runs):
         alive += np.bincount(CLASSIFIED.resample(w, np.random.default_rng(seed)), minlength=n) > 0
-    freq = alive[:10] / runs
-    want = (nw[:10] - ALWAYS.low) / (ALWAYS.high - ALWAYS.low)
-    np.testing.assert_allclose(freq, want, atol=4 * np.sqrt(0.25 / runs))
-    assert np.all(np.diff(freq) > -0.02) and freq[-1] - freq[0] > 0.7
-    assert alive[10:19].sum() == 0 and alive[19] == runs
+    freq = alive[:16] / runs
+    # the keep draw gives (N*w - low) / (high - low); the refill brings losers back in proportion to N*w
+    # while slots last, so the final survival grows with the weight and is at least the keep probability
+    want = (nw[:16] - ALWAYS.low) / (ALWAYS.high - ALWAYS.low)
+    assert np.all(freq >= want - 4 * np.sqrt(0.25 / runs)), (freq, want)
+    assert np.all(np.diff(freq) > -0.03) and freq[-1] - freq[0] > 0.2 and freq.min() < 0.95, freq
+    assert alive[16:19].sum() == 0 and alive[19] == runs
 
 
 def test_classified_neff_gate():
@@ -169,13 +174,12 @@ def test_deterministic_for_a_seeded_generator(kind):
 def test_diversity_classified_against_systematic():
     """Distinct ancestors on the same weights, 200 vectors per family at N = 30 and N = 100.
 
-    Measured (seeded): classified keeps 40-67 % of systematic's distinct ancestors (e.g. Dirichlet(1),
-    N=100: 31 vs 63; the most skewed Dirichlet(0.1): 65-67 %) and 18-22 % with one peak; it never keeps
-    more in any of the 3,200 vectors. A medium particle (N*w between 0.5 and 2) survives only with
-    probability (N*w - 0.5) / 1.5, e.g. 1/3 at N*w = 1, where systematic resampling keeps every particle
-    with N*w >= 1; the refill then goes to the survivors only.
+    Measured (seeded): classified keeps more distinct ancestors than systematic where the weights are
+    mildly spread (Dirichlet(5), lognormal(0.5): 108 %, N=30 and 100), as many with one peak (100 %),
+    and fewer where many particles have N*w < 0.5, which it drops by design (82-96 % for heavy-tailed
+    weights). Systematic resampling keeps such particles with probability N*w.
     """
-    lines, ratios, more = [], [], 0
+    lines, ratios = [], {}
     for n in (30, 100):
         rng = np.random.default_rng(n)
         for family in FAMILIES:
@@ -185,11 +189,12 @@ def test_diversity_classified_against_systematic():
                 cls.append(np.unique(CLASSIFIED.resample(w, rng)).size)
                 sys_.append(np.unique(systematic_indices(w, n, rng)).size)
             cls, sys_ = np.array(cls), np.array(sys_)
-            more += int(np.sum(cls > sys_))
-            ratios.append(cls.mean() / sys_.mean())
+            ratios[(n, family)] = cls.mean() / sys_.mean()
             lines.append(f"N={n} {family}: classified {cls.mean():.1f}, systematic {sys_.mean():.1f} "
-                         f"({ratios[-1]:.0%}, more in {int(np.sum(cls > sys_))})")
+                         f"({ratios[(n, family)]:.0%})")
     report = "; ".join(lines)
     print(report)
-    assert more <= 32, report  # in at most 1 % of the vectors has classified more distinct ancestors
-    assert max(ratios) < 0.75 and np.mean(ratios) < 0.55, report
+    for n in (30, 100):
+        assert ratios[(n, "dirichlet:5")] > 1.03 and ratios[(n, "lognormal:0.5")] > 1.03, report
+        assert abs(ratios[(n, "peak")] - 1.0) < 0.05, report
+    assert min(ratios.values()) > 0.75, report

@@ -112,8 +112,6 @@ def test_params_vector_packs_the_config():
     assert m.params[P["score_sigma"]] == cfg.score_sigma
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: radius cells = ceil(radius / resolution) rounds 7.000000000000001 "
-                                      "up: a 0.14 m radius at 0.02 m cells searches 8 cells, not 7")
 def test_radius_in_cells_is_not_inflated_by_rounding():
     m = ScanMatcher(MatcherConfig(search_radius=0.14, final_radius=0.28), MapConfig(resolution=0.02))
     v = dict(zip(PARAMS, m.params))

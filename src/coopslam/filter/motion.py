@@ -28,13 +28,18 @@ class OdometryMotionModel:
 
     def sample(self, poses: np.ndarray, odom_from: np.ndarray, odom_to: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """poses: float64 (N, 3). Returns the sampled poses, float64 (N, 3)."""
+        return self.sample_increment(poses, relative(odom_from, odom_to), rng)
+
+    def sample_increment(self, poses: np.ndarray, delta: np.ndarray, rng: np.random.Generator,
+                         scale: float = 1.0) -> np.ndarray:
+        """Compose a motion increment (dx, dy, dtheta) in the robot frame onto each pose, with the noise
+        above times ``scale``."""
         c = self.config
-        dx, dy, dth = relative(odom_from, odom_to)
+        dx, dy, dth = (float(v) for v in delta)
         n = poses.shape[0]
         sxy = c.lateral_factor * c.trans_from_trans
         sx = c.trans_from_trans * abs(dx) + c.trans_from_rot * abs(dth) + sxy * abs(dy)
         sy = c.trans_from_trans * abs(dy) + c.trans_from_rot * abs(dth) + sxy * abs(dx)
         st = c.rot_from_rot * abs(dth) + c.rot_from_trans * np.hypot(dx, dy)
-        noise = rng.standard_normal((n, 3)) * np.array([sx, sy, st])
-        delta = np.array([dx, dy, dth]) + noise
-        return compose(poses, delta)
+        noise = rng.standard_normal((n, 3)) * (scale * np.array([sx, sy, st]))
+        return compose(poses, np.array([dx, dy, dth]) + noise)

@@ -31,6 +31,7 @@ class FilterStats:
     match_iterations: list[float] = field(default_factory=list)  # mean over particles, per update
     match_converged: list[float] = field(default_factory=list)  # fraction of particles, per update
     match_used: list[float] = field(default_factory=list)  # fraction of particles whose match was kept
+    track_rejected: int = 0  # tracked scans whose match moved too far from the prediction
 
     def summary(self, n_particles: int) -> dict:
         def stats(v):
@@ -48,6 +49,7 @@ class FilterStats:
             "match_iterations": stats(self.match_iterations),
             "match_converged_fraction": stats(self.match_converged),
             "match_used_fraction": stats(self.match_used),
+            "tracked_matches_rejected": self.track_rejected,
         }
 
 
@@ -81,16 +83,23 @@ class RBPF:
     def best(self) -> int:
         return int(np.argmax(self.logw))
 
-    def process(self, index: int, odom: np.ndarray, sensor: np.ndarray, pts: np.ndarray, hit: np.ndarray,
-                initial_pose: np.ndarray | None = None) -> None:
+    def process(self, index: int, odom: np.ndarray | None, sensor: np.ndarray, pts: np.ndarray, hit: np.ndarray,
+                delta: np.ndarray | None = None, initial_pose: np.ndarray | None = None) -> None:
         """Process one scan: endpoints ``pts`` float64 (m, 2) in the base frame (``hit`` False where only
-        free space is known), laser origin ``sensor`` (2,), robot odometry ``odom`` (3,)."""
+        free space is known), laser origin ``sensor`` (2,). The motion since the last processed scan is
+        the robot odometry ``odom`` (3,) relative to the last one, or, when given, ``delta`` (3,): a
+        scan-matched increment, sampled with the smaller noise of ``motion.matched_scale``."""
         mc = self.config.map
-        if self._odom is None:  # first scan: every particle starts at the origin (or a given pose)
+        if self.stats.updates == 0:  # first scan: every particle starts at the origin (or a given pose)
             if initial_pose is not None:
                 self.poses[:] = initial_pose
         else:
-            self.poses = self.motion.sample(self.poses, self._odom, odom, self.rng)
+            if delta is None:
+                if odom is None or self._odom is None:
+                    raise ValueError("need odometry or a motion increment")
+                self.poses = self.motion.sample(self.poses, self._odom, odom, self.rng)
+            else:
+                self.poses = self.motion.sample_increment(self.poses, delta, self.rng, self.config.motion.matched_scale)
             match_pts = pts[hit]
             if match_pts.shape[0] >= 3:
                 r = self.matcher.match_all(self.maps.tables, self.maps.data, self.maps.geom, self.poses, sensor, match_pts)
@@ -109,22 +118,30 @@ class RBPF:
                 self.nodes = [self.nodes[p] for p in parents]
                 self.maps.resample(parents)
                 self.logw = np.zeros(self.n)
-        self._odom = np.array(odom, dtype=np.float64)
+        self._odom = None if odom is None else np.array(odom, dtype=np.float64)
         self.maps.prepare(self.poses, sensor, pts)
         for k in range(self.n):
             self.maps.insert(k, self.poses[k], sensor, pts, hit, mc.l_occ, mc.l_free, mc.l_min, mc.l_max)
             self.nodes[k] = TrajectoryNode(self.poses[k].copy(), index, self.nodes[k])
         self.stats.updates += 1
 
-    def track(self, odom: np.ndarray, sensor: np.ndarray, pts: np.ndarray) -> tuple[int, np.ndarray]:
-        """Locate a scan that is not processed: predict the best particle's pose by odometry from its
-        last processed scan, scan-match against its map (nothing is inserted). Returns that processed
-        scan's index and the scan's pose relative to the particle's pose there."""
+    def track(self, guess: np.ndarray, sensor: np.ndarray, pts: np.ndarray) -> np.ndarray:
+        """Locate a scan that is not processed: scan-match it against the best particle's map, starting
+        from ``guess``, its pose relative to that particle's pose at the last processed scan (nothing is
+        inserted). Returns the matched pose in the same relative form (the guess if matching failed)."""
         b = self.best
-        pred = compose(self.poses[b], relative(self._odom, odom))
-        r = self.matcher.match(self.maps.tables[b], self.maps.data, self.maps.geom, pred, sensor, pts)
-        pose = r.pose if r.used_match else pred
-        return self.nodes[b].index, relative(self.poses[b], pose)
+        r = self.matcher.match(self.maps.tables[b], self.maps.data, self.maps.geom, compose(self.poses[b], guess),
+                               sensor, pts)
+        guess = np.asarray(guess, dtype=np.float64)
+        if not r.used_match:
+            return guess
+        pred = compose(self.poses[b], guess)
+        d = relative(pred, r.pose)
+        fc = self.config.filter
+        if np.hypot(d[0], d[1]) > fc.track_gate_xy or abs(d[2]) > fc.track_gate_theta:
+            self.stats.track_rejected += 1
+            return guess
+        return relative(self.poses[b], r.pose)
 
     def best_path(self) -> tuple[np.ndarray, np.ndarray]:
         """Processed-scan indices and poses of the best particle, oldest first."""

@@ -54,8 +54,10 @@ class ClassifiedResampler:
       as probability);
     - medium (low <= N*w < high): kept once with probability (N*w - low) / (high - low), which grows with w;
     - low (N*w < low): dropped.
-    The set is then refilled to N by systematic draws among the survivors in proportion to how far their
-    copies fall short of N*w (or cut to N, keeping the heaviest, if the copies overshoot). With ``neff_gate`` the scheme runs only
+    The set is then refilled to N, first with the medium particles that lost their draw (so the weight of
+    the dropped particles goes to distinct particles, which keeps diversity), then among the survivors in
+    proportion to how far their copies fall short of N*w; or cut to N, keeping the heaviest, if the
+    copies overshoot. With ``neff_gate`` the scheme runs only
     when Neff < neff_threshold * N, like GMapping's.
     """
 
@@ -83,18 +85,29 @@ class ClassifiedResampler:
 
     @staticmethod
     def _refill(nw: np.ndarray, copies: np.ndarray, eligible: np.ndarray, k: int, rng: np.random.Generator) -> np.ndarray:
-        """k more particles: drawn among the survivors in proportion to how far their copies fall short
-        of N*w (so a particle ends near N*w copies); if none falls short, in proportion to N*w; never a
-        low-weight particle."""
-        survivors = np.flatnonzero(copies > 0)
-        if survivors.size == 0:  # every medium particle lost its draw: draw among the eligible ones
-            survivors = np.flatnonzero(eligible)
+        """k more particles, never a low-weight one. First the medium particles that lost their draw, each
+        once, drawn without replacement in proportion to N*w (this is what keeps diversity: the slots of
+        the dropped particles go to distinct medium ones, not to more copies of the heavy ones); then, if
+        slots remain, systematic draws among the survivors in proportion to how far their copies fall
+        short of N*w (or to N*w if none does)."""
+        extra = np.zeros(0, dtype=np.int64)
+        lost = np.flatnonzero(eligible & (copies == 0))
+        if lost.size:
+            take = min(k, lost.size)
+            extra = rng.choice(lost, size=take, replace=False, p=nw[lost] / nw[lost].sum()).astype(np.int64)
+            k -= take
+        if k == 0:
+            return extra
+        kept = np.zeros_like(copies)
+        kept[extra] = 1
+        have = copies + kept
+        survivors = np.flatnonzero(have > 0)
         if survivors.size == 0:  # no particle reaches `low` (only possible with low > 1): the heaviest
             survivors = np.array([int(np.argmax(nw))])
-        need = np.maximum(nw[survivors] - copies[survivors], 0.0)
+        need = np.maximum(nw[survivors] - have[survivors], 0.0)
         if need.sum() <= 0.0:
             need = nw[survivors]
-        return survivors[systematic_indices(need / need.sum(), k, rng)]
+        return np.concatenate((extra, survivors[systematic_indices(need / need.sum(), k, rng)]))
 
 
 def make_resampler(config: ResamplerConfig) -> Resampler:

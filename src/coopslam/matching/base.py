@@ -51,8 +51,8 @@ class ScanMatcher:
         values = {
             "occ": map_config.occupied_logodds,
             "max_iterations": config.max_iterations,
-            "search_radius_cells": max(1, int(np.ceil(config.search_radius / res))),
-            "final_radius_cells": max(1, int(np.ceil(config.final_radius / res))),
+            "search_radius_cells": max(1, int(np.ceil(config.search_radius / res - 1e-9))),
+            "final_radius_cells": max(1, int(np.ceil(config.final_radius / res - 1e-9))),
             "max_distance": config.max_distance,
             "trim_fraction": config.trim_fraction,
             "epsilon_xy": config.epsilon_xy,

@@ -1,0 +1,174 @@
+"""Benchmarks of coopslam on the Freiburg logs: accuracy, speed, memory, cost growth, determinism.
+
+    python bench/run.py                     # everything (about 30-40 min on 2 cores)
+    python bench/run.py accuracy            # one section: accuracy | cost | memory | determinism
+    python bench/run.py accuracy --datasets intel --seeds 0 1 2
+
+Every run is a separate ``coopslam map`` process (so peak RSS is that run's own), reading
+``../shared/data/freiburg``; the tables go into docs/RESULTS.md between ``<!-- bench:NAME -->`` markers
+and are printed. Numbers are medians over seeds where several seeds are given.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT.parent / "shared" / "data" / "freiburg"
+RESULTS = ROOT / "docs" / "RESULTS.md"
+PY = sys.executable
+
+
+def coopslam(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([PY, "-m", "coopslam", *args], capture_output=True, text=True, cwd=ROOT)
+
+
+def map_run(log: Path, out: Path, *opts: str) -> dict:
+    """One mapping run; returns its report plus the relations result when a relations file exists."""
+    p = coopslam("map", str(log), "--out", str(out), "--quiet", *opts)
+    if p.returncode != 0:
+        raise RuntimeError(f"coopslam map {log.name} {' '.join(opts)} failed: {p.stderr.strip()}")
+    report = json.loads((out / "report.json").read_text())
+    rel = log.parent / (log.name.split(".")[0] + ".relations")
+    if rel.exists():
+        e = coopslam("eval", "relations", str(out / "trajectory.tum"), str(rel), "--json")
+        report["relations"] = json.loads(e.stdout)
+    return report
+
+
+def median(values):
+    values = [v for v in values if v is not None]
+    return statistics.median(values) if values else float("nan")
+
+
+def write_section(name: str, text: str) -> None:
+    """Replace the text between <!-- bench:name --> and <!-- /bench:name --> in docs/RESULTS.md."""
+    RESULTS.parent.mkdir(exist_ok=True)
+    doc = RESULTS.read_text() if RESULTS.exists() else "# Results\n"
+    start, end = f"<!-- bench:{name} -->", f"<!-- /bench:{name} -->"
+    block = f"{start}\n{text.rstrip()}\n{end}"
+    if start in doc and end in doc:
+        doc = doc[: doc.index(start)] + block + doc[doc.index(end) + len(end):]
+    else:
+        doc = doc.rstrip() + "\n\n" + block + "\n"
+    RESULTS.write_text(doc)
+    print(text)
+
+
+def stamp(cmd: str) -> str:
+    return f"\nMeasured {time.strftime('%Y-%m-%d')} with `{cmd}` on {os.cpu_count()} cores.\n"
+
+
+def accuracy(args, tmp: Path) -> None:
+    rows = ["| dataset | preset | trans. error (m) | rot. error (deg) | matched | wall (s) | data / wall | ms per processed scan | processed | peak RSS (MB) | compile (s) |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for ds in args.datasets:
+        log = DATA / f"{ds}.clf.gz"
+        for preset in args.presets:
+            reps = [map_run(log, tmp / f"{ds}-{preset}-{s}", "--preset", preset, "--seed", str(s), "--particles",
+                            str(args.particles)) for s in args.seeds]
+            rel = [r["relations"] for r in reps]
+            t = median([r["trans_mean"] for r in rel])
+            ts = median([r["trans_std"] for r in rel])
+            ro = median([r["rot_mean_deg"] for r in rel])
+            ros = median([r["rot_std_deg"] for r in rel])
+            per_seed = ", ".join(f"{r['trans_mean']:.4f}" for r in rel)
+            rows.append(
+                f"| {ds} | {preset} | {t:.4f} ± {ts:.4f} ({per_seed}) | {ro:.2f} ± {ros:.2f} | {rel[0]['matched']}/{rel[0]['total']} "
+                f"| {median([r['wall_seconds'] for r in reps]):.1f} | {median([r['real_time_factor'] for r in reps]):.1f} "
+                f"| {median([r['ms_per_processed_scan'] for r in reps]):.1f} | {reps[0]['scans_processed']} "
+                f"| {median([r['peak_rss_mb'] for r in reps]):.0f} | {median([r['compile_seconds'] for r in reps]):.1f} |")
+            print(rows[-1], flush=True)
+    seeds = " ".join(map(str, args.seeds))
+    text = "\n".join(rows) + stamp(f"python bench/run.py accuracy --datasets {' '.join(args.datasets)} --seeds {seeds}")
+    text += ("Translation error: median over the seeds of the mean relations error (per-seed means in brackets) "
+             "± the median of the standard deviations. Wall time includes reading the log; numba compile/cache "
+             "load is reported apart (compile) and not included.\n")
+    write_section("accuracy", text)
+
+
+def cost(args, tmp: Path) -> None:
+    log = DATA / "intel.clf.gz"
+    rows = ["| variant | ms per processed scan | processed scans | wall (s) |", "| --- | --- | --- | --- |"]
+    base = None
+    for n in (10, 30, 100):
+        r = map_run(log, tmp / f"cost-p{n}", "--particles", str(n))
+        rows.append(f"| Intel, improved, {n} particles | {r['ms_per_processed_scan']:.1f} | {r['scans_processed']} | {r['wall_seconds']:.1f} |")
+        print(rows[-1], flush=True)
+        base = base or r["ms_per_processed_scan"]
+    # beams: a simulated hen house, 360-degree scans at 2, 1 and 0.5 degrees
+    for res_deg, beams in ((2.0, 180), (1.0, 360), (0.5, 720)):
+        sim = tmp / f"sim-{beams}"
+        p = coopslam("simulate", "henhouse", "--size", "small", "--out", str(sim), "--quiet",
+                     "--angular-resolution-deg", str(res_deg))
+        if p.returncode != 0:
+            raise RuntimeError(p.stderr)
+        r = map_run(sim / "henhouse.clf", tmp / f"cost-b{beams}")
+        rows.append(f"| small hen house, improved, 30 particles, {beams} beams | {r['ms_per_processed_scan']:.1f} | {r['scans_processed']} | {r['wall_seconds']:.1f} |")
+        print(rows[-1], flush=True)
+    write_section("cost", "\n".join(rows) + stamp("python bench/run.py cost"))
+
+
+def memory(args, tmp: Path) -> None:
+    rows = ["| log | particles | known area (m²) | peak live tiles | tile memory (MB) | one map's tiles (MB) | tiles / one map | peak RSS (MB) |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    logs = [DATA / "intel.clf.gz", DATA / "aces.clf.gz"]
+    sim = tmp / "sim-paper"
+    p = coopslam("simulate", "henhouse", "--out", str(sim), "--quiet")
+    if p.returncode == 0:
+        logs.append(sim / "henhouse.clf")
+    for log in logs:
+        for n in (1, 30):
+            r = map_run(log, tmp / f"mem-{log.name}-{n}", "--particles", str(n))
+            one = r.get("map_tiles_best", None)
+            rows.append(
+                f"| {log.name} | {n} | {r['map_area_m2_known']:.0f} | {r['map_tiles_peak']} | {r['map_memory_peak_mb']:.1f} "
+                f"| {r['map_tiles_best_mb']:.1f} | {r['map_tiles_peak'] / max(one, 1):.2f} | {r['peak_rss_mb']:.0f} |")
+            print(rows[-1], flush=True)
+    text = "\n".join(rows) + stamp("python bench/run.py memory")
+    text += ("tiles / one map: peak live tiles of all particles together over the tiles of the best particle's final "
+             "map; without sharing it would be the particle count.\n")
+    write_section("memory", text)
+
+
+def determinism(args, tmp: Path) -> None:
+    log = DATA / "aces.clf.gz"
+    a = map_run(log, tmp / "det-a", "--seed", "7")
+    b = map_run(log, tmp / "det-b", "--seed", "7")
+    ta = (tmp / "det-a" / "trajectory.tum").read_bytes()
+    tb = (tmp / "det-b" / "trajectory.tum").read_bytes()
+    ma = (tmp / "det-a" / "map.pgm").read_bytes()
+    mb = (tmp / "det-b" / "map.pgm").read_bytes()
+    text = (f"ACES, improved preset, seed 7, run twice: trajectory files identical: **{ta == tb}**, "
+            f"map files identical: **{ma == mb}** (relations error {a['relations']['trans_mean']:.4f} and "
+            f"{b['relations']['trans_mean']:.4f} m).\n" + stamp("python bench/run.py determinism"))
+    write_section("determinism", text)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("sections", nargs="*", default=["accuracy", "cost", "memory", "determinism"])
+    ap.add_argument("--datasets", nargs="+", default=["intel", "aces", "mit-csail"])
+    ap.add_argument("--presets", nargs="+", default=["gmapping", "improved"])
+    ap.add_argument("--seeds", nargs="+", type=int, default=[0])
+    ap.add_argument("--particles", type=int, default=30)
+    args = ap.parse_args()
+    if not DATA.exists():
+        print(f"bench: {DATA} not found (the benchmark needs ../shared/data)", file=sys.stderr)
+        return 2
+    with tempfile.TemporaryDirectory(prefix="coopslam-bench-") as d:
+        for section in args.sections:
+            globals()[section](args, Path(d))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
