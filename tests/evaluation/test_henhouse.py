@@ -99,7 +99,9 @@ def test_lines_the_map_cannot_answer_are_reported_not_raised(tiny):
     ev = evaluate_henhouse(truth, empty)
     for q in ev.quantities:
         assert q.n_measured == 0 and np.isnan(q.max_abs_error)
-        assert all("no edge" in r.note for r in q.lines)
+        # Aisle widths end where the free space does: an unknown map has none.
+        why = "lies in an obstacle" if truth.quantity(q.name).unknown == 1.0 else "no edge"
+        assert all(why in r.note for r in q.lines)
     text = format_tables(ev)
     assert "0 of" in text and "no edge" in text
 

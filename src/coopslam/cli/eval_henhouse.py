@@ -26,7 +26,9 @@ def register(eval_subparsers: argparse._SubParsersAction) -> None:
         "--max-dt", type=float, default=0.05, metavar="S", help="largest pose pairing time gap, s (default 0.05)"
     )
     p.add_argument("--no-align", action="store_true", help="measure along the truth lines as given, not aligned")
-    p.add_argument("--band", type=float, default=3.0, metavar="CELLS", help="measuring band width (default 3)")
+    p.add_argument(
+        "--band-width", type=float, default=0.4, metavar="M", help="width of the measuring band, m (default 0.4)"
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
     p.set_defaults(func=run)
 
@@ -44,7 +46,9 @@ def run(args: argparse.Namespace) -> int:
     if traj is not None:
         gt_path = args.groundtruth or truth.file("groundtruth", args.truth)
         gt = read_tum(gt_path) if gt_path else None
-    ev = evaluate_henhouse(truth, m, traj, gt, align_lines=not args.no_align, max_dt=args.max_dt, band=args.band)
+    ev = evaluate_henhouse(
+        truth, m, traj, gt, align_lines=not args.no_align, max_dt=args.max_dt, band_width=args.band_width
+    )
     if args.json:
         print(json.dumps({"truth": str(args.truth), "map": str(args.map), **ev.as_dict()}))
     else:

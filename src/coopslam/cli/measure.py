@@ -38,6 +38,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--face", choices=["centre", "boundary"], default="centre",
         help="a face is the centre of the first occupied cell (default) or its boundary",
     )
+    p.add_argument(
+        "--unknown", choices=["free", "obstacle"], default="free",
+        help="unknown cells: seen through (default) or the end of the free space (faces a map leaves unknown)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
@@ -47,7 +51,10 @@ def run(args: argparse.Namespace) -> int:
     from ..mapping.io import read_map
 
     m = read_map(args.map)
-    r = measure_line(m, args.p_from, args.p_to, threshold=args.threshold, band=args.band, face=args.face)
+    r = measure_line(
+        m, args.p_from, args.p_to, threshold=args.threshold, band=args.band, face=args.face,
+        unknown=1.0 if args.unknown == "obstacle" else 0.0,
+    )
     if args.json:
         print(json.dumps({"map": str(args.map), **r.as_dict()}))
     else:

@@ -34,6 +34,8 @@ __all__ = [
     "QUANTITY_TITLES",
 ]
 
+BAND_WIDTH = 0.4  # metres
+
 QUANTITY_TITLES = {
     "house_length": "House length",
     "aisle_width": "Aisle width (cage distance)",
@@ -201,10 +203,15 @@ def evaluate_henhouse(
     *,
     align_lines: bool = True,
     max_dt: float = 0.05,
-    band: float = 3.0,
+    band_width: float = BAND_WIDTH,
 ) -> HenhouseEvaluation:
     """Measure every truth line in map ``m``; with both trajectories, the ATE, and (``align_lines``)
-    the lines moved into the map frame by the inverse of the trajectory alignment."""
+    the lines moved into the map frame by the inverse of the trajectory alignment.
+
+    band_width: metres across each line over which the faces are found (see
+    :func:`~coopslam.evaluation.measure.measure_line`): wide enough to bridge the holes a map has in
+    its wire-mesh faces, narrow enough to stay inside the aisles and rows."""
+    band = max(band_width / m.resolution, 1.0)
     result = ate(trajectory, groundtruth, max_dt) if trajectory is not None and groundtruth is not None else None
     notes = []
     if trajectory is not None and groundtruth is not None and result is None:
@@ -223,7 +230,7 @@ def evaluate_henhouse(
         rows = []
         for ln in q.lines:
             try:
-                r = measure_line(m, to_map(ln.p_from), to_map(ln.p_to), band=band)
+                r = measure_line(m, to_map(ln.p_from), to_map(ln.p_to), band=band, unknown=q.unknown)
                 rows.append(LineResult(ln.label, r.length, r.length - q.true_length))
             except MeasureError as err:
                 rows.append(LineResult(ln.label, float("nan"), float("nan"), str(err)))

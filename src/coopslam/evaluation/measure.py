@@ -7,12 +7,15 @@ inner width (each walk finds the wall beyond the other point), or on either side
 measure its length (each walk finds the object's near face).
 
 Locating a face. The occupancy profile along the walk is read with bilinear interpolation between
-cell centres (unknown cells count as ``unknown``, 0 by default: not an obstacle); the face is where
-the profile first rises to ``threshold`` (0.5), interpolated linearly between samples (step 1/8
-cell). Between a free and an occupied cell that crossing is their shared boundary. A map cell is
-occupied when beams *end* in it, so the surface lies somewhere inside the first occupied cell; the
-default convention ``face="centre"`` puts the edge half a cell past the crossing (the centre of that
-cell, unbiased), ``face="boundary"`` keeps the crossing.
+cell centres; the face is where the profile first rises to ``threshold`` (0.5), interpolated
+linearly between samples (step 1/8 cell). Unknown cells (and the world off the map) count as
+``unknown``: 0 (the default) sees through them, so faces are occupied cells; 1 ends the free space
+at them, for faces a map leaves partly unknown (a wire mesh that beams often pass).
+
+Between a free and an occupied cell the crossing is their shared boundary. A map cell is occupied
+when beams *end* in it, so the surface lies somewhere inside the first occupied cell; the default
+convention ``face="centre"`` puts the edge half a cell past the crossing (the centre of that cell,
+unbiased), ``face="boundary"`` keeps the crossing.
 
 The walk is repeated on parallel lines across a band ``band`` cells wide (every half cell: band 3
 means lines from one cell left of the line to one cell right of it), and the face is the line drawn
@@ -156,6 +159,8 @@ def _face_line(offsets: np.ndarray, edges: np.ndarray, res: float) -> float:
     icpt = float(np.median(edges - slope * offsets))
     keep = np.abs(edges - (icpt + slope * offsets)) <= res
     o, e = offsets[keep], edges[keep]
+    if o.shape[0] == 0:
+        return icpt
     if np.ptp(o) <= 0:
         return float(np.mean(e))
     slope, icpt = np.polyfit(o, e, 1)

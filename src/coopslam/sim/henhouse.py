@@ -6,7 +6,7 @@ y = 0 up: a side aisle, then rows and aisles alternating, then a side aisle.
 
 A cage row is a block of wire-mesh faces (the two long sides a beam may pass), solid end panels,
 a solid centre partition between its two back-to-back halves, mesh dividers between cages, and
-frame posts flush with the faces. Pillars stand in the cross aisles off each row end; fans sit in
+frame posts flush with the faces. Pillars stand against the middle of each row end; fans sit in
 openings of the side walls near the far end, behind guards a beam mostly passes.
 """
 
@@ -144,8 +144,8 @@ class Henhouse:
                     b.polyline([(x0, y), (x0, yt), (x1, yt), (x1, y)], "feed_trough")
             if lay.pillars:
                 r = lay.pillar_radius
-                b.circle((x0 - 0.2 - r, yc), r, "pillar")
-                b.circle((x1 + 0.2 + r, yc), r, "pillar")
+                b.circle((x0 - r, yc), r, "pillar")
+                b.circle((x1 + r, yc), r, "pillar")
         return b
 
     def static_world(self) -> World:
@@ -254,13 +254,20 @@ class Henhouse:
                 x = float(x)
                 out.append(TruthLineSpec("aisle_width", f"aisle {i + 1} x{x:.2f}", (x, a.yc - 0.05), (x, a.yc + 0.05)))
         # Along a row, just inside its faces and a little deeper (clear of the pillars on its centre line).
-        insets = (min(0.15, 0.15 * lay.row_depth), min(0.4, 0.3 * lay.row_depth))
+        insets = (min(0.15, 0.12 * lay.row_depth), min(0.3, 0.25 * lay.row_depth))
         dn, df = min(0.5, self.near_cross / 2), min(0.5, self.far_cross / 2)
         for k, row in enumerate(self.rows):
             for y in sorted([row.y0 + d for d in insets] + [row.y1 - d for d in insets]):
                 label = f"row {k + 1} y{y - row.y0:.2f}"
                 out.append(TruthLineSpec("row_length", label, (row.x0 - dn, y), (row.x1 + df, y)))
         return out
+
+    @staticmethod
+    def unknown_value(quantity: str) -> float:
+        """How measuring treats unknown cells (:mod:`coopslam.evaluation.measure`): the cage faces are
+        wire mesh that a map often leaves unknown where beams pass, so an aisle ends where its free
+        space does; walls and row end panels are solid, and a measurement sees through shadows to them."""
+        return 1.0 if quantity == "aisle_width" else 0.0
 
     def true_length(self, quantity: str) -> float:
         lay = self.layout

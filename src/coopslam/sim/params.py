@@ -40,7 +40,7 @@ class LayoutParams(_Section):
     divider_pass: float = Field(0.3, ge=0, lt=1)
     post_spacing: float = Field(2.4, gt=0, description="frame posts along each cage face")
     post_radius: float = Field(0.025, gt=0)
-    pillars: bool = Field(True, description="a pillar in each cross aisle off each row end")
+    pillars: bool = Field(True, description="a pillar against the middle of each row end")
     pillar_radius: float = Field(0.15, gt=0)
     feed_trough_depth: float = Field(0.0, ge=0, description="troughs this far in front of the faces (0: none)")
     fan_openings: int = Field(2, ge=0, description="fan openings in each side wall near the far end")

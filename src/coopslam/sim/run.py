@@ -77,7 +77,7 @@ def henhouse_truth(
     for name in ("house_length", "aisle_width", "row_length"):
         sel = tuple(TruthLine(ln.label, gt(ln.p_from), gt(ln.p_to)) for ln in lines if ln.quantity == name)
         if sel:
-            quantities.append(TruthQuantity(name, house.true_length(name), sel))
+            quantities.append(TruthQuantity(name, house.true_length(name), sel, house.unknown_value(name)))
     world = house.static_world()
     keep = np.isin(world.segment_kind, [world.kinds.index(k) for k in OUTLINE_KINDS if k in world.kinds])
     seg = world.segments[keep]

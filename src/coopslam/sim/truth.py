@@ -13,6 +13,7 @@ is the robot's start pose (0, 0, 0) — also the frame a SLAM map of the log sta
     quantities:                        # what `coopslam eval henhouse` measures
       - name: house_length
         true_length: 98.0              # edge to edge along each line, metres
+        unknown: 0.0                   # value of unknown cells when measuring (0 see through, 1 a face)
         lines:
           - {label: aisle 1 y+0.00, from: [x, y], to: [x, y]}
     outline:                           # for drawing: segments x0 y0 x1 y1 kind, circles x y r kind
@@ -50,9 +51,13 @@ class TruthLine:
 
 @dataclass(frozen=True)
 class TruthQuantity:
+    """A length to measure along each of ``lines``; ``unknown``: what unknown map cells count as
+    (see :mod:`coopslam.evaluation.measure`): 0 for solid faces, 1 for wire mesh a map leaves unknown."""
+
     name: str
     true_length: float
     lines: tuple[TruthLine, ...]
+    unknown: float = 0.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -97,6 +102,7 @@ class HenhouseTruth:
                 {
                     "name": q.name,
                     "true_length": r(q.true_length),
+                    "unknown": float(q.unknown),
                     "lines": [
                         {"label": ln.label, "from": [r(v) for v in ln.p_from], "to": [r(v) for v in ln.p_to]}
                         for ln in q.lines
@@ -159,6 +165,7 @@ def read_truth(path: str | Path) -> HenhouseTruth:
                     TruthLine(str(ln["label"]), _xy(ln["from"]), _xy(ln["to"]))
                     for ln in q.get("lines") or []
                 ),
+                float(q.get("unknown", 0.0)),
             )
             for q in d["quantities"]
         )
