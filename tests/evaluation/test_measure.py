@@ -126,3 +126,18 @@ def test_same_result_from_the_map_files(tmp_path):
     back = read_map(tmp_path / "room.yaml")
     expected = measure_line(m, (2.0, 1.5), (2.2, 1.5)).length
     assert measure_line(back, (2.0, 1.5), (2.2, 1.5)).length == pytest.approx(expected)
+
+
+def test_unknown_cells_can_end_the_free_space():
+    """A mesh face the map left unknown (beams passed it): seen through by default, a face with unknown=1."""
+    m = room(0.512, 4.337)
+    occ = m.occupancy.copy()
+    k = int(np.floor(4.337 / RES))
+    occ[:, k - 6 : k] = np.nan  # the last 0.3 m before the right wall unknown
+    unknown_face = MapImage(occ, RES, m.origin)
+    through = measure_line(unknown_face, (2.0, 1.5), (2.2, 1.5))
+    stop = measure_line(unknown_face, (2.0, 1.5), (2.2, 1.5), unknown=1.0)
+    assert through.edge_from[0] == pytest.approx(4.325)
+    assert stop.edge_from[0] == pytest.approx((k - 6) * RES + RES / 2)
+    # The left face is occupied: the same either way.
+    assert stop.edge_to == pytest.approx(through.edge_to)

@@ -85,3 +85,20 @@ def test_truth_lines_are_in_the_ground_truth_frame(tiny):
     np.testing.assert_allclose(sorted(walls[:, 0]), [-start_x, 10.0 - start_x], atol=1e-6)
     first = truth.quantity("house_length").lines[0]
     assert -start_x < first.p_from[0] < first.p_to[0] < 10.0 - start_x
+
+
+def test_truth_lines_carry_their_true_edges(tiny):
+    _, res, _ = tiny
+    truth = read_truth(res.truth)
+    for q in truth.quantities:
+        for ln in q.lines:
+            d = np.hypot(*(np.subtract(ln.edge_from, ln.edge_to)))
+            assert d == pytest.approx(q.true_length, abs=2e-6)
+            # Both edges lie on the line.
+            u = np.subtract(ln.p_to, ln.p_from)
+            for e in (ln.edge_from, ln.edge_to):
+                w = np.subtract(e, ln.p_from)
+                assert abs(u[0] * w[1] - u[1] * w[0]) < 1e-5
+    # Aisle widths end at the cage faces: either side of the aisle centre line.
+    ln = truth.quantity("aisle_width").lines[0]
+    assert ln.edge_from[1] > ln.p_to[1] > ln.p_from[1] > ln.edge_to[1]

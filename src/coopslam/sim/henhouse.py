@@ -12,6 +12,7 @@ openings of the side walls near the far end, behind guards a beam mostly passes.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -65,6 +66,8 @@ class TruthLineSpec:
     label: str
     p_from: tuple[float, float]
     p_to: tuple[float, float]
+    edge_from: tuple[float, float] | None = None  # the true faces, once checked
+    edge_to: tuple[float, float] | None = None
 
 
 class Henhouse:
@@ -279,7 +282,8 @@ class Henhouse:
 
     def checked_truth_lines(self, n_along: int = 10) -> list[TruthLineSpec]:
         """The :meth:`truth_lines` whose two edges, found by casting solid rays in the static world,
-        are the intended surfaces at exactly the true length apart (an obstacle in the way drops a line)."""
+        are the intended surfaces at exactly the true length apart (an obstacle in the way drops a
+        line), with those edges."""
         world = self.static_world()
         reach = float(np.hypot(self.length, self.width)) + 1.0
         out = []
@@ -292,8 +296,9 @@ class Henhouse:
                 continue
             e1, e2 = a + fwd.ranges[0] * u, b - back.ranges[0] * u
             kinds = {world.kinds[fwd.kind[0]], world.kinds[back.kind[0]]}
-            if abs(np.hypot(*(e1 - e2)) - self.true_length(ln.quantity)) < 1e-6 and kinds <= _EDGE_KINDS[ln.quantity]:
-                out.append(ln)
+            right = abs(np.hypot(*(e1 - e2)) - self.true_length(ln.quantity)) < 1e-6
+            if right and kinds <= _EDGE_KINDS[ln.quantity]:
+                out.append(dataclasses.replace(ln, edge_from=tuple(e1.tolist()), edge_to=tuple(e2.tolist())))
         return out
 
 

@@ -75,7 +75,11 @@ def henhouse_truth(
     lines = house.checked_truth_lines()
     quantities = []
     for name in ("house_length", "aisle_width", "row_length"):
-        sel = tuple(TruthLine(ln.label, gt(ln.p_from), gt(ln.p_to)) for ln in lines if ln.quantity == name)
+        sel = tuple(
+            TruthLine(ln.label, gt(ln.p_from), gt(ln.p_to), gt(ln.edge_from), gt(ln.edge_to))
+            for ln in lines
+            if ln.quantity == name
+        )
         if sel:
             quantities.append(TruthQuantity(name, house.true_length(name), sel, house.unknown_value(name)))
     world = house.static_world()

@@ -14,8 +14,8 @@ is the robot's start pose (0, 0, 0) — also the frame a SLAM map of the log sta
       - name: house_length
         true_length: 98.0              # edge to edge along each line, metres
         unknown: 0.0                   # value of unknown cells when measuring (0 see through, 1 a face)
-        lines:
-          - {label: aisle 1 y+0.00, from: [x, y], to: [x, y]}
+        lines:                         # edge_from/edge_to: the true faces a measurement should find
+          - {label: aisle 1 y+0.00, from: [x, y], to: [x, y], edge_from: [x, y], edge_to: [x, y]}
     outline:                           # for drawing: segments x0 y0 x1 y1 kind, circles x y r kind
       segments: [[...], ...]
       circles: [[...], ...]
@@ -44,9 +44,13 @@ FRAME_NOTE = "ground truth: the robot's start pose is (0, 0, 0); metres, radians
 
 @dataclass(frozen=True)
 class TruthLine:
+    """Where to measure, and (when known) the true faces a measurement along it should find."""
+
     label: str
     p_from: tuple[float, float]
     p_to: tuple[float, float]
+    edge_from: tuple[float, float] | None = None
+    edge_to: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -103,10 +107,7 @@ class HenhouseTruth:
                     "name": q.name,
                     "true_length": r(q.true_length),
                     "unknown": float(q.unknown),
-                    "lines": [
-                        {"label": ln.label, "from": [r(v) for v in ln.p_from], "to": [r(v) for v in ln.p_to]}
-                        for ln in q.lines
-                    ],
+                    "lines": [_line_dict(ln, r) for ln in q.lines],
                 }
                 for q in self.quantities
             ],
@@ -118,6 +119,14 @@ class HenhouseTruth:
             },
             "params": self.params,
         }
+
+
+def _line_dict(ln: TruthLine, r) -> dict:
+    d = {"label": ln.label, "from": [r(v) for v in ln.p_from], "to": [r(v) for v in ln.p_to]}
+    if ln.edge_from is not None and ln.edge_to is not None:
+        d["edge_from"] = [r(v) for v in ln.edge_from]
+        d["edge_to"] = [r(v) for v in ln.edge_to]
+    return d
 
 
 class _Dumper(yaml.SafeDumper):
@@ -162,7 +171,11 @@ def read_truth(path: str | Path) -> HenhouseTruth:
                 str(q["name"]),
                 float(q["true_length"]),
                 tuple(
-                    TruthLine(str(ln["label"]), _xy(ln["from"]), _xy(ln["to"]))
+                    TruthLine(
+                        str(ln["label"]), _xy(ln["from"]), _xy(ln["to"]),
+                        _xy(ln["edge_from"]) if "edge_from" in ln else None,
+                        _xy(ln["edge_to"]) if "edge_to" in ln else None,
+                    )
                     for ln in q.get("lines") or []
                 ),
                 float(q.get("unknown", 0.0)),
