@@ -126,6 +126,7 @@ class FilterConfig(_Section):
     # a tracked scan's match is rejected (the prediction kept) if it moves the pose farther than this
     track_gate_xy: float = Field(0.15, gt=0)  # m
     track_gate_theta: float = Field(0.1, gt=0)  # rad
+    laser_search_radius: float = Field(0.6, gt=0)  # m: laser odometry's first search radius and gate
 
 
 class InputConfig(_Section):

@@ -38,11 +38,12 @@ class MappingResult:
     processed: Trajectory  # the best particle's poses at the processed scans
     report: dict
     config: Config
+    odometry: np.ndarray | None = None  # (n, 3) wheel odometry per input scan, None with laser odometry
 
 
 def example_log() -> Path:
     """The small example log bundled with the package (a simulated hen-house aisle)."""
-    return Path(__file__).parent / "data" / "example.clf.gz"
+    return Path(__file__).parent / "data" / "example" / "henhouse.clf.gz"
 
 
 def dataset_options(config: Config, **extra) -> DatasetOptions:
@@ -116,6 +117,7 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
     fc = config.filter
     usable = config.input.usable_range
     stamps: list[float] = []
+    odoms: list[np.ndarray] = []
     owner: list[int] = []  # per input scan: index of the processed scan its relative pose refers to
     rels: list[np.ndarray] = []  # per input scan: pose relative to the best particle's pose at owner
     first_odoms: list[np.ndarray | None] = []  # odometry of the scans before the first processed one
@@ -143,6 +145,8 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
             log.warning("%s: %s", dataset.name, notes[-1])
         odom = None if laser else np.asarray(scan.odom, dtype=np.float64)
         stamps.append(scan.stamp)
+        if odom is not None:
+            odoms.append(odom)
         sensor = np.ascontiguousarray(scan.laser_offset[:2])
         pts, hit, n_bad, n_clip = _scan_arrays(scan, usable)
         usable_scan = int(hit.sum()) >= 3
@@ -151,7 +155,7 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
             guess = compose(rel, inc)
             if (laser or fc.fill == "matched" or fc.proposal == "matched") and usable_scan:
                 t0 = time.perf_counter()
-                new_rel = f.track(guess, sensor, np.ascontiguousarray(pts[hit]))
+                new_rel = f.track(guess, sensor, np.ascontiguousarray(pts[hit]), wide=laser)
                 t_track += time.perf_counter() - t0
                 n_tracked += 1
             else:
@@ -250,7 +254,8 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
         log.warning("%s: skipped %d backwards and %d duplicate stamps", dataset.name,
                     stats.skipped_backwards_stamps, stats.skipped_duplicate_stamps)
     return MappingResult(map=m, trajectory=Trajectory(stamps_a, poses), processed=Trajectory(stamps_a[idx], best),
-                         report=report, config=config)
+                         report=report, config=config,
+                         odometry=np.asarray(odoms) if len(odoms) == len(stamps) else None)
 
 
 def _check_writable(out_dir: Path) -> None:
@@ -300,12 +305,24 @@ def write_outputs(result: MappingResult, out_dir: str | Path) -> dict[str, Path]
 
 
 def run(input_path: str | Path, out_dir: str | Path | None, config: Config, progress: bool = False,
-        dataset: Dataset | None = None) -> MappingResult:
-    """Map ``input_path`` with ``config``; write the outputs to ``out_dir`` (if given) only on success."""
+        dataset: Dataset | None = None, options: DatasetOptions | None = None,
+        bag_out: str | Path | None = None) -> MappingResult:
+    """Map ``input_path`` with ``config``; write the outputs to ``out_dir`` (and a ROS 2 bag to ``bag_out``)
+    only on success."""
     if out_dir is not None:
         _check_writable(Path(out_dir))
-    ds = dataset or open_dataset(input_path, dataset_options(config))
+    if bag_out is not None:
+        _check_writable(Path(bag_out).parent)
+    ds = dataset or open_dataset(input_path, options or dataset_options(config))
     result = build_map(ds, config, progress=progress)
     if out_dir is not None:
         write_outputs(result, out_dir)
+    if bag_out is not None:
+        from .evaluation.rosout import write_bag_out
+
+        try:
+            write_bag_out(bag_out, result.map, result.trajectory.stamps, result.trajectory.poses,
+                          odom_poses=result.odometry)
+        except OSError as err:
+            raise OutputError(f"{bag_out}: cannot write bag: {err.strerror or err}") from err
     return result

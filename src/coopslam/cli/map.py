@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from .info import add_bag_arguments, bag_options
+
 __all__ = ["register", "run", "config_from_args"]
 
 
@@ -33,7 +35,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--fov-steps", choices=["n-1", "n"], help="CARMEN FLASER beam spread over 180 degrees")
     p.add_argument("--fill", choices=["matched", "odometry"],
                    help="poses between processed scans: scan-matched or odometry only")
+    p.add_argument("--odometry", choices=["auto", "wheel", "laser"],
+                   help="motion input: wheel odometry, or laser odometry (scan-to-map PL-ICP); auto (default): "
+                   "wheel when the input has it")
+    p.add_argument("--bag-out", metavar="FILE", help="also write the run as a ROS 2 bag (.mcap: one MCAP file): "
+                   "/map OccupancyGrid, /trajectory Path, map -> odom TF")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar or summary")
+    add_bag_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -64,6 +72,7 @@ def config_from_args(args: argparse.Namespace):
     put("input", "max_range", args.max_range)
     put("input", "usable_range", args.usable_range)
     put("input", "flaser_fov_steps", args.fov_steps)
+    put("input", "odometry", args.odometry)
     return cfg.updated(changes) if changes else cfg
 
 
@@ -79,7 +88,9 @@ def run(args: argparse.Namespace) -> int:
     if not src.exists():
         raise InputError(str(src), "no such file or directory")
     progress = not args.quiet and sys.stderr.isatty()
-    result = pipeline.run(src, Path(args.out), cfg, progress=progress)
+    options = bag_options(args, flaser_fov_steps=cfg.input.flaser_fov_steps, max_range=cfg.input.max_range)
+    result = pipeline.run(src, Path(args.out), cfg, progress=progress, options=options,
+                          bag_out=Path(args.bag_out) if args.bag_out else None)
     if not args.quiet:
         r = result.report
         print(

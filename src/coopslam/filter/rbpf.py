@@ -64,6 +64,9 @@ class RBPF:
         self.n = n
         self.motion = OdometryMotionModel(config.motion)
         self.matcher = matcher or make_matcher(config.matcher, config.map)
+        wide = config.matcher.model_copy(update={"search_radius": max(config.matcher.search_radius,
+                                                                      config.filter.laser_search_radius)})
+        self.wide_matcher = make_matcher(wide, config.map)
         self.resampler = resampler or make_resampler(config.resampler)
         self.maps = MapSet(n, config.map.resolution, config.map.tile_size)
         self.poses = np.zeros((n, 3))
@@ -125,20 +128,23 @@ class RBPF:
             self.nodes[k] = TrajectoryNode(self.poses[k].copy(), index, self.nodes[k])
         self.stats.updates += 1
 
-    def track(self, guess: np.ndarray, sensor: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    def track(self, guess: np.ndarray, sensor: np.ndarray, pts: np.ndarray, wide: bool = False) -> np.ndarray:
         """Locate a scan that is not processed: scan-match it against the best particle's map, starting
         from ``guess``, its pose relative to that particle's pose at the last processed scan (nothing is
-        inserted). Returns the matched pose in the same relative form (the guess if matching failed)."""
+        inserted). Returns the matched pose in the same relative form; the guess if matching failed or
+        moved farther from it than the track gate. ``wide``: a guess without wheel odometry (laser
+        odometry): search and gate with the wider laser-odometry radius."""
         b = self.best
-        r = self.matcher.match(self.maps.tables[b], self.maps.data, self.maps.geom, compose(self.poses[b], guess),
-                               sensor, pts)
+        fc = self.config.filter
+        matcher = self.wide_matcher if wide else self.matcher
+        pred = compose(self.poses[b], guess)
+        r = matcher.match(self.maps.tables[b], self.maps.data, self.maps.geom, pred, sensor, pts)
         guess = np.asarray(guess, dtype=np.float64)
         if not r.used_match:
             return guess
-        pred = compose(self.poses[b], guess)
         d = relative(pred, r.pose)
-        fc = self.config.filter
-        if np.hypot(d[0], d[1]) > fc.track_gate_xy or abs(d[2]) > fc.track_gate_theta:
+        gate_xy, gate_t = (fc.laser_search_radius, 2 * fc.track_gate_theta) if wide else (fc.track_gate_xy, fc.track_gate_theta)
+        if np.hypot(d[0], d[1]) > gate_xy or abs(d[2]) > gate_t:
             self.stats.track_rejected += 1
             return guess
         return relative(self.poses[b], r.pose)

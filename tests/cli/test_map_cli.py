@@ -1,0 +1,78 @@
+"""``coopslam map``: smoke test and bad-input handling at the command line."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from coopslam import pipeline
+from coopslam.cli.main import main
+
+
+def test_map_smoke(tmp_path, capsys):
+    out = tmp_path / "out"
+    rc = main(["map", str(pipeline.example_log()), "--out", str(out), "--particles", "5", "--preset", "gmapping"])
+    assert rc == 0
+    assert "158 scans" in capsys.readouterr().out
+    cfg = (out / "config.yaml").read_text()
+    assert "hillclimb" in cfg and "systematic" in cfg and "particles: 5" in cfg
+    # the written configuration runs again and gives the same trajectory
+    rc = main(["map", str(pipeline.example_log()), "--out", str(tmp_path / "again"), "--config", str(out / "config.yaml"), "-q"])
+    assert rc == 0
+    assert (out / "trajectory.tum").read_bytes() == (tmp_path / "again" / "trajectory.tum").read_bytes()
+
+
+def test_map_default_input_and_bag_out(tmp_path):
+    out = tmp_path / "o"
+    rc = main(["map", "--out", str(out), "--particles", "4", "-q", "--bag-out", str(tmp_path / "run.mcap")])
+    assert rc == 0
+    assert json.loads((out / "report.json").read_text())["scans_read"] == 158
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([tmp_path / "run.mcap"]) as reader:
+        topics = {c.topic for c in reader.connections}
+    assert {"/map", "/trajectory", "/tf"} <= topics
+
+
+@pytest.mark.parametrize("content, where", [
+    ("FLASER 3 1.0 2.0\n", ":1"),
+    ("ODOM 0 0 0 0 0 0 1.0 h 1.0\nFLASER 2 1.0 abc 0 0 0 0 0 0 2.0 h 2.0\n", ":2"),
+    ("# only comments\n", "no laser scans"),
+])
+def test_bad_logs_one_line_error(tmp_path, capsys, content, where):
+    log = tmp_path / "bad.clf"
+    log.write_text(content)
+    out = tmp_path / "out"
+    rc = main(["map", str(log), "--out", str(out), "-q"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2
+    assert len(err.splitlines()) == 1 and "bad.clf" in err and where in err, err
+    assert not (out / "map.yaml").exists()
+
+
+def test_unwritable_output(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    rc = main(["map", str(pipeline.example_log()), "--out", str(blocker / "sub"), "-q"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1 and "cannot write" in err
+
+
+def test_missing_input_and_bad_option_values(tmp_path, capsys):
+    assert main(["map", str(tmp_path / "nope.clf"), "--out", str(tmp_path / "o")]) == 2
+    assert "no such file" in capsys.readouterr().err
+    assert main(["map", str(pipeline.example_log()), "--out", str(tmp_path / "o"), "--particles", "0"]) == 2
+    assert "particles" in capsys.readouterr().err
+
+
+def test_no_traceback_from_the_command(tmp_path):
+    log = tmp_path / "t.clf.gz"
+    log.write_bytes(pipeline.example_log().read_bytes()[:5000])  # truncated gzip
+    p = subprocess.run([sys.executable, "-m", "coopslam", "map", str(log), "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True, env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    assert p.returncode == 2
+    assert "Traceback" not in p.stderr and "t.clf.gz" in p.stderr and len(p.stderr.strip().splitlines()) == 1
