@@ -126,3 +126,18 @@ def test_movers_only_with_a_time():
     without = world.cast_rays(o, [0.0], 40.0)
     assert with_time.ranges[0] == pytest.approx(1.0 - person.radius, abs=1e-9)
     assert without.ranges[0] > with_time.ranges[0]
+
+
+def test_caged_hens_stand_inside_the_cages():
+    house = small_house(caged_hens=0.5, people=0, birds=0)
+    world = house.world(np.random.default_rng(2))
+    hens = world.circles[world.circle_kind == world.kind_index("hen")]
+    cages = sum(2 * (len(house.divider_xs(row)) + 1) for row in house.rows)
+    assert 0.3 * cages < len(hens) < 0.7 * cages
+    for x, y, r in hens:
+        row = next(rw for rw in house.rows if rw.y0 <= y <= rw.y1)
+        assert row.x0 + r < x < row.x1 - r
+        assert min(y - row.y0, abs(y - row.yc), row.y1 - y) > r
+    assert "hen" not in house.static_world().kinds
+    none = small_house(caged_hens=0.0).world(np.random.default_rng(2))
+    assert "hen" not in none.kinds

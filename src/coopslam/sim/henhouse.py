@@ -6,8 +6,8 @@ y = 0 up: a side aisle, then rows and aisles alternating, then a side aisle.
 
 A cage row is a block of wire-mesh faces (the two long sides a beam may pass), solid end panels,
 a solid centre partition between its two back-to-back halves, mesh dividers between cages, and
-frame posts flush with the faces. Pillars stand against the middle of each row end; fans sit in
-openings of the side walls near the far end, behind guards a beam mostly passes.
+frame posts flush with the faces. Hens stand in some cages. Pillars stand against the middle of each
+row end; fans sit in openings of the side walls near the far end, behind guards a beam mostly passes.
 """
 
 from __future__ import annotations
@@ -108,6 +108,12 @@ class Henhouse:
             out.append((lo, hi))
         return out[::-1]
 
+    def divider_xs(self, row: Row) -> np.ndarray:
+        """x of the cage dividers of a row: every divider_spacing, none closer than half of it to the end."""
+        s = self.layout.divider_spacing
+        xs = row.x0 + s * np.arange(1, int(np.floor(self.layout.row_length / s - 1e-9)) + 1)
+        return xs[row.x1 - xs >= 0.5 * s]
+
     def static_builder(self) -> WorldBuilder:
         """Walls, rows, pillars: everything that does not move."""
         lay, L, W = self.layout, self.length, self.width
@@ -130,11 +136,7 @@ class Henhouse:
             b.segment((x0, y0), (x0, y1), "row_end")
             b.segment((x1, y0), (x1, y1), "row_end")
             b.segment((x0, yc), (x1, yc), "partition")
-            n_div = int(np.floor(lay.row_length / lay.divider_spacing - 1e-9))
-            for k in range(1, n_div + 1):
-                x = x0 + k * lay.divider_spacing
-                if x1 - x < 0.5 * lay.divider_spacing:
-                    break
+            for x in self.divider_xs(row):
                 b.segment((x, y0), (x, yc), "divider", lay.divider_pass)
                 b.segment((x, yc), (x, y1), "divider", lay.divider_pass)
             n_post = max(int(np.floor((lay.row_length - 2 * pr) / lay.post_spacing)), 1)
@@ -155,9 +157,20 @@ class Henhouse:
         return self.static_builder().build()
 
     def world(self, rng: np.random.Generator) -> World:
-        """The static world plus people and birds, their routes drawn from ``rng``."""
+        """The static world plus hens in the cages (where, drawn from ``rng``), people and loose birds
+        (their routes drawn from ``rng``)."""
         lay, L, W = self.layout, self.length, self.width
         b = self.static_builder()
+        rh = 0.12
+        for row in self.rows:
+            edges = np.concatenate(([row.x0], self.divider_xs(row), [row.x1]))
+            for lo, hi in zip(edges[:-1], edges[1:]):
+                for y_lo, y_hi in ((row.y0, row.yc), (row.yc, row.y1)):
+                    if rng.random() >= lay.caged_hens or hi - lo < 2 * rh + 0.1 or y_hi - y_lo < 2 * rh + 0.1:
+                        continue
+                    x = rng.uniform(lo + rh + 0.05, hi - rh - 0.05)
+                    y = rng.uniform(y_lo + rh + 0.05, y_hi - rh - 0.05)
+                    b.circle((x, y), rh, "hen")
         x_r0, x_r1 = self.rows[0].x0, self.rows[0].x1
         for k in range(lay.people):
             # Back and forth across a cross aisle, between the robot's route and the end wall.

@@ -46,6 +46,7 @@ class LayoutParams(_Section):
     fan_openings: int = Field(2, ge=0, description="fan openings in each side wall near the far end")
     fan_width: float = Field(1.2, gt=0)
     fan_pass: float = Field(0.8, ge=0, lt=1, description="chance a beam passes a fan guard")
+    caged_hens: float = Field(0.5, ge=0, le=1, description="chance a cage holds a hen the scan plane cuts")
     people: int = Field(1, ge=0, description="people walking the cross aisles")
     birds: int = Field(2, ge=0, description="loose birds wandering in the cross aisles")
 
