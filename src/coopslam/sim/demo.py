@@ -1,0 +1,153 @@
+"""The hen-house experiment end to end: simulate the house, map it with each preset, measure the maps.
+
+Output folder::
+
+    sim/                      henhouse.clf, groundtruth.tum, truth.yaml (coopslam.sim.run)
+    gmapping/, improved/      each preset's run (coopslam.pipeline outputs: map.pgm/.yaml, trajectory.tum, ...)
+    maps.png                  the maps, with the true outline of the house
+    errors_<quantity>.png     measurement errors per preset (the paper's Figures 13–15)
+    trajectories.png          ground truth, odometry, the estimates after rigid alignment
+    tables.md, tables.txt     the comparison tables (Markdown) and each preset's tables (text)
+    evaluation.json           everything measured, per preset
+    report.html               one self-contained page of all of it
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import OutputError
+from ..evaluation.henhouse import HenhouseEvaluation, evaluate_henhouse, format_tables
+from .params import SimulationParams
+
+__all__ = ["DemoResult", "run_demo", "PRESETS"]
+
+PRESETS = ("gmapping", "improved")
+
+Say = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class DemoResult:
+    out_dir: Path
+    evaluations: dict[str, HenhouseEvaluation]
+    files: dict[str, Path]
+    seconds: dict[str, float]
+
+
+def run_demo(
+    out_dir: str | Path,
+    *,
+    size: str = "paper",
+    seed: int = 0,
+    presets: Sequence[str] = PRESETS,
+    particles: int | None = None,
+    say: Say | None = None,
+    bars: bool = False,
+) -> DemoResult:
+    """Run the experiment into ``out_dir`` (see the module).
+
+    size: a :data:`~coopslam.sim.params.SIZES` preset. particles: overrides the presets' particle count.
+    say: receives one line per step (and the simulation's progress); bars: the mapping progress bars."""
+    from .. import pipeline
+    from ..config import preset
+    from ..datasets.carmen import CarmenLog
+    from ..evaluation.trajectory import Trajectory, read_tum
+    from ..mapping.io import read_map
+    from .report import comparison_text, save_figures, write_report
+    from .run import simulate_henhouse
+    from .truth import read_truth
+
+    tell = say or (lambda _msg: None)
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise OutputError(f"{out}: cannot create: {err.strerror or err}") from err
+    seconds: dict[str, float] = {}
+    steps = len(presets) + 3
+
+    t0 = time.perf_counter()
+    tell(f"[1/{steps}] simulating the {size} hen house (seed {seed})")
+    last = [-1]
+
+    def sim_progress(done: int, total: int) -> None:
+        pct = 100 * done // total
+        if pct // 10 != last[0] // 10:
+            last[0] = pct
+            tell(f"      {pct:3d}% of {total} scans")
+
+    sim = simulate_henhouse(SimulationParams.preset(size), out / "sim", seed, progress=sim_progress)
+    seconds["simulate"] = time.perf_counter() - t0
+    truth = read_truth(sim.truth)
+    groundtruth = read_tum(sim.groundtruth)
+    tell(f"      {sim.n_scans} scans, {sim.distance:.0f} m of route in {seconds['simulate']:.0f} s")
+
+    maps, trajectories, evaluations, runs = {}, {}, {}, {}
+    for k, name in enumerate(presets, start=2):
+        cfg = preset(name)
+        if particles is not None:
+            cfg = cfg.updated({"filter": {"particles": particles}})
+        tell(f"[{k}/{steps}] mapping with preset {name} ({cfg.filter.particles} particles)")
+        t = time.perf_counter()
+        result = pipeline.run(sim.log, out / name, cfg, progress=bars)
+        seconds[name] = time.perf_counter() - t
+        # Measured as written: the map_server map anyone else would measure (coopslam eval henhouse).
+        maps[name], trajectories[name] = read_map(out / name / "map.yaml"), result.trajectory
+        ev = evaluate_henhouse(truth, maps[name], result.trajectory, groundtruth)
+        evaluations[name] = ev
+        r = result.report
+        runs[name] = {
+            "scans processed": str(r["scans_processed"]),
+            "mapping time (s)": f"{seconds[name]:.0f}",
+        }
+        ate = f", ATE RMSE {ev.ate.rmse:.3f} m" if ev.ate is not None else ""
+        tell(f"      {r['scans_processed']} scans processed in {seconds[name]:.0f} s{ate}")
+
+    tell(f"[{steps - 1}/{steps}] measuring the maps and drawing the figures")
+    odom = [s.odom for s in CarmenLog(sim.log)]
+    odometry = Trajectory(groundtruth.stamps, np.array(odom)) if len(odom) == len(groundtruth) else None
+    files = save_figures(out, truth, maps, evaluations, trajectories, groundtruth, odometry)
+    files["tables_md"] = out / "tables.md"
+    files["tables_txt"] = out / "tables.txt"
+    files["evaluation"] = out / "evaluation.json"
+    try:
+        files["tables_md"].write_text(comparison_text(truth, evaluations) + "\n", encoding="utf-8")
+        files["tables_txt"].write_text(
+            "\n".join(format_tables(ev, f"== {name} ==") for name, ev in evaluations.items()), encoding="utf-8"
+        )
+        files["evaluation"].write_text(
+            json.dumps({name: ev.as_dict() for name, ev in evaluations.items()}, indent=1) + "\n", encoding="utf-8"
+        )
+    except OSError as err:
+        raise OutputError(f"{out}: cannot write: {err.strerror or err}") from err
+
+    tell(f"[{steps}/{steps}] writing the report")
+    lengths = truth.lengths
+    facts = {
+        "house": (
+            f"{lengths['house_length']:.2f} m long, {lengths['house_width']:.2f} m wide; "
+            f"{truth.params['layout']['rows']} cage rows of {lengths['row_length']:.2f} m, "
+            f"{lengths['aisle_width']:.2f} m between rows"
+        ),
+        "run": f"{sim.n_scans} scans over {sim.distance:.0f} m of route in {sim.duration:.0f} s (seed {seed})",
+        "sensor": (
+            f"Livox Mid-360 as a 2D scan: {truth.params['sensor']['angular_resolution_deg']}° steps, "
+            f"{truth.params['sensor']['rate_hz']} Hz, {truth.params['sensor']['range_max']} m"
+        ),
+        "odometry": (
+            f"scale error {truth.params['odometry']['scale_error']}, heading drift "
+            f"{truth.params['odometry']['heading_drift_deg_per_m']}°/m"
+        ),
+        "measuring": "each length between the two map faces found along a line of the truth file (coopslam measure)",
+    }
+    files["report"] = write_report(out / "report.html", truth, evaluations, files, facts, runs)
+    seconds["total"] = time.perf_counter() - t0
+    tell(f"done in {seconds['total']:.0f} s: {files['report']}")
+    return DemoResult(out, evaluations, files, seconds)
