@@ -241,16 +241,16 @@ def write_report(
         "<!doctype html><html><head><meta charset='utf-8'><title>coopslam hen-house experiment</title>",
         "<style>body{font-family:sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;color:#222}"
         "table{border-collapse:collapse;margin:0.5em 0 1.5em}td,th{border:1px solid #ccc;padding:2px 8px;"
-        "text-align:right}td:nth-child(2),th:nth-child(2){text-align:left}img{max-width:100%}"
+        "text-align:right}.l{text-align:left}img{max-width:100%}"
         "figure{margin:1em 0}figcaption{font-size:0.9em;color:#555}.sum td{font-weight:bold}</style></head><body>",
         "<h1>Hen-house mapping experiment</h1>",
         "<p>A simulated layered-cage house mapped by GMapping and by the improved method (point-to-line ICP "
         "matching and classified resampling); lengths measured on each map along the lines of the truth file, "
         "as in the paper's Tables 2–4 and Figures 13–15.</p>",
         "<table>"
-        + "".join(f"<tr><th>{e(k)}</th><td style='text-align:left'>{e(v)}</td></tr>" for k, v in facts.items())
+        + "".join(f"<tr><th class='l'>{e(k)}</th><td class='l'>{e(v)}</td></tr>" for k, v in facts.items())
         + "</table>",
-        "<h2>Summary</h2><table><tr><th>preset</th><th></th>"
+        "<h2>Summary</h2><table><tr><th class='l'>preset</th>"
         + "".join(f"<th>{e(_title(q.name))}<br>max |error| / RMSE (m)</th>" for q in truth.quantities)
         + "<th>ATE RMSE (m)</th>" + "".join(f"<th>{e(k)}</th>" for k in next(iter(runs.values()), {}))
         + "</tr>",
@@ -263,7 +263,7 @@ def write_report(
         )
         ate = _fmt(ev.ate.rmse) if ev.ate is not None else "-"
         extra = "".join(f"<td>{e(v)}</td>" for v in runs.get(name, {}).values())
-        parts.append(f"<tr><td>{e(name)}</td><td></td>{cells}<td>{ate}</td>{extra}</tr>")
+        parts.append(f"<tr><td class='l'>{e(name)}</td>{cells}<td>{ate}</td>{extra}</tr>")
     parts.append("</table>")
     if "maps" in figures:
         parts.append(_img(figures["maps"], "The maps, with the true outline of the house in red"))
@@ -271,14 +271,14 @@ def write_report(
     for t in comparison_tables(truth, evaluations):
         parts.append(f"<h3>{e(_title(t['name']))} (true {t['true']:.3f} m)</h3>")
         head = "".join(f"<th>{e(n)} (m)</th><th>{e(n)} error (m)</th>" for n in names)
-        rows = [f"<table><tr><th>#</th><th>where</th>{head}</tr>"]
+        rows = [f"<table><tr><th>#</th><th class='l'>where</th>{head}</tr>"]
         for i, r in enumerate(t["rows"], start=1):
             cells = "".join(f"<td>{_fmt(r[n][0])}</td><td>{_fmt(r[n][1], '{:+.3f}')}</td>" for n in names)
-            rows.append(f"<tr><td>{i}</td><td>{e(r['label'])}</td>{cells}</tr>")
+            rows.append(f"<tr><td>{i}</td><td class='l'>{e(r['label'])}</td>{cells}</tr>")
         for key, label in (("max", "max |error|"), ("mse", "mean squared error (m²)"), ("rmse", "RMSE")):
             fmt = "{:.6f}" if key == "mse" else "{:.3f}"
             cells = "".join(f"<td></td><td>{_fmt(t['summary'][n][key], fmt)}</td>" for n in names)
-            rows.append(f"<tr class='sum'><td></td><td>{label}</td>{cells}</tr>")
+            rows.append(f"<tr class='sum'><td></td><td class='l'>{label}</td>{cells}</tr>")
         rows.append("</table>")
         parts.extend(rows)
         if t["name"] in figures:
