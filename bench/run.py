@@ -1,7 +1,7 @@
 """Benchmarks of coopslam on the Freiburg logs: accuracy, speed, memory, cost growth, determinism.
 
     python bench/run.py                     # everything (about 30-40 min on 2 cores)
-    python bench/run.py accuracy            # one section: accuracy | cost | memory | determinism
+    python bench/run.py accuracy            # one section: accuracy | cost | memory | determinism | inputs
     python bench/run.py accuracy --datasets intel --seeds 0 1 2
 
 Every run is a separate ``coopslam map`` process (so peak RSS is that run's own), reading
@@ -153,9 +153,29 @@ def determinism(args, tmp: Path) -> None:
     write_section("determinism", text)
 
 
+def inputs(args, tmp: Path) -> None:
+    """The same Intel run read from the ROS 1 bag and from the CARMEN log, and mapped from the laser alone."""
+    rows = ["| input | odometry | trans. error (m) | rot. error (deg) | matched | wall (s) | scans |",
+            "| --- | --- | --- | --- | --- | --- | --- |"]
+    rel = DATA / "intel.relations"
+    for name, log, opts in (("intel.clf.gz", DATA / "intel.clf.gz", ()), ("intel.bag", DATA / "intel.bag", ()),
+                            ("intel.clf.gz", DATA / "intel.clf.gz", ("--odometry", "laser"))):
+        out = tmp / f"in-{name}-{len(opts)}"
+        p = coopslam("map", str(log), "--out", str(out), "--quiet", *opts)
+        if p.returncode != 0:
+            raise RuntimeError(p.stderr)
+        r = json.loads((out / "report.json").read_text())
+        e = json.loads(coopslam("eval", "relations", str(out / "trajectory.tum"), str(rel), "--json").stdout)
+        rows.append(f"| {name} | {r['odometry']} | {e['trans_mean']:.4f} ± {e['trans_std']:.4f} | "
+                    f"{e['rot_mean_deg']:.2f} ± {e['rot_std_deg']:.2f} | {e['matched']}/{e['total']} | "
+                    f"{r['wall_seconds']:.1f} | {r['scans_read']} |")
+        print(rows[-1], flush=True)
+    write_section("inputs", "\n".join(rows) + stamp("python bench/run.py inputs"))
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("sections", nargs="*", default=["accuracy", "cost", "memory", "determinism"])
+    ap.add_argument("sections", nargs="*", default=["accuracy", "cost", "memory", "determinism", "inputs"])
     ap.add_argument("--datasets", nargs="+", default=["intel", "aces", "mit-csail"])
     ap.add_argument("--presets", nargs="+", default=["gmapping", "improved"])
     ap.add_argument("--seeds", nargs="+", type=int, default=[0])

@@ -1,8 +1,11 @@
 """Configuration: one immutable, validated section per component, gathered in :class:`Config`.
 
 Unknown keys are rejected; values are checked once here, so the components can trust them.
-``preset("gmapping")`` is GMapping's own parameter set (ROS ``slam_gmapping`` defaults, see
-docs/PARAMETERS.md); ``preset("improved")`` is ours (PL-ICP matching + classified resampling).
+``preset("gmapping")`` is GMapping's own parameter set (the ROS ``slam_gmapping`` defaults: 30
+particles, updates every 1 m / 0.5 rad, srr/srt/str/stt 0.1/0.2/0.1/0.2, sigma 0.05, lsigma 0.075,
+ogain 3, kernel 1, steps 0.05, 5 refinements, resampling below Neff/N = 0.5, poses between processed
+scans by odometry); ``preset("improved")`` is ours: PL-ICP matching, classified resampling, and the
+scans between processed ones scan-matched against the best particle's map.
 """
 
 from __future__ import annotations
@@ -46,6 +49,7 @@ class MotionConfig(_Section):
     rot_from_rot: float = Field(0.2, ge=0)  # rad of heading noise per rad turned
     lateral_factor: float = Field(0.3, ge=0)  # GMapping's sxy = 0.3 * srr (cross-coupling)
     matched_scale: float = Field(0.25, ge=0)  # noise of scan-matched increments, as a fraction of the above
+    laser_scale: float = Field(1.0, ge=0)  # noise of laser-odometry increments (no wheel odometry), fraction
 
 
 class MapConfig(_Section):

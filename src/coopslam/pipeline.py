@@ -144,6 +144,9 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
             notes.append("no wheel odometry in the input: laser odometry (scan-to-map PL-ICP) used instead")
             log.warning("%s: %s", dataset.name, notes[-1])
         odom = None if laser else np.asarray(scan.odom, dtype=np.float64)
+        matched_motion = laser or fc.proposal == "matched"
+        # laser odometry cannot see motion along a featureless corridor: give it the full motion noise
+        noise_scale = config.motion.laser_scale if laser else config.motion.matched_scale
         stamps.append(scan.stamp)
         if odom is not None:
             odoms.append(odom)
@@ -175,13 +178,23 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
             invalid_beams += n_bad
             clipped_beams += n_clip
             t0 = time.perf_counter()
-            delta = rel if (laser or fc.proposal == "matched") else None
-            f.process(i, odom, sensor, pts, hit, delta=delta)
+            if k_last < 0:
+                f.process(i, odom, sensor, pts, hit)
+            else:
+                f.process(i, None if matched_motion else odom, sensor, pts, hit, delta=step if matched_motion else None,
+                          scale=noise_scale)
             t_proc += time.perf_counter() - t0
             k_last = i
             rel = np.zeros(3)
             moved = turned = 0.0
             last_update_stamp = scan.stamp
+        elif k_last >= 0:
+            t0 = time.perf_counter()
+            if matched_motion:
+                f.predict(delta=step, scale=noise_scale)
+            else:
+                f.predict(odom=odom)
+            t_proc += time.perf_counter() - t0
         owner.append(k_last)
         rels.append(rel.copy())
         if bar is not None:

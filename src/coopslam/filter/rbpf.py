@@ -73,7 +73,8 @@ class RBPF:
         self.logw = np.zeros(n)
         self.nodes: list[TrajectoryNode | None] = [None] * n
         self.stats = FilterStats()
-        self._odom: np.ndarray | None = None  # odometry at the last processed scan
+        self._odom: np.ndarray | None = None  # odometry at the last prediction
+        self.anchor = self.poses.copy()  # poses at the last processed scan (tracking refers to them)
 
     @property
     def weights(self) -> np.ndarray:
@@ -86,23 +87,35 @@ class RBPF:
     def best(self) -> int:
         return int(np.argmax(self.logw))
 
+    def predict(self, odom: np.ndarray | None = None, delta: np.ndarray | None = None, scale: float | None = None) -> None:
+        """Move every particle by one motion step, drawn from the motion model: from the last odometry
+        reading to ``odom`` (3,), or by the scan-matched increment ``delta`` (3,) with the smaller noise
+        of ``motion.matched_scale``. Like GMapping, called for every odometry reading (every input
+        scan), so the noise adds up step by step, not in one draw per processed scan."""
+        if self.stats.updates == 0:  # before the first processed scan the particles stay at the start
+            self._odom = None if odom is None else np.array(odom, dtype=np.float64)
+            return
+        if delta is not None:
+            scale = self.config.motion.matched_scale if scale is None else scale
+            self.poses = self.motion.sample_increment(self.poses, delta, self.rng, scale)
+        elif odom is not None:
+            if self._odom is not None:
+                self.poses = self.motion.sample(self.poses, self._odom, odom, self.rng)
+            self._odom = np.array(odom, dtype=np.float64)
+
     def process(self, index: int, odom: np.ndarray | None, sensor: np.ndarray, pts: np.ndarray, hit: np.ndarray,
-                delta: np.ndarray | None = None, initial_pose: np.ndarray | None = None) -> None:
+                delta: np.ndarray | None = None, initial_pose: np.ndarray | None = None,
+                scale: float | None = None) -> None:
         """Process one scan: endpoints ``pts`` float64 (m, 2) in the base frame (``hit`` False where only
-        free space is known), laser origin ``sensor`` (2,). The motion since the last processed scan is
-        the robot odometry ``odom`` (3,) relative to the last one, or, when given, ``delta`` (3,): a
-        scan-matched increment, sampled with the smaller noise of ``motion.matched_scale``."""
+        free space is known), laser origin ``sensor`` (2,). First the last motion step is predicted
+        (:meth:`predict` with ``odom`` or ``delta``; both None: already predicted)."""
         mc = self.config.map
         if self.stats.updates == 0:  # first scan: every particle starts at the origin (or a given pose)
             if initial_pose is not None:
                 self.poses[:] = initial_pose
+            self._odom = None if odom is None else np.array(odom, dtype=np.float64)
         else:
-            if delta is None:
-                if odom is None or self._odom is None:
-                    raise ValueError("need odometry or a motion increment")
-                self.poses = self.motion.sample(self.poses, self._odom, odom, self.rng)
-            else:
-                self.poses = self.motion.sample_increment(self.poses, delta, self.rng, self.config.motion.matched_scale)
+            self.predict(odom, delta, scale)
             match_pts = pts[hit]
             if match_pts.shape[0] >= 3:
                 r = self.matcher.match_all(self.maps.tables, self.maps.data, self.maps.geom, self.poses, sensor, match_pts)
@@ -121,11 +134,11 @@ class RBPF:
                 self.nodes = [self.nodes[p] for p in parents]
                 self.maps.resample(parents)
                 self.logw = np.zeros(self.n)
-        self._odom = None if odom is None else np.array(odom, dtype=np.float64)
         self.maps.prepare(self.poses, sensor, pts)
         for k in range(self.n):
             self.maps.insert(k, self.poses[k], sensor, pts, hit, mc.l_occ, mc.l_free, mc.l_min, mc.l_max)
             self.nodes[k] = TrajectoryNode(self.poses[k].copy(), index, self.nodes[k])
+        self.anchor = self.poses.copy()
         self.stats.updates += 1
 
     def track(self, guess: np.ndarray, sensor: np.ndarray, pts: np.ndarray, wide: bool = False) -> np.ndarray:
@@ -137,7 +150,7 @@ class RBPF:
         b = self.best
         fc = self.config.filter
         matcher = self.wide_matcher if wide else self.matcher
-        pred = compose(self.poses[b], guess)
+        pred = compose(self.anchor[b], guess)
         r = matcher.match(self.maps.tables[b], self.maps.data, self.maps.geom, pred, sensor, pts)
         guess = np.asarray(guess, dtype=np.float64)
         if not r.used_match:
@@ -147,7 +160,7 @@ class RBPF:
         if np.hypot(d[0], d[1]) > gate_xy or abs(d[2]) > gate_t:
             self.stats.track_rejected += 1
             return guess
-        return relative(self.poses[b], r.pose)
+        return relative(self.anchor[b], r.pose)
 
     def best_path(self) -> tuple[np.ndarray, np.ndarray]:
         """Processed-scan indices and poses of the best particle, oldest first."""
