@@ -54,6 +54,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=run)
 
+    from . import simulate3d
+
+    simulate3d.register_world(worlds)
+
 
 def _params(args: argparse.Namespace):
     import yaml
