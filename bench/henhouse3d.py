@@ -1,0 +1,180 @@
+"""The 3D path against the 2D one: the same simulated hen house and run (same seed: same route, movers
+and odometry), logged once as 2D scans (CARMEN) and once as Mid-360 clouds (ROS 2 bag), both mapped
+with the improved preset and measured with ``evaluate_henhouse``.
+
+    python bench/henhouse3d.py                       # small house, 2 Hz (about 400 frames), 20k points/frame
+    python bench/henhouse3d.py --size paper --rate 2 # the paper's house (long)
+
+Rows: the 2D log; the 3D bag read with de-skew (per-point times and odometry, ``coopslam map --deskew``)
+and without; and, as an experiment outside coopslam, the 3D bag with a projection that takes per bearing
+bin the mean range of the points within ``--cluster-window`` of the nearest one instead of the nearest
+one (the nearest of k noisy returns of one surface is biased short by about σ·E[min of k normals]).
+The table goes into docs/RESULTS.md between ``<!-- bench:henhouse3d -->`` markers and is printed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import tempfile
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "docs" / "RESULTS.md"
+QUANTITIES = ("house_length", "aisle_width", "row_length")
+
+
+def write_section(name: str, text: str) -> None:
+    """Replace the text between <!-- bench:name --> and <!-- /bench:name --> in docs/RESULTS.md."""
+    RESULTS.parent.mkdir(exist_ok=True)
+    doc = RESULTS.read_text() if RESULTS.exists() else "# Results\n"
+    start, end = f"<!-- bench:{name} -->", f"<!-- /bench:{name} -->"
+    block = f"{start}\n{text.rstrip()}\n{end}"
+    if start in doc and end in doc:
+        doc = doc[: doc.index(start)] + block + doc[doc.index(end) + len(end):]
+    else:
+        doc = doc.rstrip() + "\n\n" + block + "\n"
+    RESULTS.write_text(doc)
+    print(text)
+
+
+def cluster_projection(window: float):
+    """project_cloud with the per-bin range = mean of the points within ``window`` of the nearest."""
+    from coopslam.datasets.cloud import CloudProjection, project_cloud
+    from coopslam.datasets.tf import Transform
+
+    def project(points, times=None, extrinsic=None, projection=None, *, motion=None, floor_height=0.0):
+        proj = projection or CloudProjection()
+        nearest = project_cloud(points, times, extrinsic, proj, motion=motion, floor_height=floor_height)
+        m = extrinsic.matrix() if isinstance(extrinsic, Transform) else np.eye(4) if extrinsic is None else extrinsic
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        q = p @ m[:3, :3].T + m[:3, 3]
+        h = q[:, 2] + floor_height
+        keep = (h >= proj.min_height) & (h <= proj.max_height)
+        x, y = q[keep, 0], q[keep, 1]
+        if motion is not None and times is not None and x.size:
+            t = np.asarray(times, dtype=np.float64)[keep]
+            mt, mp = np.asarray(motion[0]), np.asarray(motion[1])
+            ox, oy = np.interp(t, mt, mp[:, 0]), np.interp(t, mt, mp[:, 1])
+            ot = np.interp(t, mt, np.unwrap(mp[:, 2]))
+            c, s = np.cos(ot), np.sin(ot)
+            x, y = ox + c * x - s * y, oy + s * x + c * y
+        r = np.hypot(x, y)
+        ok = (r >= proj.range_min) & (r < proj.range_max)
+        r, a = r[ok], np.arctan2(y[ok], x[ok])
+        n = proj.n_bins
+        bins = np.rint((a + math.pi) / proj.angle_increment).astype(np.int64) % n
+        near = r <= nearest[bins] + window
+        total = np.bincount(bins[near], r[near], n)
+        count = np.bincount(bins[near], None, n)
+        return np.where(count > 0, total / np.maximum(count, 1), np.inf)
+
+    return project
+
+
+@contextmanager
+def projection_patched(window: float | None):
+    import coopslam.datasets.rosbag as rosbag
+
+    if window is None:
+        yield
+        return
+    saved = rosbag.project_cloud
+    rosbag.project_cloud = cluster_projection(window)
+    try:
+        yield
+    finally:
+        rosbag.project_cloud = saved
+
+
+def measure(log: Path, truth: Path, gt: Path, cfg, deskew: bool | None, window: float | None = None) -> dict:
+    from coopslam import pipeline
+    from coopslam.evaluation.henhouse import evaluate_henhouse
+    from coopslam.evaluation.trajectory import read_tum
+    from coopslam.sim.truth import read_truth
+
+    t0 = time.perf_counter()
+    options = None if deskew is None else pipeline.dataset_options(cfg, deskew=deskew)
+    with projection_patched(window):
+        res = pipeline.run(log, None, cfg, options=options)
+    ev = evaluate_henhouse(read_truth(truth), res.map, res.trajectory, read_tum(gt))
+    out = {"wall": time.perf_counter() - t0, "ate": ev.ate.rmse if ev.ate else float("nan")}
+    for q in ev.quantities:
+        out[q.name] = (q.rmse, q.max_abs_error, q.n_measured, len(q.lines))
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--size", choices=["tiny", "small", "paper"], default="small")
+    ap.add_argument("--rate", type=float, default=2.0, help="scans / frames per second, both runs (default 2)")
+    ap.add_argument("--points", type=int, default=20000, help="points per 3D frame (default 20000)")
+    ap.add_argument("--particles", type=int, default=30)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--cluster-window", type=float, default=0.08, help="m, the experimental projection's window")
+    ap.add_argument("--no-write", action="store_true", help="print only, leave docs/RESULTS.md alone")
+    args = ap.parse_args(argv)
+
+    from coopslam.config import preset
+    from coopslam.sim.bag3d import simulate_henhouse_3d
+    from coopslam.sim.mid360 import Mid360Params
+    from coopslam.sim.params import SimulationParams
+    from coopslam.sim.run import simulate_henhouse
+
+    base = SimulationParams.preset(args.size).model_dump()
+    base["sensor"]["rate_hz"] = args.rate
+    params = SimulationParams.model_validate(base)
+    cfg = preset("improved").updated({"filter": {"particles": args.particles, "seed": args.seed}})
+    with tempfile.TemporaryDirectory(prefix="bench-henhouse3d-") as tmp:
+        tmp = Path(tmp)
+        t0 = time.perf_counter()
+        r2 = simulate_henhouse(params, tmp / "2d", args.seed)
+        t1 = time.perf_counter()
+        r3 = simulate_henhouse_3d(params, tmp / "3d", args.seed, lidar=Mid360Params(points_per_frame=args.points))
+        t2 = time.perf_counter()
+        rows = [
+            ("2D log (CARMEN)", measure(r2.log, r2.truth, r2.groundtruth, cfg, None)),
+            ("3D bag, --deskew", measure(r3.bag, r3.truth, r3.groundtruth, cfg, True)),
+            ("3D bag, no de-skew", measure(r3.bag, r3.truth, r3.groundtruth, cfg, False)),
+            (f"3D bag, --deskew, cluster-mean projection ({args.cluster_window * 100:.0f} cm; experiment)",
+             measure(r3.bag, r3.truth, r3.groundtruth, cfg, True, args.cluster_window)),
+        ]
+    ref = rows[0][1]
+    lines = [
+        f"House `{args.size}`, seed {args.seed}, {r2.n_scans} scans / {r3.n_frames} frames at {args.rate:g} Hz, "
+        f"{r3.n_points / r3.n_frames:.0f} points per 3D frame (of {args.points}), improved preset, "
+        f"{args.particles} particles. Simulation: 2D {t1 - t0:.1f} s, 3D {t2 - t1:.1f} s "
+        f"({(t2 - t1) / r3.n_frames * 1e3:.0f} ms per frame incl. writing).",
+        "",
+        "RMSE (max |error|) of each length over its measuring lines, cm; ratio = RMSE / RMSE of the 2D log "
+        "(within 20%: ratio ≤ 1.20).",
+        "",
+        "| input | house length | ratio | aisle width | ratio | row length | ratio | ATE RMSE (cm) | map (s) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for name, r in rows:
+        cells = []
+        for q in QUANTITIES:
+            rmse, mx, k, n = r[q]
+            cells.append(f"{rmse * 100:.1f} ({mx * 100:.1f})" + ("" if k == n else f" {k}/{n} lines"))
+            ratio = rmse / ref[q][0] if ref[q][0] > 0 else float("nan")
+            cells.append("–" if r is ref else f"{ratio:.2f}" + (" ✓" if ratio <= 1.2 else " ✗"))
+        lines.append(f"| {name} | " + " | ".join(cells) + f" | {r['ate'] * 100:.1f} | {r['wall']:.1f} |")
+    cmd = "python bench/henhouse3d.py" + (" " + " ".join(argv if argv is not None else sys.argv[1:])).rstrip()
+    lines += ["", f"Measured {time.strftime('%Y-%m-%d')} with `{cmd.strip()}` on {os.cpu_count()} cores."]
+    text = "\n".join(lines)
+    if args.no_write:
+        print(text)
+    else:
+        write_section("henhouse3d", "## 3D hen house (Mid-360 bag) against 2D\n\n" + text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
