@@ -328,3 +328,22 @@ def test_livox_empty_message():
     m = Msgs(True)
     raw = m.ts.serialize_ros1(m.livox(T0, "f", np.zeros((0, 3)), []), "livox_ros_driver2/msg/CustomMsg")
     assert len(decode_livox_raw(raw, cdr=False)[2]) == 0
+
+
+def test_projection_averages_the_returns_near_the_nearest():
+    """Several noisy returns of one face in one bin give their mean range, not the nearest (which sits
+    the noise too close); a return farther behind (through the mesh) is not averaged in."""
+    from coopslam.datasets.cloud import CloudProjection, project_cloud
+
+    rng = np.random.default_rng(0)
+    face = 2.0 + 0.02 * rng.standard_normal(200)
+    r = np.concatenate((face, [3.0]))  # one beam through the mesh, 1 m behind
+    pts = np.column_stack((r, np.zeros_like(r), np.full_like(r, 1.0)))
+    proj = CloudProjection()
+    out = project_cloud(pts, projection=proj)
+    k = int(np.argmin(out))
+    inside = face[face <= face.min() + proj.cluster]
+    assert out[k] == pytest.approx(inside.mean(), abs=1e-12)
+    assert abs(out[k] - 2.0) < 0.01 < abs(face.min() - 2.0)
+    nearest = project_cloud(pts, projection=CloudProjection(cluster=0.0))
+    assert nearest[k] == pytest.approx(face.min())

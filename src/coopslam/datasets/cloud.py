@@ -13,7 +13,9 @@ Projection (:func:`project_cloud`, a pure function on arrays, usable by a simula
    frame's own ``z = 0`` is taken as the floor), and the base x-y plane is taken as parallel to the floor
    (no IMU tilt correction: on litter the robot may pitch a degree or two, about 3 cm at 1 m);
 4. binned by bearing ``atan2(y, x)`` in the base frame, bins centred on ``-pi + i * increment``, 360°;
-5. the nearest planar range per bin wins, inside ``[range_min, range_max)``; empty bins get ``+inf``
+5. per bin, the mean planar range of the returns within ``cluster`` (8 cm) of the nearest one, inside
+   ``[range_min, range_max)`` (the nearest alone would be biased towards the robot by the range noise);
+   empty bins get ``+inf``
    (REP-117: no return), which every consumer treats as a no-hit.
 
 Defaults, chosen for a hen house (aviary or floor system, wire mesh, feed and drinker lines, birds):
@@ -334,9 +336,10 @@ class CloudProjection:
     angular_resolution: float = DEFAULT_ANGULAR_RESOLUTION
     range_min: float = DEFAULT_RANGE_MIN
     range_max: float = DEFAULT_RANGE_MAX
+    cluster: float = 0.08  # m: returns this close behind a bin's nearest are averaged with it (0: nearest)
 
     def __post_init__(self) -> None:
-        for name in ("min_height", "max_height", "angular_resolution", "range_min", "range_max"):
+        for name in ("min_height", "max_height", "angular_resolution", "range_min", "range_max", "cluster"):
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ConfigError(f"cloud projection {name} must be a finite number, got {v!r}")
@@ -433,4 +436,12 @@ def project_cloud(
         a = np.arctan2(y[ok], x[ok])
         bins = np.rint((a + math.pi) / proj.angle_increment).astype(np.int64) % n
         np.minimum.at(out, bins, r)
+        if proj.cluster > 0.0:
+            # the mean of the returns within `cluster` of the nearest: the nearest of several noisy returns
+            # alone sits range noise too close (about 2-3 cm for a Mid-360 face seen by tens of points)
+            near = r <= out[bins] + proj.cluster
+            cnt = np.bincount(bins[near], minlength=n)
+            tot = np.bincount(bins[near], weights=r[near], minlength=n)
+            has = cnt > 0
+            out[has] = tot[has] / cnt[has]
     return out
