@@ -50,6 +50,10 @@ class MotionConfig(_Section):
     lateral_factor: float = Field(0.3, ge=0)  # GMapping's sxy = 0.3 * srr (cross-coupling)
     matched_scale: float = Field(0.25, ge=0)  # noise of scan-matched increments, as a fraction of the above
     laser_scale: float = Field(1.0, ge=0)  # noise of laser-odometry increments (no wheel odometry), fraction
+    # "scan": one draw per odometry reading, noise adding up step by step (GMapping); "update": one draw of
+    # the whole motion between processed scans (a wider spread, kept by the improved preset: measured more
+    # robust at loop closures on Intel)
+    draw: Literal["scan", "update"] = "scan"
 
 
 class MapConfig(_Section):
@@ -96,6 +100,7 @@ class MatcherConfig(_Section):
     epsilon_xy: float = Field(1e-4, gt=0)  # m: converged when a step moves less
     epsilon_theta: float = Field(1e-4, gt=0)  # rad
     min_correspondences: int = Field(20, ge=3)
+    coarse_refinements: int = Field(0, ge=0, le=10)  # plicp: hill-climbing halvings before PL-ICP (0: none)
     prior_weight_xy: float = Field(0.0, ge=0)  # pull towards the predicted pose (information, 1/m^2)
     prior_weight_theta: float = Field(0.0, ge=0)  # (information, 1/rad^2)
 
@@ -176,6 +181,7 @@ PRESETS: dict[str, dict] = {
         "matcher": {"kind": "plicp"},
         "resampler": {"kind": "classified"},
         "filter": {"fill": "matched"},
+        "motion": {"draw": "update"},
     },
 }
 

@@ -181,14 +181,16 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
             if k_last < 0:
                 f.process(i, odom, sensor, pts, hit)
             else:
-                f.process(i, None if matched_motion else odom, sensor, pts, hit, delta=step if matched_motion else None,
-                          scale=noise_scale)
+                per_scan = config.motion.draw == "scan"
+                move = step if per_scan else rel  # the last step, or the whole motion since the last update
+                f.process(i, None if matched_motion else odom, sensor, pts, hit,
+                          delta=move if matched_motion else None, scale=noise_scale)
             t_proc += time.perf_counter() - t0
             k_last = i
             rel = np.zeros(3)
             moved = turned = 0.0
             last_update_stamp = scan.stamp
-        elif k_last >= 0:
+        elif k_last >= 0 and config.motion.draw == "scan":
             t0 = time.perf_counter()
             if matched_motion:
                 f.predict(delta=step, scale=noise_scale)

@@ -21,11 +21,11 @@ PARAMS = (
     "occ", "max_iterations", "search_radius_cells", "final_radius_cells", "max_distance", "trim_fraction",
     "epsilon_xy", "epsilon_theta", "min_correspondences", "prior_xy", "prior_theta",
     "kernel", "score_sigma", "likelihood_sigma", "null_likelihood", "step",
-    "linear_step", "angular_step", "refinements", "minimum_score",
+    "linear_step", "angular_step", "refinements", "minimum_score", "coarse_refinements",
 )
 P = {name: i for i, name in enumerate(PARAMS)}
 _OCC, _MAXIT, _R0, _R1, _MAXD, _TRIM, _EXY, _ET, _MINC, _PXY, _PT = range(11)
-_KER, _SS, _LS, _NL, _STEP, _LSTEP, _ASTEP, _REF, _MINS = range(11, 20)
+_KER, _SS, _LS, _NL, _STEP, _LSTEP, _ASTEP, _REF, _MINS, _COARSE = range(11, 21)
 
 
 @njit(cache=True)
@@ -45,6 +45,12 @@ def _trim_threshold(err, n, trim):
 
 @njit(cache=True)
 def plicp_match(table, data, geom, pose0, pts, prm):
+    """PL-ICP from pose0 with the prior at pose0 (see :func:`plicp_match_from`)."""
+    return plicp_match_from(table, data, geom, pose0, pose0, pts, prm)
+
+
+@njit(cache=True)
+def plicp_match_from(table, data, geom, start, pose0, pts, prm):
     """Point-to-line ICP (Censi's PL-ICP metric on the map's cell means), Gauss-Newton on SE(2).
 
     Each endpoint is paired with the two nearest occupied cell means; the squared distance to the line
@@ -52,13 +58,14 @@ def plicp_match(table, data, geom, pose0, pts, prm):
     the rest is dropped each iteration. A weak prior (prior_xy, prior_theta) holds directions the scan
     does not constrain (a featureless corridor) at the predicted pose. The search radius shrinks from
     search_radius_cells to final_radius_cells once a step moves less than half a cell.
+    Iterations start at ``start``; the prior holds ``pose0``.
     Returns (pose, iterations, converged, n_used, rms residual).
     """
     occ = prm[_OCC]
     maxd = prm[_MAXD]
     res = geom[2]
     m = pts.shape[0]
-    pose = pose0.copy()
+    pose = start.copy()
     e = np.empty(m)
     ae = np.empty(m)
     jac = np.empty((m, 3))
@@ -229,7 +236,7 @@ def _score(table, data, geom, pose, sensor, pts, prm):
 
 
 @njit(cache=True)
-def hillclimb_match(table, data, geom, pose0, sensor, pts, prm):
+def hillclimb_match(table, data, geom, pose0, sensor, pts, prm, refinements=-1, rotation_only=False):
     """GMapping's ``ScanMatcher::optimize``: from the pose, try the six moves (+-x, +-y, +-theta) of the
     current step, go to the best if it scores higher, else halve the steps; stop after ``refinements``
     halvings without gain. Returns (pose, evaluations, converged, 0, best score)."""
@@ -248,7 +255,7 @@ def hillclimb_match(table, data, geom, pose0, sensor, pts, prm):
             adelta *= 0.5
         best_score = cur_score
         best_local = cur.copy()
-        for move in range(6):
+        for move in range(4 if rotation_only else 0, 6):
             trial[0] = cur[0]
             trial[1] = cur[1]
             trial[2] = cur[2]
@@ -270,7 +277,7 @@ def hillclimb_match(table, data, geom, pose0, sensor, pts, prm):
                 cur_score = sc
                 best_local[:] = trial
         cur[:] = best_local
-        if not (cur_score > best_score or refinement < prm[_REF]):
+        if not (cur_score > best_score or refinement < (prm[_REF] if refinements < 0 else refinements)):
             break
     cur[2] = _wrap(cur[2])
     return cur, evals, True, 0, best_score
@@ -279,7 +286,10 @@ def hillclimb_match(table, data, geom, pose0, sensor, pts, prm):
 @njit(cache=True)
 def match_one(kind, table, data, geom, pose0, sensor, pts, prm):
     """Match one scan with the matcher ``kind`` (KIND_CODES), then score it at the result.
-    Falls back to pose0 when the matcher found too little to hold on to.
+    Falls back to pose0 when the matcher found too little to hold on to. For plicp, ``coarse_refinements``
+    > 0 first runs GMapping's hill climbing over the heading only (that many step halvings) and starts
+    PL-ICP from its result: a wider capture range for heading errors, which move far points most, without
+    sliding along a featureless aisle.
     Returns (pose, iterations, converged, used_match, score, loglik, n_matched)."""
     if kind == 0:
         pose, it, conv, _, sc = hillclimb_match(table, data, geom, pose0, sensor, pts, prm)
@@ -288,7 +298,10 @@ def match_one(kind, table, data, geom, pose0, sensor, pts, prm):
         pose, it, conv, n, _ = icp_match(table, data, geom, pose0, pts, prm)
         ok = n >= prm[_MINC]
     else:
-        pose, it, conv, n, _ = plicp_match(table, data, geom, pose0, pts, prm)
+        start = pose0
+        if prm[_COARSE] > 0:  # a coarse likelihood search first widens the capture range of PL-ICP
+            start, _, _, _, _ = hillclimb_match(table, data, geom, pose0, sensor, pts, prm, int(prm[_COARSE]), True)
+        pose, it, conv, n, _ = plicp_match_from(table, data, geom, start, pose0, pts, prm)
         ok = n >= prm[_MINC]
     if not ok:
         pose = pose0.copy()

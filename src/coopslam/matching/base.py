@@ -69,6 +69,7 @@ class ScanMatcher:
             "angular_step": config.angular_step,
             "refinements": config.refinements,
             "minimum_score": config.minimum_score,
+            "coarse_refinements": config.coarse_refinements,
         }
         self.params = np.array([float(values[name]) for name in PARAMS])
 

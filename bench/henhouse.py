@@ -1,0 +1,107 @@
+"""The hen-house experiment of the paper (Tables 2-4): lengths measured in maps of a simulated house.
+
+    python bench/henhouse.py                          # paper house, seeds 0 1 2, both presets; + second house
+    python bench/henhouse.py --seeds 0 --no-second    # quicker
+
+For each seed: ``coopslam simulate henhouse`` (the paper's 98.00 m house, 91.30 m cage rows, 0.82 m
+aisles), ``coopslam map`` with each preset, ``coopslam eval henhouse``. The second house has other
+dimensions (60 m, 5 rows, 1.0 m aisles) and harsher odometry (1.5 % scale error, 0.1 deg/m heading
+drift). Writes the tables into docs/RESULTS.md between ``<!-- bench:henhouse -->`` markers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "bench"))
+from run import stamp, write_section  # noqa: E402
+
+PY = sys.executable
+QUANTITIES = [("house_length", "house length"), ("aisle_width", "aisle width"), ("row_length", "cage-row length")]
+PAPER = {"gmapping": {"house_length": (0.090, 0.0053), "aisle_width": (0.052, 0.0015), "row_length": (0.105, 0.0050)},
+         "improved": {"house_length": (0.034, 0.0004), "aisle_width": (0.025, 0.0003), "row_length": (0.034, 0.0007)}}
+SECOND = ["--house-length", "60", "--row-length", "54.3", "--rows", "5", "--aisle-width", "1.0",
+          "--scale-error", "0.015", "--heading-drift-deg-per-m", "0.1"]
+
+
+def cli(*args: str) -> subprocess.CompletedProcess:
+    p = subprocess.run([PY, "-m", "coopslam", *args], capture_output=True, text=True, cwd=ROOT)
+    if p.returncode != 0:
+        raise RuntimeError(f"coopslam {' '.join(args)}: {p.stderr.strip()}")
+    return p
+
+
+def one(sim: Path, out: Path, preset: str, resolution: float) -> dict:
+    cli("map", str(sim / "henhouse.clf"), "--out", str(out), "--quiet", "--preset", preset,
+        "--resolution", str(resolution))
+    ev = json.loads(cli("eval", "henhouse", str(sim / "truth.yaml"), str(out / "map.yaml"),
+                        str(out / "trajectory.tum"), "--json").stdout)
+    rep = json.loads((out / "report.json").read_text())
+    q = {d["name"]: d for d in ev["quantities"]}
+    return {"q": q, "ate": ev["ate"]["rmse"] if ev.get("ate") else float("nan"), "wall": rep["wall_seconds"],
+            "rss": rep["peak_rss_mb"]}
+
+
+def table(results: dict[str, list[dict]], with_paper: bool) -> list[str]:
+    head = "| preset | " + " | ".join(f"{t} max (cm) | {t} MSE (m²)" for _, t in QUANTITIES) + " | ATE RMSE (m) | wall (s) | peak RSS (MB) |"
+    rows = [head, "|" + " --- |" * (2 * len(QUANTITIES) + 4)]
+    if with_paper:
+        for p in ("gmapping", "improved"):
+            cells = " | ".join(f"{100 * PAPER[p][k][0]:.1f} | {PAPER[p][k][1]:.4f}" for k, _ in QUANTITIES)
+            rows.append(f"| paper: {p} | {cells} | – | – | – |")
+    for preset, runs in results.items():
+        cells = []
+        for k, _ in QUANTITIES:
+            mx = [r["q"][k]["max_abs_error"] for r in runs]
+            ms = [r["q"][k]["mse"] for r in runs]
+            cells.append(f"{100 * statistics.median(mx):.1f} ({', '.join(f'{100 * v:.1f}' for v in mx)}) | "
+                         f"{statistics.median(ms):.4f}")
+        rows.append(f"| ours: {preset} | {' | '.join(cells)} | {statistics.median(r['ate'] for r in runs):.3f} "
+                    f"| {statistics.median(r['wall'] for r in runs):.0f} | {statistics.median(r['rss'] for r in runs):.0f} |")
+    return rows
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    ap.add_argument("--resolution", type=float, default=0.05)
+    ap.add_argument("--no-second", action="store_true", help="skip the second house")
+    args = ap.parse_args()
+    t0 = time.time()
+    text = []
+    with tempfile.TemporaryDirectory(prefix="coopslam-henhouse-") as d:
+        tmp = Path(d)
+        houses = [("paper house (98.00 m, cage rows 91.30 m, aisles 0.82 m)", [], args.seeds)]
+        if not args.no_second:
+            houses.append(("second house (60 m, 5 rows, 1.0 m aisles, 1.5 % odometry scale error, 0.1°/m drift)",
+                           SECOND, args.seeds[:1]))
+        for title, extra, seeds in houses:
+            results: dict[str, list[dict]] = {"gmapping": [], "improved": []}
+            for seed in seeds:
+                sim = tmp / f"sim-{len(extra)}-{seed}"
+                cli("simulate", "henhouse", "--out", str(sim), "--seed", str(seed), "--quiet", *extra)
+                for preset in results:
+                    r = one(sim, tmp / f"map-{len(extra)}-{seed}-{preset}", preset, args.resolution)
+                    results[preset].append(r)
+                    print(title[:12], seed, preset, {k: round(v["max_abs_error"], 3) for k, v in r["q"].items()},
+                          "ATE", round(r["ate"], 3), flush=True)
+            text.append(f"### {title}, seeds {' '.join(map(str, seeds))}, {args.resolution} m cells\n")
+            text += table(results, with_paper=not extra)
+            text.append("")
+    text.append("Max error: median over the seeds (per seed in brackets); MSE: median over the seeds. "
+                f"Total {time.time() - t0:.0f} s.")
+    cmd = "python bench/henhouse.py" + (" --seeds " + " ".join(map(str, args.seeds)) if args.seeds != [0, 1, 2] else "")
+    write_section("henhouse", "\n".join(text) + stamp(cmd + (" --no-second" if args.no_second else "")))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
