@@ -51,8 +51,7 @@ class MotionConfig(_Section):
     matched_scale: float = Field(0.25, ge=0)  # noise of scan-matched increments, as a fraction of the above
     laser_scale: float = Field(1.0, ge=0)  # noise of laser-odometry increments (no wheel odometry), fraction
     # "scan": one draw per odometry reading, noise adding up step by step (GMapping); "update": one draw of
-    # the whole motion between processed scans (a wider spread, kept by the improved preset: measured more
-    # robust at loop closures on Intel)
+    # the whole motion between processed scans (a wider spread)
     draw: Literal["scan", "update"] = "scan"
 
 
@@ -101,7 +100,11 @@ class MatcherConfig(_Section):
     epsilon_theta: float = Field(1e-4, gt=0)  # rad
     min_correspondences: int = Field(20, ge=3)
     coarse_refinements: int = Field(0, ge=0, le=10)  # plicp: hill-climbing halvings before PL-ICP (0: none)
-    prior_weight_xy: float = Field(0.0, ge=0)  # pull towards the predicted pose (information, 1/m^2)
+    coarse_heading_only: bool = False  # ... searching the heading only
+    coarse_max_shift: float = Field(0.2, gt=0)  # m: the coarse search moves the pose at most this far
+    # pull towards the noise-free odometry prediction, in units of one correspondence's information; holds
+    # the directions a scan does not constrain (a featureless aisle) at the odometry
+    prior_weight_xy: float = Field(0.0, ge=0)
     prior_weight_theta: float = Field(0.0, ge=0)  # (information, 1/rad^2)
 
 
@@ -178,10 +181,9 @@ PRESETS: dict[str, dict] = {
     # Ours: point-to-line ICP matching and classified resampling.
     "improved": {
         "preset": "improved",
-        "matcher": {"kind": "plicp"},
+        "matcher": {"kind": "plicp", "coarse_refinements": 3, "prior_weight_xy": 3.0, "prior_weight_theta": 1.0},
         "resampler": {"kind": "classified"},
         "filter": {"fill": "matched"},
-        "motion": {"draw": "update"},
     },
 }
 

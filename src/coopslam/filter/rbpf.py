@@ -75,6 +75,7 @@ class RBPF:
         self.stats = FilterStats()
         self._odom: np.ndarray | None = None  # odometry at the last prediction
         self.anchor = self.poses.copy()  # poses at the last processed scan (tracking refers to them)
+        self._since = np.zeros(3)  # noise-free motion since the last processed scan
 
     @property
     def weights(self) -> np.ndarray:
@@ -96,10 +97,12 @@ class RBPF:
             self._odom = None if odom is None else np.array(odom, dtype=np.float64)
             return
         if delta is not None:
+            self._since = compose(self._since, delta)
             scale = self.config.motion.matched_scale if scale is None else scale
             self.poses = self.motion.sample_increment(self.poses, delta, self.rng, scale)
         elif odom is not None:
             if self._odom is not None:
+                self._since = compose(self._since, relative(self._odom, odom))
                 self.poses = self.motion.sample(self.poses, self._odom, odom, self.rng)
             self._odom = np.array(odom, dtype=np.float64)
 
@@ -118,7 +121,9 @@ class RBPF:
             self.predict(odom, delta, scale)
             match_pts = pts[hit]
             if match_pts.shape[0] >= 3:
-                r = self.matcher.match_all(self.maps.tables, self.maps.data, self.maps.geom, self.poses, sensor, match_pts)
+                expected = compose(self.anchor, self._since)  # each particle moved by the noise-free motion
+                r = self.matcher.match_all(self.maps.tables, self.maps.data, self.maps.geom, self.poses, sensor,
+                                           match_pts, expected)
                 self.poses = r.poses
                 self.logw += r.loglik
                 self.stats.match_iterations.append(float(r.iterations.mean()))
@@ -139,6 +144,7 @@ class RBPF:
             self.maps.insert(k, self.poses[k], sensor, pts, hit, mc.l_occ, mc.l_free, mc.l_min, mc.l_max)
             self.nodes[k] = TrajectoryNode(self.poses[k].copy(), index, self.nodes[k])
         self.anchor = self.poses.copy()
+        self._since = np.zeros(3)
         self.stats.updates += 1
 
     def track(self, guess: np.ndarray, sensor: np.ndarray, pts: np.ndarray, wide: bool = False) -> np.ndarray:

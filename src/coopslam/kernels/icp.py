@@ -21,11 +21,11 @@ PARAMS = (
     "occ", "max_iterations", "search_radius_cells", "final_radius_cells", "max_distance", "trim_fraction",
     "epsilon_xy", "epsilon_theta", "min_correspondences", "prior_xy", "prior_theta",
     "kernel", "score_sigma", "likelihood_sigma", "null_likelihood", "step",
-    "linear_step", "angular_step", "refinements", "minimum_score", "coarse_refinements",
+    "linear_step", "angular_step", "refinements", "minimum_score", "coarse_refinements", "coarse_heading_only", "coarse_max_shift",
 )
 P = {name: i for i, name in enumerate(PARAMS)}
 _OCC, _MAXIT, _R0, _R1, _MAXD, _TRIM, _EXY, _ET, _MINC, _PXY, _PT = range(11)
-_KER, _SS, _LS, _NL, _STEP, _LSTEP, _ASTEP, _REF, _MINS, _COARSE = range(11, 21)
+_KER, _SS, _LS, _NL, _STEP, _LSTEP, _ASTEP, _REF, _MINS, _COARSE, _CHEAD, _CMAX = range(11, 23)
 
 
 @njit(cache=True)
@@ -284,12 +284,12 @@ def hillclimb_match(table, data, geom, pose0, sensor, pts, prm, refinements=-1, 
 
 
 @njit(cache=True)
-def match_one(kind, table, data, geom, pose0, sensor, pts, prm):
+def match_one(kind, table, data, geom, pose0, sensor, pts, prm, prior=None):
     """Match one scan with the matcher ``kind`` (KIND_CODES), then score it at the result.
     Falls back to pose0 when the matcher found too little to hold on to. For plicp, ``coarse_refinements``
-    > 0 first runs GMapping's hill climbing over the heading only (that many step halvings) and starts
-    PL-ICP from its result: a wider capture range for heading errors, which move far points most, without
-    sliding along a featureless aisle.
+    > 0 first runs GMapping's hill climbing (that many step halvings; over the heading only with
+    ``coarse_heading_only``) and starts PL-ICP from its result, a wider capture range; the PL-ICP prior
+    stays at ``prior`` (default pose0: e.g. the noise-free odometry prediction of a sampled pose0).
     Returns (pose, iterations, converged, used_match, score, loglik, n_matched)."""
     if kind == 0:
         pose, it, conv, _, sc = hillclimb_match(table, data, geom, pose0, sensor, pts, prm)
@@ -300,8 +300,17 @@ def match_one(kind, table, data, geom, pose0, sensor, pts, prm):
     else:
         start = pose0
         if prm[_COARSE] > 0:  # a coarse likelihood search first widens the capture range of PL-ICP
-            start, _, _, _, _ = hillclimb_match(table, data, geom, pose0, sensor, pts, prm, int(prm[_COARSE]), True)
-        pose, it, conv, n, _ = plicp_match_from(table, data, geom, start, pose0, pts, prm)
+            start, _, _, _, _ = hillclimb_match(table, data, geom, pose0, sensor, pts, prm, int(prm[_COARSE]),
+                                                prm[_CHEAD] > 0)
+            dx = start[0] - pose0[0]
+            dy = start[1] - pose0[1]
+            d = np.sqrt(dx * dx + dy * dy)
+            if d > prm[_CMAX]:  # the coarse search must not slide far along a featureless aisle
+                start = start.copy()
+                start[0] = pose0[0] + dx * prm[_CMAX] / d
+                start[1] = pose0[1] + dy * prm[_CMAX] / d
+        anchor = pose0 if prior is None else prior
+        pose, it, conv, n, _ = plicp_match_from(table, data, geom, start, anchor, pts, prm)
         ok = n >= prm[_MINC]
     if not ok:
         pose = pose0.copy()
@@ -311,8 +320,9 @@ def match_one(kind, table, data, geom, pose0, sensor, pts, prm):
 
 
 @njit(cache=True, parallel=True)
-def match_all(kind, tables, data, geom, poses, sensor, pts, prm):
-    """``match_one`` for every particle k: its map ``tables[k]``, its predicted pose ``poses[k]``.
+def match_all(kind, tables, data, geom, poses, sensor, pts, prm, priors):
+    """``match_one`` for every particle k: its map ``tables[k]``, its predicted pose ``poses[k]``, the
+    prior ``priors[k]`` (float64 (N, 3)).
     Returns poses float64 (N, 3), iterations int64 (N,), converged bool (N,), used_match bool (N,),
     score, loglik float64 (N,), n_matched int64 (N,)."""
     n = poses.shape[0]
@@ -324,7 +334,7 @@ def match_all(kind, tables, data, geom, poses, sensor, pts, prm):
     loglik = np.zeros(n)
     nmatch = np.zeros(n, np.int64)
     for k in prange(n):
-        p, it, cv, ok, sc, ll, nm = match_one(kind, tables[k], data, geom, poses[k], sensor, pts, prm)
+        p, it, cv, ok, sc, ll, nm = match_one(kind, tables[k], data, geom, poses[k], sensor, pts, prm, priors[k])
         out[k, 0] = p[0]
         out[k, 1] = p[1]
         out[k, 2] = p[2]

@@ -70,6 +70,8 @@ class ScanMatcher:
             "refinements": config.refinements,
             "minimum_score": config.minimum_score,
             "coarse_refinements": config.coarse_refinements,
+            "coarse_heading_only": float(config.coarse_heading_only),
+            "coarse_max_shift": config.coarse_max_shift,
         }
         self.params = np.array([float(values[name]) for name in PARAMS])
 
@@ -82,10 +84,12 @@ class ScanMatcher:
                            used_match=bool(ok))
 
     def match_all(self, tables: np.ndarray, data: np.ndarray, geom: np.ndarray, poses: np.ndarray,
-                  sensor: np.ndarray, pts: np.ndarray) -> BatchMatch:
-        """Match every particle k against its own map ``tables[k]`` from ``poses[k]`` (in parallel)."""
-        out = match_all(self.code, tables, data, geom, np.ascontiguousarray(poses, dtype=np.float64), sensor, pts,
-                        self.params)
+                  sensor: np.ndarray, pts: np.ndarray, priors: np.ndarray | None = None) -> BatchMatch:
+        """Match every particle k against its own map ``tables[k]`` from ``poses[k]`` (in parallel);
+        ``priors[k]`` is where the PL-ICP prior holds it (default: ``poses[k]``)."""
+        poses = np.ascontiguousarray(poses, dtype=np.float64)
+        priors = poses if priors is None else np.ascontiguousarray(priors, dtype=np.float64)
+        out = match_all(self.code, tables, data, geom, poses, sensor, pts, self.params, priors)
         return BatchMatch(*out)
 
 
