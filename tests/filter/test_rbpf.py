@@ -84,7 +84,7 @@ def test_same_seed_same_poses_and_maps(improved):
 
 def test_trajectory_tree_shares_nodes():
     # resample at every step (Neff gate off), so siblings appear
-    pf = run_filter("improved", steps=4, resampler={"neff_gate": False})
+    pf = run_filter("gmapping", steps=4, resampler={"neff_threshold": 1.0})
     assert pf.stats.resamplings == 3
     parents = [node.parent for node in pf.nodes]
     distinct = {id(p) for p in parents}
