@@ -26,22 +26,9 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-RESULTS = ROOT / "docs" / "RESULTS.md"
 QUANTITIES = ("house_length", "aisle_width", "row_length")
-
-
-def write_section(name: str, text: str) -> None:
-    """Replace the text between <!-- bench:name --> and <!-- /bench:name --> in docs/RESULTS.md."""
-    RESULTS.parent.mkdir(exist_ok=True)
-    doc = RESULTS.read_text() if RESULTS.exists() else "# Results\n"
-    start, end = f"<!-- bench:{name} -->", f"<!-- /bench:{name} -->"
-    block = f"{start}\n{text.rstrip()}\n{end}"
-    if start in doc and end in doc:
-        doc = doc[: doc.index(start)] + block + doc[doc.index(end) + len(end):]
-    else:
-        doc = doc.rstrip() + "\n\n" + block + "\n"
-    RESULTS.write_text(doc)
-    print(text)
+sys.path.insert(0, str(ROOT / "bench"))
+from run import write_section  # noqa: E402  (the shared RESULTS.md section writer)
 
 
 def cluster_projection(window: float):
