@@ -24,6 +24,21 @@ OVERRIDES = [
 ]
 
 
+def add_house_arguments(p: argparse.ArgumentParser) -> None:
+    """The options every hen-house world shares: --out, --size, --params, --seed and the overrides."""
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
+    p.add_argument(
+        "--size", choices=["paper", "small", "tiny"], default="paper",
+        help="preset house: paper (98 m, default), small (20 m), tiny (10 m, coarse sensor: for tests)",
+    )
+    p.add_argument(
+        "--params", metavar="YAML", help="simulation parameters file (sections layout, sensor, odometry, path)"
+    )
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    for opt, _, _, typ, metavar, text in OVERRIDES:
+        p.add_argument(opt, type=typ, default=None, metavar=metavar, help=f"{text} (default: from the preset)")
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "simulate", help="simulate a robot run and write its log", description="Simulate a robot run and write its log."
@@ -39,17 +54,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "DIR/groundtruth.tum and DIR/truth.yaml. Same options and seed, same files."
         ),
     )
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
-    p.add_argument(
-        "--size", choices=["paper", "small", "tiny"], default="paper",
-        help="preset house: paper (98 m, default), small (20 m), tiny (10 m, coarse sensor: for tests)",
-    )
-    p.add_argument(
-        "--params", metavar="YAML", help="simulation parameters file (sections layout, sensor, odometry, path)"
-    )
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    for opt, _, _, typ, metavar, text in OVERRIDES:
-        p.add_argument(opt, type=typ, default=None, metavar=metavar, help=f"{text} (default: from the preset)")
+    add_house_arguments(p)
     p.add_argument("--gzip", action="store_true", help="write henhouse.clf.gz (not byte-identical between runs)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=run)

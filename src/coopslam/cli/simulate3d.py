@@ -11,7 +11,7 @@ __all__ = ["register_world", "run"]
 
 def register_world(worlds: argparse._SubParsersAction) -> None:
     """Add the ``henhouse3d`` world to ``coopslam simulate``'s worlds."""
-    from .simulate import OVERRIDES
+    from .simulate import add_house_arguments
 
     p = worlds.add_parser(
         "henhouse3d",
@@ -23,17 +23,7 @@ def register_world(worlds: argparse._SubParsersAction) -> None:
             "`simulate henhouse` with the same options and seed. Map it with `coopslam map DIR/henhouse3d --deskew`."
         ),
     )
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
-    p.add_argument(
-        "--size", choices=["paper", "small", "tiny"], default="paper",
-        help="preset house: paper (98 m, default), small (20 m), tiny (10 m, coarse sensor: for tests)",
-    )
-    p.add_argument(
-        "--params", metavar="YAML", help="simulation parameters file (sections layout, sensor, odometry, path)"
-    )
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    for opt, _, _, typ, metavar, text in OVERRIDES:
-        p.add_argument(opt, type=typ, default=None, metavar=metavar, help=f"{text} (default: from the preset)")
+    add_house_arguments(p)
     p.add_argument("--format", choices=["pointcloud2", "livox"], default="pointcloud2",
                    help="cloud message: sensor_msgs/PointCloud2 (default) or livox_ros_driver2/CustomMsg")
     p.add_argument("--storage", choices=["mcap", "sqlite3"], default="mcap", help="bag storage (default mcap)")

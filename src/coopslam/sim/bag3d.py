@@ -35,7 +35,7 @@ from .henhouse import Henhouse
 from .mid360 import Frame, Mid360Params, extrinsic_matrix, pattern, scan_frame
 from .odometry import simulate_odometry
 from .params import SimulationParams
-from .run import henhouse_truth, plan_route
+from .run import henhouse_truth, plan_route, prepare_run
 from .truth import write_truth
 from .world3d import House3DParams, extrude_henhouse
 
@@ -207,14 +207,7 @@ def simulate_henhouse_3d(
     period = 1.0 / sensor.rate_hz
     if lidar.frame_time > period + 1e-12:
         raise ConfigError(f"a frame of {lidar.frame_time} s does not fit the frame period {period} s (rate_hz)")
-    seed = rng if isinstance(rng, (int, np.integer)) else None
-    gen = np.random.default_rng(rng) if seed is not None else rng
-    rng_world, rng_sensor, rng_odom = gen.spawn(3)
-    out = Path(out_dir)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise OutputError(f"{out}: cannot create: {err.strerror or err}") from err
+    seed, (rng_world, rng_sensor, rng_odom), out = prepare_run(rng, out_dir)
 
     house = Henhouse(params.layout)
     route, gap = plan_route(house, params)

@@ -103,6 +103,20 @@ def henhouse_truth(
     )
 
 
+def prepare_run(rng: np.random.Generator | int, out_dir: str | Path):
+    """The start every simulation shares: the seed (None for a given Generator), the world, sensor and
+    odometry random streams spawned in that order, and the created output folder."""
+    seed = rng if isinstance(rng, (int, np.integer)) else None
+    gen = np.random.default_rng(rng) if seed is not None else rng
+    streams = gen.spawn(3)
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise OutputError(f"{out}: cannot create: {err.strerror or err}") from err
+    return seed, streams, out
+
+
 def simulate_henhouse(
     params: SimulationParams,
     out_dir: str | Path,
@@ -119,14 +133,7 @@ def simulate_henhouse(
     from ..datasets.carmen_writer import CarmenWriter, format_robotlaser1
     from ..evaluation.trajectory import Trajectory, write_tum
 
-    seed = rng if isinstance(rng, (int, np.integer)) else None
-    gen = np.random.default_rng(rng) if seed is not None else rng
-    rng_world, rng_sensor, rng_odom = gen.spawn(3)
-    out = Path(out_dir)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise OutputError(f"{out}: cannot create: {err.strerror or err}") from err
+    seed, (rng_world, rng_sensor, rng_odom), out = prepare_run(rng, out_dir)
 
     house = Henhouse(params.layout)
     route, gap = plan_route(house, params)
