@@ -62,6 +62,9 @@ class MapConfig(_Section):
     l_free: float = -0.4  # log-odds added to a traversed cell
     l_min: float = -2.0
     l_max: float = 3.5
+    # free space ends this far short of each hit: beams that overshoot a surface by range noise leave the
+    # cells in front of it occupied (else the surface drifts away from where it was seen)
+    free_margin: float = Field(0.0, ge=0.0, le=1.0)
     occupied_logodds: float = 0.0  # a cell with log-odds above this counts as occupied for matching
     export_occupied: float = 0.65  # probability thresholds for the exported map
     export_free: float = 0.196
@@ -79,10 +82,14 @@ class MapConfig(_Section):
 
 class MatcherConfig(_Section):
     kind: Literal["hillclimb", "icp", "plicp"] = "plicp"
+    # endpoints farther than this from the laser are inserted but not matched or weighted (None: all)
+    match_range: float | None = Field(None, gt=0)
     # likelihood (weighting and hillclimb score): GMapping's sigma, lsigma, kernelSize, lskip
     score_sigma: float = Field(0.05, gt=0)  # GMapping 'sigma': score term exp(-d^2 / score_sigma)
     likelihood_sigma: float = Field(0.075, gt=0)  # GMapping 'lsigma': log-likelihood -d^2 / likelihood_sigma
     null_likelihood: float = -0.5  # GMapping nullLikelihood: log term for a beam with no match (/ lsigma)
+    # ... except for a beam ending in never-observed space, which then adds nothing (GMapping: the null term)
+    skip_unknown: bool = False
     kernel_size: int = Field(1, ge=0, le=5)  # cells searched around each endpoint for scoring
     likelihood_skip: int = Field(0, ge=0)  # use every (skip+1)-th beam
     # hillclimb
@@ -102,6 +109,13 @@ class MatcherConfig(_Section):
     coarse_refinements: int = Field(0, ge=0, le=10)  # plicp: hill-climbing halvings before PL-ICP (0: none)
     coarse_heading_only: bool = False  # ... searching the heading only
     coarse_max_shift: float = Field(0.2, gt=0)  # m: the coarse search moves the pose at most this far
+    coarse_compete: bool = False  # ... and PL-ICP from the prediction competes: the likelier result is kept
+    # plicp: a line must have been seen from the laser's side: the cell this many cells off it towards the
+    # laser must be free (0: no check). Stops far-side points of small objects pulling onto the near side
+    visibility_probe: float = Field(0.0, ge=0.0, le=10.0)
+    # plicp: a point must project onto the segment between its two map points or at most this many cells
+    # beyond its ends (past the end of a mapped surface the line is a guess)
+    line_extension: float = Field(1000.0, ge=0.0)
     # pull towards the noise-free odometry prediction, in units of one correspondence's information; holds
     # the directions a scan does not constrain (a featureless aisle) at the odometry
     prior_weight_xy: float = Field(0.0, ge=0)
@@ -144,6 +158,9 @@ class FilterConfig(_Section):
 class InputConfig(_Section):
     max_range: float | None = Field(None, gt=0)  # beams at or beyond are no-hits (None: from the log)
     usable_range: float | None = Field(None, gt=0)  # beams beyond are clipped: free space only
+    # beams with no return (at the maximum range, or +inf) clear free space this far (None: ignored, as
+    # GMapping does); for a sensor that reports "nothing in range" reliably, e.g. a Mid-360 down an aisle
+    no_return_free: float | None = Field(None, gt=0)
     flaser_fov_steps: Literal["n-1", "n"] = "n-1"
     odometry: Literal["wheel", "laser", "auto"] = "auto"
 

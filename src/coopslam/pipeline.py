@@ -68,11 +68,15 @@ def warm_up(config: Config) -> float:
     return time.perf_counter() - t0
 
 
-def _scan_arrays(scan: Scan, usable: float | None) -> tuple[np.ndarray, np.ndarray, int, int]:
-    """Endpoints (base frame) of the usable beams, which are hits, and counts of (invalid, clipped)."""
+def _scan_arrays(scan: Scan, usable: float | None, no_return: float | None = None
+                 ) -> tuple[np.ndarray, np.ndarray, int, int]:
+    """Endpoints (base frame) of the usable beams, which are hits, and counts of (invalid, clipped).
+    ``no_return``: beams with no return (at the maximum range, or +inf) become free-space-only endpoints
+    this far out (None: they are invalid, as GMapping has it)."""
     r = scan.ranges
     with np.errstate(invalid="ignore"):
         valid = np.isfinite(r) & (r > max(scan.range_min, 0.0)) & (r < scan.range_max)
+        free_only = (r >= scan.range_max) & (r > 0) if no_return is not None else np.zeros(r.shape, bool)
     rr = r.copy()
     hit = valid.copy()
     n_clip = 0
@@ -81,6 +85,9 @@ def _scan_arrays(scan: Scan, usable: float | None) -> tuple[np.ndarray, np.ndarr
         n_clip = int(clip.sum())
         rr[clip] = usable
         hit &= ~clip
+    if no_return is not None:
+        rr[free_only] = no_return if usable is None else min(no_return, usable)
+        valid = valid | free_only
     a = scan.angles()[valid]
     rr = rr[valid]
     x, y = rr * np.cos(a), rr * np.sin(a)
@@ -151,14 +158,14 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
         if odom is not None:
             odoms.append(odom)
         sensor = np.ascontiguousarray(scan.laser_offset[:2])
-        pts, hit, n_bad, n_clip = _scan_arrays(scan, usable)
+        pts, hit, n_bad, n_clip = _scan_arrays(scan, usable, config.input.no_return_free)
         usable_scan = int(hit.sum()) >= 3
         if k_last >= 0:
             inc = inc_laser if laser else relative(prev_odom, odom)
             guess = compose(rel, inc)
             if (laser or fc.fill == "matched" or fc.proposal == "matched") and usable_scan:
                 t0 = time.perf_counter()
-                new_rel = f.track(guess, sensor, np.ascontiguousarray(pts[hit]), wide=laser)
+                new_rel = f.track(guess, sensor, f.match_points(pts, hit, sensor), wide=laser)
                 t_track += time.perf_counter() - t0
                 n_tracked += 1
             else:

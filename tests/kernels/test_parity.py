@@ -46,8 +46,8 @@ def _assert_maps_equal(maps: MapSet, k: int, twin: dict):
         assert not outside.any(), f"{key}: the twin wrote outside MapSet.dense's crop"
 
 
-@pytest.mark.parametrize("tile_size", [8, 16])
-def test_insert_scan_matches_dense_twin(tile_size):
+@pytest.mark.parametrize("tile_size,margin", [(8, 0.0), (16, 0.0), (16, 0.03)])
+def test_insert_scan_matches_dense_twin(tile_size, margin):
     rng = np.random.default_rng(7 + tile_size)
     poses, scans = _random_scans(rng, 6)
     assert sum(int((~hit).sum()) for _, hit in scans) > 50  # clipped non-hit beams are exercised
@@ -58,9 +58,9 @@ def test_insert_scan_matches_dense_twin(tile_size):
     twin = empty_dense(maps)
     origin = maps.geom[:2].copy()
     for p, (pts, hit) in zip(poses, scans):
-        n = maps.insert(0, p, SENSOR, pts, hit, *LOGODDS)
+        n = maps.insert(0, p, SENSOR, pts, hit, *LOGODDS, margin=margin)
         before = twin["logodds"].copy(), twin["hits"].copy()
-        insert_scan_dense(twin, origin, MAP.resolution, p, SENSOR, pts, hit, *LOGODDS)
+        insert_scan_dense(twin, origin, MAP.resolution, p, SENSOR, pts, hit, *LOGODDS, margin=margin)
         changed = (twin["logodds"] != before[0]) | (twin["hits"] != before[1])
         assert n >= changed.sum() > 0  # cells written (clamped ones count as written too)
     np.testing.assert_array_equal(maps.geom[:2], origin)  # prepared up front: the table never moved
@@ -72,8 +72,9 @@ def test_insert_scan_matches_dense_twin(tile_size):
     maps.resample(np.array([0, 0]))
     sib = {key: v.copy() for key, v in twin.items()}
     for p, (pts, hit) in zip(poses[:2], scans[:2]):
-        maps.insert(1, compose(p, [0.03, -0.02, 0.01]), SENSOR, pts, hit, *LOGODDS)
-        insert_scan_dense(sib, origin, MAP.resolution, compose(p, [0.03, -0.02, 0.01]), SENSOR, pts, hit, *LOGODDS)
+        maps.insert(1, compose(p, [0.03, -0.02, 0.01]), SENSOR, pts, hit, *LOGODDS, margin=margin)
+        insert_scan_dense(sib, origin, MAP.resolution, compose(p, [0.03, -0.02, 0.01]), SENSOR, pts, hit, *LOGODDS,
+                          margin=margin)
     _assert_maps_equal(maps, 0, twin)
     _assert_maps_equal(maps, 1, sib)
 
@@ -90,8 +91,8 @@ def random_map():
     return maps
 
 
-@pytest.mark.parametrize("kernel,step", [(0, 1), (1, 1), (2, 3)])
-def test_score_scan_matches_dense_twin(random_map, kernel, step):
+@pytest.mark.parametrize("kernel,step,skip_unknown", [(0, 1, False), (1, 1, False), (2, 3, False), (1, 1, True)])
+def test_score_scan_matches_dense_twin(random_map, kernel, step, skip_unknown):
     maps = random_map
     grid = full_dense(maps, 0)
     rng = np.random.default_rng(kernel * 10 + step)
@@ -99,7 +100,7 @@ def test_score_scan_matches_dense_twin(random_map, kernel, step):
         pts, _ = scan_at(pose, n_beams=180, max_range=4.0)
         for dp in ([0.0, 0.0, 0.0], [0.04, -0.03, 0.02], [-0.1, 0.07, -0.05]):
             p = compose(pose, dp)
-            args = (SENSOR, pts, kernel, 0.0, 0.05, 0.075, -0.5, step)
+            args = (SENSOR, pts, kernel, 0.0, 0.05, 0.075, -0.5, step, skip_unknown)
             got = score_scan(maps.tables[0], maps.data, maps.geom, p, *args)
             want = score_scan_dense(grid, maps.geom[:2], maps.resolution, p, *args)
             assert got[2] == want[2]
@@ -132,14 +133,16 @@ def _plicp_twin(maps, grid, pose0, pts, prm):
         grid, maps.geom[:2], maps.resolution, pose0, pts, prm[P["occ"]], int(prm[P["max_iterations"]]),
         int(prm[P["search_radius_cells"]]), int(prm[P["final_radius_cells"]]), prm[P["max_distance"]],
         prm[P["trim_fraction"]], prm[P["epsilon_xy"]], prm[P["epsilon_theta"]], prm[P["min_correspondences"]],
-        prm[P["prior_xy"]], prm[P["prior_theta"]])
+        prm[P["prior_xy"]], prm[P["prior_theta"]], SENSOR, prm[P["visibility_probe"]], prm[P["line_extension"]])
 
 
-@pytest.mark.parametrize("trim,prior", [(0.1, 1.0), (0.0, 0.0), (0.3, 50.0)])
-def test_plicp_match_matches_dense_twin(random_map, trim, prior):
+@pytest.mark.parametrize("trim,prior,probe,extension", [(0.1, 1.0, 0.0, 1000.0), (0.0, 0.0, 0.0, 1000.0),
+                                                       (0.3, 50.0, 0.0, 1000.0), (0.0, 1.0, 1.5, 1.0)])
+def test_plicp_match_matches_dense_twin(random_map, trim, prior, probe, extension):
     maps = random_map
     grid = full_dense(maps, 0)
-    cfg = MatcherConfig(kind="plicp", trim_fraction=trim, prior_weight_xy=prior, prior_weight_theta=prior)
+    cfg = MatcherConfig(kind="plicp", trim_fraction=trim, prior_weight_xy=prior, prior_weight_theta=prior,
+                        visibility_probe=probe, line_extension=extension)
     prm = ScanMatcher(cfg, MAP).params
     rng = np.random.default_rng(int(trim * 10 + prior))
     cases = 0
@@ -147,7 +150,7 @@ def test_plicp_match_matches_dense_twin(random_map, trim, prior):
         pts, _ = scan_at(pose, n_beams=180, max_range=4.0, sigma=0.01, rng=rng)
         for dp in ([0.1, -0.05, 0.03], [-0.12, 0.08, -0.05], [0.0, 0.15, 0.0]):
             pose0 = compose(pose, dp)
-            got, it, conv, n_used, _ = plicp_match(maps.tables[0], maps.data, maps.geom, pose0, pts, prm)
+            got, it, conv, n_used, _ = plicp_match(maps.tables[0], maps.data, maps.geom, pose0, SENSOR, pts, prm)
             want, it_t, conv_t, n_t = _plicp_twin(maps, grid, pose0, pts, prm)
             assert (it, conv, n_used) == (it_t, conv_t, n_t)
             np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
@@ -171,7 +174,7 @@ def test_plicp_parity_in_a_featureless_corridor():
     pts = np.ascontiguousarray(scan_at(truth, n_beams=360, max_range=3.0, segments=corridor)[0])
     for dp in ([0.1, -0.05, 0.03], [0.0, 0.1, 0.0]):
         pose0 = compose(truth, dp)
-        got, it, conv, n_used, _ = plicp_match(maps.tables[0], maps.data, maps.geom, pose0, pts, prm)
+        got, it, conv, n_used, _ = plicp_match(maps.tables[0], maps.data, maps.geom, pose0, SENSOR, pts, prm)
         want, it_t, conv_t, n_t = _plicp_twin(maps, grid, pose0, pts, prm)
         assert (it, conv, n_used) == (it_t, conv_t, n_t)
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)

@@ -116,3 +116,16 @@ def test_radius_in_cells_is_not_inflated_by_rounding():
     m = ScanMatcher(MatcherConfig(search_radius=0.14, final_radius=0.28), MapConfig(resolution=0.02))
     v = dict(zip(PARAMS, m.params))
     assert (v["search_radius_cells"], v["final_radius_cells"]) == (7, 14)
+
+
+def test_coarse_compete_keeps_the_likelier_of_the_two_starts(room_map, queries):
+    # with the coarse hill-climbing start, PL-ICP from the prediction competes: never a less likely result
+    coarse = dict(coarse_refinements=3, coarse_max_shift=0.2)
+    alone = _run("plicp", room_map, queries, **coarse)
+    both = _run("plicp", room_map, queries, coarse_compete=True, **coarse)
+    ll_alone = np.array([r.loglik for *_, r in alone])
+    ll_both = np.array([r.loglik for *_, r in both])
+    assert np.all(ll_both >= ll_alone - 1e-9)
+    it_alone = np.array([r.iterations for *_, r in alone])
+    it_both = np.array([r.iterations for *_, r in both])
+    assert np.all(it_both >= it_alone) and np.any(it_both > it_alone)  # the second start did run

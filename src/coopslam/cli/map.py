@@ -28,6 +28,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--resolution", type=float, metavar="M", help="map resolution, m per cell (default 0.05)")
     p.add_argument("--max-range", type=float, metavar="M", help="readings at or beyond are no-hits")
     p.add_argument("--usable-range", type=float, metavar="M", help="beams beyond only clear free space")
+    p.add_argument("--no-return-free", type=float, metavar="M",
+                   help="beams with no return (at the maximum range) clear free space this far (default: ignored)")
     p.add_argument("--seed", type=int, help="random seed (default 0)")
     p.add_argument("--linear-update", type=float, metavar="M", help="process a scan after this much travel")
     p.add_argument("--angular-update", type=float, metavar="RAD", help="... or this much turning")
@@ -71,6 +73,7 @@ def config_from_args(args: argparse.Namespace):
     put("map", "resolution", args.resolution)
     put("input", "max_range", args.max_range)
     put("input", "usable_range", args.usable_range)
+    put("input", "no_return_free", args.no_return_free)
     put("input", "flaser_fov_steps", args.fov_steps)
     put("input", "odometry", args.odometry)
     return cfg.updated(changes) if changes else cfg

@@ -119,7 +119,7 @@ class RBPF:
             self._odom = None if odom is None else np.array(odom, dtype=np.float64)
         else:
             self.predict(odom, delta, scale)
-            match_pts = pts[hit]
+            match_pts = self.match_points(pts, hit, sensor)
             if match_pts.shape[0] >= 3:
                 expected = compose(self.anchor, self._since)  # each particle moved by the noise-free motion
                 r = self.matcher.match_all(self.maps.tables, self.maps.data, self.maps.geom, self.poses, sensor,
@@ -141,11 +141,19 @@ class RBPF:
                 self.logw = np.zeros(self.n)
         self.maps.prepare(self.poses, sensor, pts)
         for k in range(self.n):
-            self.maps.insert(k, self.poses[k], sensor, pts, hit, mc.l_occ, mc.l_free, mc.l_min, mc.l_max)
+            self.maps.insert(k, self.poses[k], sensor, pts, hit, mc.l_occ, mc.l_free, mc.l_min, mc.l_max, mc.free_margin)
             self.nodes[k] = TrajectoryNode(self.poses[k].copy(), index, self.nodes[k])
         self.anchor = self.poses.copy()
         self._since = np.zeros(3)
         self.stats.updates += 1
+
+    def match_points(self, pts: np.ndarray, hit: np.ndarray, sensor: np.ndarray) -> np.ndarray:
+        """The endpoints scan matching and weighting use: the hits, within ``matcher.match_range`` of the
+        laser if that is set (farther ones are only inserted: the map then reaches well past every
+        matched endpoint, so no endpoint falls off its far edge, which pulls a match backwards)."""
+        r = self.config.matcher.match_range
+        keep = hit if r is None else hit & (np.hypot(pts[:, 0] - sensor[0], pts[:, 1] - sensor[1]) <= r)
+        return np.ascontiguousarray(pts[keep])
 
     def track(self, guess: np.ndarray, sensor: np.ndarray, pts: np.ndarray, wide: bool = False) -> np.ndarray:
         """Locate a scan that is not processed: scan-match it against the best particle's map, starting

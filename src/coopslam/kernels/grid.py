@@ -70,8 +70,28 @@ def _writable(table, data, stamp, refcount, free_ids, n_free, tx, ty):
 
 
 @njit(cache=True)
+def _incidence_sine(pts, hit, sensor, i):
+    """sin of the angle between beam i and the surface it hit, the surface through the neighbouring hit
+    endpoints (i - 1, i + 1, or one of them and i); at least 0.1 (a margin grows at most tenfold)."""
+    m = pts.shape[0]
+    lo = i - 1 if i > 0 and hit[i - 1] else i
+    hi = i + 1 if i + 1 < m and hit[i + 1] else i
+    if lo == hi:
+        return 1.0
+    tx = pts[hi, 0] - pts[lo, 0]
+    ty = pts[hi, 1] - pts[lo, 1]
+    bx = pts[i, 0] - sensor[0]
+    by = pts[i, 1] - sensor[1]
+    tn = np.sqrt(tx * tx + ty * ty)
+    bn = np.sqrt(bx * bx + by * by)
+    if tn == 0.0 or bn == 0.0:
+        return 1.0
+    return max(abs(tx * by - ty * bx) / (tn * bn), 0.1)
+
+
+@njit(cache=True)
 def insert_scan(table, data, stamp, refcount, free_ids, n_free, geom, pose, sensor, pts, hit, marker,
-                l_occ, l_free, l_min, l_max):
+                l_occ, l_free, l_min, l_max, margin):
     """Insert one scan into one particle's map (in place), copying shared tiles on first write.
 
     pose: float64 (3,) robot pose in the world. sensor: float64 (2,) laser origin in the base frame.
@@ -79,6 +99,12 @@ def insert_scan(table, data, stamp, refcount, free_ids, n_free, geom, pose, sens
     usable range (free space only). marker: int32 > every earlier marker of this map (update marker).
     Hit cells first (log-odds += l_occ once, endpoint mean updated for every endpoint), then the free
     cells of every ray by Bresenham, endpoint cell excluded, skipping cells already updated in this scan.
+    margin (m): a hit beam's free ray stops this far in front of the surface it hit (the cell there
+    excluded): margin / sin(incidence) along the beam, the incidence from the neighbouring endpoints (see
+    :func:`_incidence_sine`). Beams that overshoot a surface by range noise, or graze it, then do not
+    clear the cells in front of it: without it a surface drifts into the cells behind it, away from where
+    it was seen, a biased edge that pulls scan matching backwards along a corridor. Clipped beams clear
+    to their end.
     Returns the number of cells written (or -1 if the free stack ran out).
     """
     ox, oy, res, shift = geom[0], geom[1], geom[2], int(geom[3])
@@ -122,6 +148,16 @@ def insert_scan(table, data, stamp, refcount, free_ids, n_free, geom, pose, sens
     for i in range(m):
         x1 = ex[i]
         y1 = ey[i]
+        if hit[i] and margin > 0.0:
+            bx = c * pts[i, 0] - s * pts[i, 1] + pose[0] - sx
+            by = s * pts[i, 0] + c * pts[i, 1] + pose[1] - sy
+            length = np.sqrt(bx * bx + by * by)
+            along = margin / _incidence_sine(pts, hit, sensor, i)
+            if length <= along:
+                continue
+            f = 1.0 - along / length
+            x1 = int(np.floor((sx + f * bx - ox) / res))
+            y1 = int(np.floor((sy + f * by - oy) / res))
         ddx = abs(x1 - x0)
         ddy = -abs(y1 - y0)
         stx = 1 if x0 < x1 else -1

@@ -11,6 +11,7 @@ import numpy as np
 from numba import njit, prange
 
 from .correspond import nearest_two
+from .grid import cell_logodds
 from .scoring import score_scan
 
 __all__ = ["plicp_match", "icp_match", "hillclimb_match", "match_all", "PARAMS", "KIND_CODES"]
@@ -22,10 +23,11 @@ PARAMS = (
     "epsilon_xy", "epsilon_theta", "min_correspondences", "prior_xy", "prior_theta",
     "kernel", "score_sigma", "likelihood_sigma", "null_likelihood", "step",
     "linear_step", "angular_step", "refinements", "minimum_score", "coarse_refinements", "coarse_heading_only", "coarse_max_shift",
+    "visibility_probe", "line_extension", "skip_unknown", "coarse_compete",
 )
 P = {name: i for i, name in enumerate(PARAMS)}
 _OCC, _MAXIT, _R0, _R1, _MAXD, _TRIM, _EXY, _ET, _MINC, _PXY, _PT = range(11)
-_KER, _SS, _LS, _NL, _STEP, _LSTEP, _ASTEP, _REF, _MINS, _COARSE, _CHEAD, _CMAX = range(11, 23)
+_KER, _SS, _LS, _NL, _STEP, _LSTEP, _ASTEP, _REF, _MINS, _COARSE, _CHEAD, _CMAX, _VIS, _EXT, _UNK, _CCOMP = range(11, 27)
 
 
 @njit(cache=True)
@@ -44,21 +46,38 @@ def _trim_threshold(err, n, trim):
 
 
 @njit(cache=True)
-def plicp_match(table, data, geom, pose0, pts, prm):
+def plicp_match(table, data, geom, pose0, sensor, pts, prm):
     """PL-ICP from pose0 with the prior at pose0 (see :func:`plicp_match_from`)."""
-    return plicp_match_from(table, data, geom, pose0, pose0, pts, prm)
+    return plicp_match_from(table, data, geom, start=pose0, pose0=pose0, sensor=sensor, pts=pts, prm=prm)
 
 
 @njit(cache=True)
-def plicp_match_from(table, data, geom, start, pose0, pts, prm):
+def _seen_side(table, data, geom, ax, ay, bx, by, nx, ny, lx, ly, probe):
+    """Whether the laser at (lx, ly) looks at the line a-b (unit normal n) from a side the map has seen:
+    the cell ``probe`` cells off the segment's middle towards the laser must be free (log-odds < 0).
+    A surface seen so far from one side only (the front of a hen, a post) then gives no correspondence
+    to points on its far side, which would otherwise pull the scan onto the near side."""
+    mx = 0.5 * (ax + bx)
+    my = 0.5 * (ay + by)
+    side = 1.0 if nx * (lx - mx) + ny * (ly - my) >= 0.0 else -1.0
+    d = side * probe * geom[2]
+    ix = int(np.floor((mx + d * nx - geom[0]) / geom[2]))
+    iy = int(np.floor((my + d * ny - geom[1]) / geom[2]))
+    return cell_logodds(table, data, int(geom[3]), ix, iy) < 0.0
+
+
+@njit(cache=True)
+def plicp_match_from(table, data, geom, start, pose0, sensor, pts, prm):
     """Point-to-line ICP (Censi's PL-ICP metric on the map's cell means), Gauss-Newton on SE(2).
 
     Each endpoint is paired with the two nearest occupied cell means; the squared distance to the line
     through them is minimized; residuals above max_distance are outliers and the worst trim_fraction of
     the rest is dropped each iteration. A weak prior (prior_xy, prior_theta) holds directions the scan
     does not constrain (a featureless corridor) at the predicted pose. The search radius shrinks from
-    search_radius_cells to final_radius_cells once a step moves less than half a cell.
-    Iterations start at ``start``; the prior holds ``pose0``.
+    search_radius_cells to final_radius_cells once a step moves less than half a cell. A point must
+    project onto the segment a-b or at most line_extension cells beyond its ends; with
+    visibility_probe > 0 the line must have been seen from the laser's side (:func:`_seen_side`).
+    Iterations start at ``start``; the prior holds ``pose0``; ``sensor`` is the laser in the base frame.
     Returns (pose, iterations, converged, n_used, rms residual).
     """
     occ = prm[_OCC]
@@ -74,8 +93,12 @@ def plicp_match_from(table, data, geom, start, pose0, pts, prm):
     it = 0
     n_used = 0
     rms = np.nan
+    probe = prm[_VIS]
+    ext = prm[_EXT] * res
     for it in range(1, int(prm[_MAXIT]) + 1):
         c, s = np.cos(pose[2]), np.sin(pose[2])
+        lx = pose[0] + c * sensor[0] - s * sensor[1]
+        ly = pose[1] + s * sensor[0] + c * sensor[1]
         k = 0
         for i in range(m):
             px = pts[i, 0]
@@ -94,6 +117,10 @@ def plicp_match_from(table, data, geom, start, pose0, pts, prm):
             ny = ux / un
             r = nx * (wx - ax) + ny * (wy - ay)
             if abs(r) > maxd:
+                continue
+            if abs(ny * (wx - ax) - nx * (wy - ay) - 0.5 * un) > 0.5 * un + ext:
+                continue  # beyond the end of the mapped surface: the line is extrapolated
+            if probe > 0.0 and not _seen_side(table, data, geom, ax, ay, bx, by, nx, ny, lx, ly, probe):
                 continue
             e[k] = r
             ae[k] = abs(r)
@@ -310,12 +337,28 @@ def match_one(kind, table, data, geom, pose0, sensor, pts, prm, prior=None):
                 start[0] = pose0[0] + dx * prm[_CMAX] / d
                 start[1] = pose0[1] + dy * prm[_CMAX] / d
         anchor = pose0 if prior is None else prior
-        pose, it, conv, n, _ = plicp_match_from(table, data, geom, start, anchor, pts, prm)
+        pose, it, conv, n, _ = plicp_match_from(table, data, geom, start, anchor, sensor, pts, prm)
         ok = n >= prm[_MINC]
+        moved = abs(start[0] - pose0[0]) + abs(start[1] - pose0[1]) + abs(start[2] - pose0[2])
+        if prm[_CCOMP] > 0 and moved > 1e-9:
+            # the coarse start competes with the predicted one: keep the PL-ICP result of higher likelihood
+            # (the coarse search's score rewards sliding back along an aisle onto mapped ground)
+            p2, it2, conv2, n2, _ = plicp_match_from(table, data, geom, pose0, anchor, sensor, pts, prm)
+            if n2 >= prm[_MINC]:
+                if not ok:
+                    pose, it, conv, n, ok = p2, it2, conv2, n2, True
+                else:
+                    _, ll1, _ = score_scan(table, data, geom, pose, sensor, pts, int(prm[_KER]), prm[_OCC], prm[_SS],
+                                           prm[_LS], prm[_NL], int(prm[_STEP]), prm[_UNK] > 0)
+                    _, ll2, _ = score_scan(table, data, geom, p2, sensor, pts, int(prm[_KER]), prm[_OCC], prm[_SS],
+                                           prm[_LS], prm[_NL], int(prm[_STEP]), prm[_UNK] > 0)
+                    if ll2 > ll1:
+                        pose, conv, n = p2, conv2, n2
+                    it += it2
     if not ok:
         pose = pose0.copy()
     sc, ll, nm = score_scan(table, data, geom, pose, sensor, pts, int(prm[_KER]), prm[_OCC], prm[_SS], prm[_LS],
-                            prm[_NL], int(prm[_STEP]))
+                            prm[_NL], int(prm[_STEP]), prm[_UNK] > 0)
     return pose, it, conv, ok, sc, ll, nm
 
 

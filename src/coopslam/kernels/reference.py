@@ -35,7 +35,21 @@ def _world(pose, pts):
     return np.column_stack((pose[0] + c * pts[:, 0] - s * pts[:, 1], pose[1] + s * pts[:, 0] + c * pts[:, 1]))
 
 
-def insert_scan_dense(grid: dict, origin, res, pose, sensor, pts, hit, l_occ, l_free, l_min, l_max) -> None:
+def _incidence_sine(pts, hit, sensor, i) -> float:
+    """Twin of :func:`coopslam.kernels.grid._incidence_sine`."""
+    lo = i - 1 if i > 0 and hit[i - 1] else i
+    hi = i + 1 if i + 1 < len(pts) and hit[i + 1] else i
+    if lo == hi:
+        return 1.0
+    t = pts[hi] - pts[lo]
+    b = pts[i] - np.asarray(sensor, float)
+    tn, bn = np.hypot(*t), np.hypot(*b)
+    if tn == 0.0 or bn == 0.0:
+        return 1.0
+    return max(abs(t[0] * b[1] - t[1] * b[0]) / (tn * bn), 0.1)
+
+
+def insert_scan_dense(grid: dict, origin, res, pose, sensor, pts, hit, l_occ, l_free, l_min, l_max, margin=0.0) -> None:
     """Twin of :func:`coopslam.kernels.grid.insert_scan` on a dict of dense arrays (keys logodds,
     mean_dx, mean_dy, hits), in place."""
     lo, mdx, mdy, nh = grid["logodds"], grid["mean_dx"], grid["mean_dy"], grid["hits"]
@@ -55,7 +69,14 @@ def insert_scan_dense(grid: dict, origin, res, pose, sensor, pts, hit, l_occ, l_
         cy = origin[1] + (iy + 0.5) * res
         mdx[iy, ix] += ((wx - cx) - mdx[iy, ix]) / nh[iy, ix]
         mdy[iy, ix] += ((wy - cy) - mdy[iy, ix]) / nh[iy, ix]
-    for ix, iy in cells:
+    for i, ((ix, iy), (wx, wy), h) in enumerate(zip(cells, w, hit)):
+        if h and margin > 0.0:
+            length = np.hypot(wx - s[0], wy - s[1])
+            along = margin / _incidence_sine(pts, hit, sensor, i)
+            if length <= along:
+                continue
+            f = 1.0 - along / length
+            ix, iy = np.floor((s + f * (np.array([wx, wy]) - s) - origin) / res).astype(int)
         for x, y in bresenham(c0[0], c0[1], ix, iy):
             if not touched[y, x]:
                 touched[y, x] = True
@@ -72,7 +93,8 @@ def _cell_means(grid, origin, res, ix, iy):
     return lo, mx, my
 
 
-def score_scan_dense(grid, origin, res, pose, sensor, pts, kernel, occ, score_sigma, lik_sigma, null_lik, step):
+def score_scan_dense(grid, origin, res, pose, sensor, pts, kernel, occ, score_sigma, lik_sigma, null_lik, step,
+                     skip_unknown=False):
     """Twin of :func:`coopslam.kernels.scoring.score_scan`."""
     pts = pts[::step]
     w = _world(pose, pts)
@@ -93,7 +115,14 @@ def score_scan_dense(grid, origin, res, pose, sensor, pts, kernel, occ, score_si
             best = np.minimum(best, d2)
     found = np.isfinite(best)
     score = float(np.exp(-best[found] / score_sigma).sum())
-    loglik = float((-best[found] / lik_sigma).sum() + (~found).sum() * null_lik / lik_sigma)
+    penalized = ~found
+    if skip_unknown:
+        h, wd = grid["logodds"].shape
+        inside = (cell[:, 0] >= 0) & (cell[:, 1] >= 0) & (cell[:, 0] < wd) & (cell[:, 1] < h)
+        jx, jy = np.clip(cell[:, 0], 0, wd - 1), np.clip(cell[:, 1], 0, h - 1)
+        known = inside & ((grid["logodds"][jy, jx] != 0.0) | (grid["hits"][jy, jx] > 0))
+        penalized &= known
+    loglik = float((-best[found] / lik_sigma).sum() + penalized.sum() * null_lik / lik_sigma)
     return score, loglik, int(found.sum())
 
 
@@ -122,7 +151,7 @@ def correspondences_dense(grid, origin, res, world_pts, radius, occ):
 
 
 def plicp_match_dense(grid, origin, res, pose0, pts, occ, max_iterations, r0, r1, max_distance, trim, eps_xy,
-                      eps_theta, min_corr, prior_xy, prior_theta):
+                      eps_theta, min_corr, prior_xy, prior_theta, sensor=(0.0, 0.0), probe=0.0, extension=1000.0):
     """Twin of :func:`coopslam.kernels.icp.plicp_match`: the same algorithm, vectorized over points."""
     pose = np.array(pose0, dtype=float)
     radius = r0
@@ -130,6 +159,7 @@ def plicp_match_dense(grid, origin, res, pose0, pts, occ, max_iterations, r0, r1
     for it in range(1, max_iterations + 1):
         c, s = np.cos(pose[2]), np.sin(pose[2])
         w = _world(pose, pts)
+        laser = _world(pose, np.asarray(sensor, float).reshape(1, 2))[0]
         count, a, b = correspondences_dense(grid, origin, res, w, radius, occ)
         d2a = np.sum((a - w) ** 2, axis=1)
         u = b - a
@@ -137,7 +167,16 @@ def plicp_match_dense(grid, origin, res, pose0, pts, occ, max_iterations, r0, r1
         with np.errstate(invalid="ignore", divide="ignore"):
             n = np.column_stack((-u[:, 1], u[:, 0])) / un[:, None]
             r = np.sum(n * (w - a), axis=1)
+            along = n[:, 1] * (w[:, 0] - a[:, 0]) - n[:, 0] * (w[:, 1] - a[:, 1]) - 0.5 * un
             ok = (count >= 2) & (d2a <= 4 * max_distance**2) & (un >= 0.2 * res) & (np.abs(r) <= max_distance)
+            ok &= np.abs(along) <= 0.5 * un + extension * res
+        if probe > 0:
+            mid = 0.5 * (a + b)
+            side = np.where(np.sum(n * (laser - mid), axis=1) >= 0.0, 1.0, -1.0)
+            q = np.floor((mid + (side * probe * res)[:, None] * n - origin) / res)
+            q = np.where(np.isfinite(q), q, -1).astype(int)
+            lo_probe, _, _ = _cell_means(grid, origin, res, q[:, 0], q[:, 1])
+            ok &= lo_probe < 0.0
         k = int(ok.sum())
         if k < min_corr:
             n_used = k

@@ -120,13 +120,14 @@ class MapSet:
         self.ensure_covers(lo_x, lo_y, hi_x, hi_y)
 
     def insert(self, k: int, pose: np.ndarray, sensor: np.ndarray, pts: np.ndarray, hit: np.ndarray,
-               l_occ: float, l_free: float, l_min: float, l_max: float) -> int:
-        """Insert a scan (endpoints in the base frame) into map k at ``pose``; call :meth:`prepare` first."""
+               l_occ: float, l_free: float, l_min: float, l_max: float, margin: float = 0.0) -> int:
+        """Insert a scan (endpoints in the base frame) into map k at ``pose``; call :meth:`prepare` first.
+        ``margin``: hit beams clear free space only up to this many metres short of their endpoints."""
         self._reserve(self._tiles_bound(pts, sensor))
         self.marker += 1
         n = insert_scan(self.tables[k], self.data, self.stamp, self.refcount, self.free_ids, self.n_free, self.geom,
                         np.asarray(pose, dtype=np.float64), sensor, pts, hit, np.int32(self.marker),
-                        l_occ, l_free, l_min, l_max)
+                        l_occ, l_free, l_min, l_max, float(margin))
         if n < 0:  # cannot happen: the reserve bounds the tiles a scan touches
             raise RuntimeError("tile pool exhausted during insertion")
         self.peak_tiles = max(self.peak_tiles, self.live_tiles)

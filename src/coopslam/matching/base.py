@@ -72,6 +72,10 @@ class ScanMatcher:
             "coarse_refinements": config.coarse_refinements,
             "coarse_heading_only": float(config.coarse_heading_only),
             "coarse_max_shift": config.coarse_max_shift,
+            "visibility_probe": config.visibility_probe,
+            "line_extension": config.line_extension,
+            "skip_unknown": float(config.skip_unknown),
+            "coarse_compete": float(config.coarse_compete),
         }
         self.params = np.array([float(values[name]) for name in PARAMS])
 

@@ -1,0 +1,115 @@
+"""The rules that keep surfaces where they were seen: the free-space margin of insertion, the visibility
+check of PL-ICP's correspondences, unknown space in the likelihood, no-return beams as free space."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from coopslam.config import MatcherConfig
+from coopslam.kernels.icp import plicp_match
+from coopslam.kernels.scoring import score_scan
+from coopslam.mapping.grid import MapSet
+from coopslam.matching.base import ScanMatcher
+from coopslam.pipeline import _scan_arrays
+from coopslam.types import Scan
+from tests.synthetic import LOGODDS, MAP, SENSOR, full_dense, scan_at
+
+
+def _map(poses, segments, margin=0.0, max_range=20.0, sigma=0.0, seed=5):
+    rng = np.random.default_rng(seed)
+    scans = [scan_at(p, n_beams=720, max_range=max_range, sigma=sigma, rng=rng, segments=segments) for p in poses]
+    maps = MapSet(1, MAP.resolution)
+    for p, (pts, _) in zip(poses, scans):
+        maps.prepare(p[None, :], SENSOR, pts)
+    for p, (pts, hit) in zip(poses, scans):
+        maps.insert(0, p, SENSOR, pts, hit, *LOGODDS, margin=margin)
+    return maps
+
+
+def _along(x0, x1, step):
+    return [np.array([x, 0.0, 0.0]) for x in np.arange(x0, x1 + 1e-9, step)]
+
+
+def test_free_margin_keeps_a_wall_seen_at_grazing_incidence():
+    # a corridor 0.82 m wide seen from its centre line: far down it the beams graze the walls, and beams
+    # overshooting by range noise clear the wall cells of the beams before them, unless the free ray
+    # stops short of the surface (margin / sin(incidence) along the beam)
+    wy = 0.41
+    corridor = np.array([(-30.0, -wy, 30.0, -wy), (-30.0, wy, 30.0, wy)])
+
+    def wall_cover(margin):
+        maps = _map(_along(-2.0, 2.0, 0.5), corridor, margin=margin, sigma=0.02)
+        g, o, r = full_dense(maps, 0)["logodds"], maps.geom[:2], maps.resolution
+        iy = int(np.floor((wy - o[1]) / r))
+        xs = np.arange(int((3.0 - o[0]) / r), int((12.0 - o[0]) / r))
+        return float((g[iy - 1 : iy + 2, xs].max(axis=0) > 0).mean())
+
+    without, with_margin = wall_cover(0.0), wall_cover(0.03)
+    assert with_margin > 1.5 * without  # measured 0.44 against 0.24
+
+
+def test_free_margin_leaves_the_free_space_before_a_surface():
+    # the room in front of a wall square to the beams stays free up to about the margin
+    wall = np.array([(2.0, -3.0, 2.0, 3.0)])
+    g_maps = _map([np.zeros(3)] * 4, wall, margin=0.05, max_range=5.0)
+    g, o, r = full_dense(g_maps, 0)["logodds"], g_maps.geom[:2], g_maps.resolution
+    iy = int(np.floor((0.0 - o[1]) / r))
+    row = g[iy]
+    cells_x = o[0] + (np.arange(row.size) + 0.5) * r
+    assert np.all(row[(cells_x > 0.3) & (cells_x < 1.85)] < 0)  # free up to the margin
+    assert row[np.argmin(np.abs(cells_x - 2.025))] > 0  # the wall cell is occupied
+
+
+def _posts():
+    """A corridor with small square posts (0.1 m) along both walls."""
+    segs = [(-6.0, -1.0, 8.0, -1.0), (-6.0, 1.0, 8.0, 1.0)]
+    for x in (0.5, 1.0, 1.5, 2.0):
+        for y in (-0.6, 0.5):
+            s = 0.1
+            segs += [(x, y, x + s, y), (x + s, y, x + s, y + s), (x + s, y + s, x, y + s), (x, y + s, x, y)]
+    return np.array(segs)
+
+
+def test_visibility_probe_stops_the_far_side_of_posts_pulling_the_scan():
+    # posts mapped from one side only; a scan from beyond them sees their far faces, 0.1 m behind the
+    # mapped near faces: matched to those, they pull the scan back along the corridor
+    world = _posts()
+    maps = _map(_along(-3.0, 0.0, 0.25), world, max_range=6.0, sigma=0.005, seed=4)
+    truth = np.array([2.6, 0.0, 0.0])
+    pts, hit = scan_at(truth, n_beams=720, max_range=6.0, segments=world)
+    pts = np.ascontiguousarray(pts[hit])
+
+    def error(probe):
+        cfg = MatcherConfig(kind="plicp", trim_fraction=0.0, prior_weight_xy=0.0, prior_weight_theta=0.0,
+                            visibility_probe=probe)
+        pose, _, _, n_used, _ = plicp_match(maps.tables[0], maps.data, maps.geom, truth, SENSOR, pts,
+                                            ScanMatcher(cfg, MAP).params)
+        return pose - truth, n_used
+
+    (e0, n0), (e1, n1) = error(0.0), error(1.5)
+    assert e0[0] < -0.03  # pulled back by several cm (measured -7.6 cm)
+    assert np.all(np.abs(e1[:2]) < 0.005) and n1 < n0  # far-side points left out (measured 0.1 mm)
+
+
+def test_skip_unknown_drops_the_null_term_for_endpoints_in_unmapped_space():
+    wall = np.array([(2.0, -3.0, 2.0, 3.0)])
+    maps = _map([np.zeros(3)] * 2, wall, max_range=5.0)
+    # half the endpoints on the mapped wall, half far beyond the map
+    pts = np.array([[2.01, y] for y in np.linspace(-1.0, 1.0, 10)] + [[9.0, y] for y in np.linspace(-1.0, 1.0, 10)])
+    args = (maps.tables[0], maps.data, maps.geom, np.zeros(3), SENSOR, pts, 1, 0.0, 0.05, 0.075, -0.5, 1)
+    sc0, ll0, n0 = score_scan(*args, False)
+    sc1, ll1, n1 = score_scan(*args, True)
+    assert (sc0, n0) == (sc1, n1) and n0 == 10
+    assert np.isclose(ll1 - ll0, 10 * 0.5 / 0.075)
+
+
+def test_no_return_beams_become_free_space_endpoints():
+    ranges = np.array([1.0, 40.0, np.inf, 0.0, np.nan, 2.0])
+    scan = Scan(stamp=0.0, ranges=ranges, angle_min=0.0, angle_increment=0.1, range_min=0.1, range_max=40.0,
+                laser_offset=np.zeros(3), odom=np.zeros(3))
+    pts, hit, n_bad, _ = _scan_arrays(scan, None)
+    assert pts.shape[0] == 2 and hit.all() and n_bad == 4
+    pts, hit, n_bad, _ = _scan_arrays(scan, None, 10.0)
+    assert pts.shape[0] == 4 and n_bad == 2  # the max-range and +inf beams join, zero and NaN stay out
+    np.testing.assert_array_equal(hit, [True, False, False, True])
+    np.testing.assert_allclose(np.hypot(pts[:, 0], pts[:, 1]), [1.0, 10.0, 10.0, 2.0])
