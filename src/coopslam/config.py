@@ -109,6 +109,7 @@ class MatcherConfig(_Section):
     coarse_refinements: int = Field(0, ge=0, le=10)  # plicp: hill-climbing halvings before PL-ICP (0: none)
     coarse_heading_only: bool = False  # ... searching the heading only
     coarse_max_shift: float = Field(0.2, gt=0)  # m: the coarse search moves the pose at most this far
+    coarse_max_along: float | None = Field(None, ge=0)  # ... of which at most this along the heading (None: same)
     coarse_compete: bool = False  # ... and PL-ICP from the prediction competes: the likelier result is kept
     # plicp: a line must have been seen from the laser's side: the cell this many cells off it towards the
     # laser must be free (0: no check). Stops far-side points of small objects pulling onto the near side
@@ -146,6 +147,9 @@ class FilterConfig(_Section):
     # poses of the scans between processed ones: "odometry" carries the last processed pose forward by
     # odometry (GMapping); "matched" also scan-matches each of them against the best particle's map
     fill: Literal["odometry", "matched"] = "odometry"
+    # then spread the gap between the carried-forward pose and the next processed pose over the scans
+    # between, in proportion to the distance travelled (a smoother for the trajectory; the map is the same)
+    fill_smoothing: bool = False
     # motion input of the filter: "odometry" (GMapping) or "matched": the increment found by scan-matching
     # every scan against the best particle's map (needs no wheel odometry; used with --odometry laser)
     proposal: Literal["odometry", "matched"] = "odometry"
@@ -200,7 +204,7 @@ PRESETS: dict[str, dict] = {
         "preset": "improved",
         "matcher": {"kind": "plicp", "coarse_refinements": 3, "prior_weight_xy": 3.0, "prior_weight_theta": 1.0},
         "resampler": {"kind": "classified"},
-        "filter": {"fill": "matched"},
+        "filter": {"fill": "matched", "fill_smoothing": True},
     },
 }
 

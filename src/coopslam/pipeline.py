@@ -97,6 +97,33 @@ def _scan_arrays(scan: Scan, usable: float | None, no_return: float | None = Non
     return np.ascontiguousarray(pts), np.ascontiguousarray(hit[valid]), int((~valid).sum()), n_clip
 
 
+def _spread_gaps(poses: np.ndarray, owner: np.ndarray, rels: np.ndarray, pose_of: dict, span_end: dict) -> None:
+    """Fill smoothing, in place: between two processed scans a and b, the scans carried forward
+    from a (by odometry or tracking) end at F_b = P_a + span_end[b] instead of P_b; each gets the fraction of the gap
+    P_b - F_b (x, y and heading, world frame) that its distance travelled from a is of the whole span."""
+    n = owner.shape[0]
+    i = 0
+    while i < n:
+        a = int(owner[i])
+        j = i
+        while j < n and owner[j] == a:
+            j += 1
+        if a >= 0 and j < n and int(owner[j]) in span_end and i < j:
+            b = int(owner[j])
+            f_b = compose(pose_of[a], span_end[b])
+            gap = np.asarray(pose_of[b]) - f_b
+            gap[2] = (gap[2] + np.pi) % (2 * np.pi) - np.pi
+            chain = np.vstack((rels[i:j], span_end[b][None, :]))
+            seg = np.hypot(*np.diff(np.vstack((np.zeros(3), chain))[:, :2], axis=0).T)
+            total = seg.sum()
+            frac = np.cumsum(seg)[:-1] / total if total > 1e-9 else np.linspace(0, 1, j - i + 2)[1:-1]
+            k0 = i + 1 if int(owner[i]) == a and np.allclose(rels[i], 0.0) else i  # a itself stays
+            for k in range(k0, j):
+                poses[k] = poses[k] + frac[k - i] * gap
+                poses[k, 2] = (poses[k, 2] + np.pi) % (2 * np.pi) - np.pi
+        i = j
+
+
 def _progress(enabled: bool):
     if not enabled:
         return None
@@ -127,6 +154,7 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
     odoms: list[np.ndarray] = []
     owner: list[int] = []  # per input scan: index of the processed scan its relative pose refers to
     rels: list[np.ndarray] = []  # per input scan: pose relative to the best particle's pose at owner
+    span_end: dict[int, np.ndarray] = {}  # per processed scan: its carried-forward pose relative to the last one
     first_odoms: list[np.ndarray | None] = []  # odometry of the scans before the first processed one
     mode = config.input.odometry
     laser = mode == "laser"
@@ -182,6 +210,8 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
         due = k_last < 0 or moved >= fc.linear_update or turned >= fc.angular_update or (
             fc.temporal_update > 0 and scan.stamp - last_update_stamp >= fc.temporal_update)
         if due and usable_scan:
+            if k_last >= 0:
+                span_end[i] = rel.copy()  # this scan's pose from the previous processed one, before matching
             invalid_beams += n_bad
             clipped_beams += n_clip
             t0 = time.perf_counter()
@@ -227,6 +257,8 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
     ok = own >= 0
     poses = np.empty((len(stamps), 3))
     poses[ok] = compose(np.array([pose_of[int(k)] for k in own[ok]]), np.asarray(rels)[ok])
+    if fc.fill_smoothing:
+        _spread_gaps(poses, own, np.asarray(rels), pose_of, span_end)
     if not ok.all():  # scans before the first usable one: carried backwards from it by odometry
         first = int(idx[0])
         before = np.flatnonzero(~ok)

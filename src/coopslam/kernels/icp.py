@@ -23,11 +23,11 @@ PARAMS = (
     "epsilon_xy", "epsilon_theta", "min_correspondences", "prior_xy", "prior_theta",
     "kernel", "score_sigma", "likelihood_sigma", "null_likelihood", "step",
     "linear_step", "angular_step", "refinements", "minimum_score", "coarse_refinements", "coarse_heading_only", "coarse_max_shift",
-    "visibility_probe", "line_extension", "skip_unknown", "coarse_compete",
+    "visibility_probe", "line_extension", "skip_unknown", "coarse_compete", "coarse_max_along",
 )
 P = {name: i for i, name in enumerate(PARAMS)}
 _OCC, _MAXIT, _R0, _R1, _MAXD, _TRIM, _EXY, _ET, _MINC, _PXY, _PT = range(11)
-_KER, _SS, _LS, _NL, _STEP, _LSTEP, _ASTEP, _REF, _MINS, _COARSE, _CHEAD, _CMAX, _VIS, _EXT, _UNK, _CCOMP = range(11, 27)
+_KER, _SS, _LS, _NL, _STEP, _LSTEP, _ASTEP, _REF, _MINS, _COARSE, _CHEAD, _CMAX, _VIS, _EXT, _UNK, _CCOMP, _CALONG = range(11, 28)
 
 
 @njit(cache=True)
@@ -336,6 +336,15 @@ def match_one(kind, table, data, geom, pose0, sensor, pts, prm, prior=None):
                 start = start.copy()
                 start[0] = pose0[0] + dx * prm[_CMAX] / d
                 start[1] = pose0[1] + dy * prm[_CMAX] / d
+            # ... and moves along the robot's heading at most coarse_max_along: GMapping's score rises
+            # towards where the robot came from (the map behind it was seen from closer, more cells match)
+            hx, hy = np.cos(pose0[2]), np.sin(pose0[2])
+            along = (start[0] - pose0[0]) * hx + (start[1] - pose0[1]) * hy
+            if abs(along) > prm[_CALONG]:
+                cut = along - np.sign(along) * prm[_CALONG]
+                start = start.copy()
+                start[0] -= cut * hx
+                start[1] -= cut * hy
         anchor = pose0 if prior is None else prior
         pose, it, conv, n, _ = plicp_match_from(table, data, geom, start, anchor, sensor, pts, prm)
         ok = n >= prm[_MINC]

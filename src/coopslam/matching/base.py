@@ -76,6 +76,7 @@ class ScanMatcher:
             "line_extension": config.line_extension,
             "skip_unknown": float(config.skip_unknown),
             "coarse_compete": float(config.coarse_compete),
+            "coarse_max_along": config.coarse_max_shift if config.coarse_max_along is None else config.coarse_max_along,
         }
         self.params = np.array([float(values[name]) for name in PARAMS])
 
