@@ -136,3 +136,30 @@ def test_dataset_streams(tmp_path):
     ds = open_dataset(EXAMPLE)
     first = next(iter(ds))
     assert first.n_beams > 100 and first.odom is not None
+
+
+def test_spread_gaps_distributes_the_gap_by_distance():
+    # processed scans 0 and 4; scans 1-3 carried forward from 0 by 1 m steps along x; the chain reaches
+    # x = 4 at scan 4 but the filter put scan 4 at (4.4, 0.2, 0.1): each scan gets its share of the gap
+    owner = np.array([0, 0, 0, 0, 4, 4])
+    rels = np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0], [3, 0, 0], [0, 0, 0], [0.5, 0, 0]], dtype=float)
+    pose_of = {0: np.zeros(3), 4: np.array([4.4, 0.2, 0.1])}
+    span_end = {4: np.array([4.0, 0.0, 0.0])}
+    poses = np.vstack((rels[:4], pose_of[4], pose_of[4] + [0.5, 0, 0]))
+    before = poses.copy()
+    pipeline._spread_gaps(poses, owner, rels, pose_of, span_end)
+    gap = np.array([0.4, 0.2, 0.1])
+    for k in (1, 2, 3):
+        np.testing.assert_allclose(poses[k], before[k] + (k / 4) * gap, atol=1e-12)
+    np.testing.assert_array_equal(poses[[0, 4, 5]], before[[0, 4, 5]])  # processed and last-span scans kept
+
+
+def test_fill_smoothing_keeps_processed_poses_and_the_map(tmp_path):
+    base = preset("improved").updated(FAST)
+    a = pipeline.run(EXAMPLE, None, base.updated({"filter": {"fill_smoothing": False}}))
+    b = pipeline.run(EXAMPLE, None, base.updated({"filter": {"fill_smoothing": True}}))
+    np.testing.assert_array_equal(a.processed.poses, b.processed.poses)
+    np.testing.assert_array_equal(a.map.occupancy, b.map.occupancy)
+    proc = np.isin(a.trajectory.stamps, a.processed.stamps)
+    np.testing.assert_array_equal(a.trajectory.poses[proc], b.trajectory.poses[proc])
+    assert not np.allclose(a.trajectory.poses[~proc], b.trajectory.poses[~proc])

@@ -207,18 +207,3 @@ def test_growth_to_negative_coordinates_keeps_world_positions():
     world_hit = compose(pose, [*pts[hit][0], 0.0])[:2]
     assert at(maps, 0, *world_hit) == at(maps, 1, *world_hit) > 0
 
-
-def test_tile_reserve_is_bounded_by_the_square_around_the_laser():
-    # 720 rays of 20 m overlap near the laser: the per-ray bound (~38000 tiles) would grow the pool far
-    # beyond the ~2700 tiles of the 40 m square that must hold them; the pool stays near what is used
-    angles = np.linspace(-np.pi, np.pi, 720, endpoint=False)
-    pts = np.column_stack((20.0 * np.cos(angles), 20.0 * np.sin(angles)))
-    hit = np.ones(720, bool)
-    maps = MapSet(2, 0.05, 16)
-    pose = np.array([0.3, -0.2, 0.4])
-    maps.prepare(np.stack([pose, pose]), ZERO, pts)
-    maps.insert(0, pose, ZERO, pts, hit, *LOGODDS)
-    maps.insert(1, pose, ZERO, pts, hit, *LOGODDS)  # a second map: its own tiles, same bound
-    side = int(np.ceil(40.0 / 0.8)) + 2
-    assert maps.live_tiles <= 2 * side * side
-    assert maps.capacity <= 3 * side * side

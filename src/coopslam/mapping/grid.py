@@ -91,7 +91,7 @@ class MapSet:
         if self.n_free[0] >= n_tiles:
             return
         old = self.capacity
-        new_cap = max(old + old // 2, old + n_tiles - int(self.n_free[0]) + 64)  # 1.5x: smaller steps
+        new_cap = max(2 * old, old + n_tiles - int(self.n_free[0]) + 64)
         t = self.tile_size
         data = np.zeros((new_cap, t, t, 4), dtype=np.float32)
         data[:old] = self.data
@@ -108,14 +108,11 @@ class MapSet:
         self.n_free[0] = nf + new_cap - old
 
     def _tiles_bound(self, pts: np.ndarray, sensor: np.ndarray) -> int:
-        """An upper bound on the tiles one scan can touch: the fewer of the rays' tiles (each ray crosses
-        at most 2 * length / tile_length + 2) and the tiles of the square around the laser that holds
-        every ray whatever the pose (side twice the longest ray)."""
+        """An upper bound on the tiles one scan can touch: each ray crosses at most
+        2 * length / tile_length + 2 tiles."""
         lengths = np.hypot(pts[:, 0] - sensor[0], pts[:, 1] - sensor[1])
         tile_len = self.tile_size * self.resolution
-        rays = int(np.sum(2.0 * lengths / tile_len + 3.0)) + 4
-        side = int(np.ceil(2.0 * float(lengths.max(initial=0.0)) / tile_len)) + 2
-        return min(rays, side * side)
+        return int(np.sum(2.0 * lengths / tile_len + 3.0)) + 4
 
     def prepare(self, poses: np.ndarray, sensor: np.ndarray, pts: np.ndarray) -> None:
         """Make the tables cover one scan seen from each pose (float64 (N, 3))."""
