@@ -117,8 +117,7 @@ def _spread_gaps(poses: np.ndarray, owner: np.ndarray, rels: np.ndarray, pose_of
             seg = np.hypot(*np.diff(np.vstack((np.zeros(3), chain))[:, :2], axis=0).T)
             total = seg.sum()
             frac = np.cumsum(seg)[:-1] / total if total > 1e-9 else np.linspace(0, 1, j - i + 2)[1:-1]
-            k0 = i + 1 if int(owner[i]) == a and np.allclose(rels[i], 0.0) else i  # a itself stays
-            for k in range(k0, j):
+            for k in range(i + 1 if i == a else i, j):  # the processed scan a itself stays
                 poses[k] = poses[k] + frac[k - i] * gap
                 poses[k, 2] = (poses[k, 2] + np.pi) % (2 * np.pi) - np.pi
         i = j

@@ -99,11 +99,9 @@ def _params(args: argparse.Namespace):
         raise ConfigError(f"{where}: {first['msg']}") from err
 
 
-def run(args: argparse.Namespace) -> int:
-    from ..sim.run import simulate_henhouse
-
-    params = _params(args)
-
+def progress_printer(unit: str):
+    """A ``progress(done, total)`` callback writing "simulating: NN% (done/total unit)" to stderr: one
+    line redrawn on a terminal, a line every 10 % otherwise."""
     tty = sys.stderr.isatty()
     shown = [-1]
 
@@ -113,9 +111,18 @@ def run(args: argparse.Namespace) -> int:
             return
         shown[0] = pct
         end = "\n" if done == total or not tty else ""
-        sys.stderr.write(f"{chr(13) if tty else ''}simulating: {pct:3d}% ({done}/{total} scans){end}")
+        sys.stderr.write(f"{chr(13) if tty else ''}simulating: {pct:3d}% ({done}/{total} {unit}){end}")
         sys.stderr.flush()
 
+    return progress
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..sim.run import simulate_henhouse
+
+    params = _params(args)
+
+    progress = progress_printer("scans")
     res = simulate_henhouse(
         params,
         args.out,

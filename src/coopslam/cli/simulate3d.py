@@ -4,7 +4,6 @@ odometry, TF), with the ground truth and truth file of the 2D simulator."""
 from __future__ import annotations
 
 import argparse
-import sys
 
 __all__ = ["register_world", "run"]
 
@@ -39,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
     from ..errors import ConfigError
     from ..sim.bag3d import simulate_henhouse_3d
     from ..sim.mid360 import Mid360Params
-    from .simulate import _params
+    from .simulate import _params, progress_printer
 
     params = _params(args)
     try:
@@ -47,18 +46,7 @@ def run(args: argparse.Namespace) -> int:
     except ValidationError as err:
         raise ConfigError(f"--points: {err.errors()[0]['msg']}") from err
 
-    tty = sys.stderr.isatty()
-    shown = [-1]
-
-    def progress(done: int, total: int) -> None:
-        pct = 100 * done // total
-        if pct == shown[0] or (not tty and pct % 10 and done != total):
-            return
-        shown[0] = pct
-        end = "\n" if done == total or not tty else ""
-        sys.stderr.write(f"{chr(13) if tty else ''}simulating: {pct:3d}% ({done}/{total} frames){end}")
-        sys.stderr.flush()
-
+    progress = progress_printer("frames")
     res = simulate_henhouse_3d(
         params, args.out, args.seed, fmt=args.format, storage=args.storage, frames=args.frames, lidar=lidar,
         progress=None if args.quiet else progress,

@@ -256,9 +256,15 @@ def icp_match(table, data, geom, pose0, pts, prm):
 
 
 @njit(cache=True)
+def _scored(table, data, geom, pose, sensor, pts, prm):
+    """score_scan with the parameter vector's settings: (score, loglik, n_matched)."""
+    return score_scan(table, data, geom, pose, sensor, pts, int(prm[_KER]), prm[_OCC], prm[_SS], prm[_LS],
+                      prm[_NL], int(prm[_STEP]), prm[_UNK] > 0)
+
+
+@njit(cache=True)
 def _score(table, data, geom, pose, sensor, pts, prm):
-    sc, _, _ = score_scan(table, data, geom, pose, sensor, pts, int(prm[_KER]), prm[_OCC], prm[_SS], prm[_LS],
-                          prm[_NL], int(prm[_STEP]))
+    sc, _, _ = _scored(table, data, geom, pose, sensor, pts, prm)  # the score ignores skip_unknown
     return sc
 
 
@@ -357,17 +363,14 @@ def match_one(kind, table, data, geom, pose0, sensor, pts, prm, prior=None):
                 if not ok:
                     pose, it, conv, n, ok = p2, it2, conv2, n2, True
                 else:
-                    _, ll1, _ = score_scan(table, data, geom, pose, sensor, pts, int(prm[_KER]), prm[_OCC], prm[_SS],
-                                           prm[_LS], prm[_NL], int(prm[_STEP]), prm[_UNK] > 0)
-                    _, ll2, _ = score_scan(table, data, geom, p2, sensor, pts, int(prm[_KER]), prm[_OCC], prm[_SS],
-                                           prm[_LS], prm[_NL], int(prm[_STEP]), prm[_UNK] > 0)
+                    _, ll1, _ = _scored(table, data, geom, pose, sensor, pts, prm)
+                    _, ll2, _ = _scored(table, data, geom, p2, sensor, pts, prm)
                     if ll2 > ll1:
                         pose, conv, n = p2, conv2, n2
                     it += it2
     if not ok:
         pose = pose0.copy()
-    sc, ll, nm = score_scan(table, data, geom, pose, sensor, pts, int(prm[_KER]), prm[_OCC], prm[_SS], prm[_LS],
-                            prm[_NL], int(prm[_STEP]), prm[_UNK] > 0)
+    sc, ll, nm = _scored(table, data, geom, pose, sensor, pts, prm)
     return pose, it, conv, ok, sc, ll, nm
 
 
