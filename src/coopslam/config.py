@@ -84,6 +84,10 @@ class MatcherConfig(_Section):
     kind: Literal["hillclimb", "icp", "plicp"] = "plicp"
     # endpoints farther than this from the laser are inserted but not matched or weighted (None: all)
     match_range: float | None = Field(None, gt=0)
+    # endpoints thinned to the first one per square voxel this wide (m) before matching and weighting, as
+    # kiss-icp does (None: all). Without it the dense near-range hits (a post beside the robot gets
+    # dozens) outweigh the far scene and pull the match; with it every surface counts by its extent
+    voxel: float | None = Field(None, gt=0)
     # likelihood (weighting and hillclimb score): GMapping's sigma, lsigma, kernelSize, lskip
     score_sigma: float = Field(0.05, gt=0)  # GMapping 'sigma': score term exp(-d^2 / score_sigma)
     likelihood_sigma: float = Field(0.075, gt=0)  # GMapping 'lsigma': log-likelihood -d^2 / likelihood_sigma
@@ -117,6 +121,10 @@ class MatcherConfig(_Section):
     # plicp: a point must project onto the segment between its two map points or at most this many cells
     # beyond its ends (past the end of a mapped surface the line is a guess)
     line_extension: float = Field(1000.0, ge=0.0)
+    # plicp: the line of a correspondence: 2 is Censi's, through the two nearest cell means; more fits the
+    # line to that many nearest means (a surface two cells thick, like a wire-mesh face, then gives a
+    # line along it, where the two nearest may lie across it and pull the scan along the aisle)
+    line_points: int = Field(2, ge=2, le=8)
     # pull towards the noise-free odometry prediction, in units of one correspondence's information; holds
     # the directions a scan does not constrain (a featureless aisle) at the odometry
     prior_weight_xy: float = Field(0.0, ge=0)
@@ -199,10 +207,12 @@ PRESETS: dict[str, dict] = {
         "matcher": {"kind": "hillclimb"},
         "resampler": {"kind": "systematic"},
     },
-    # Ours: point-to-line ICP matching and classified resampling.
+    # Ours: point-to-line ICP matching and classified resampling. PL-ICP matches a voxel-thinned scan
+    # (5 cm) against lines fitted to the 5 nearest cell means (docs/RESULTS.md, hen-house section).
     "improved": {
         "preset": "improved",
-        "matcher": {"kind": "plicp", "coarse_refinements": 3, "prior_weight_xy": 3.0, "prior_weight_theta": 1.0},
+        "matcher": {"kind": "plicp", "coarse_refinements": 3, "prior_weight_xy": 3.0, "prior_weight_theta": 1.0,
+                    "voxel": 0.05, "line_points": 5},
         "resampler": {"kind": "classified"},
         "filter": {"fill": "matched", "fill_smoothing": True},
     },

@@ -119,3 +119,21 @@ def test_tables_list_every_measurement(tiny):
     d = ev.as_dict()
     assert d["quantities"][0]["total"] == len(truth.quantities[0].lines)
     assert d["ate"]["matched"] == len(gt)
+
+
+def test_a_line_beside_a_face_gets_a_band_that_stays_off_it(tiny):
+    # cage-row lines run 0.15 m inside a row, beside its long faces: a 0.4 m band would reach across
+    # the face and measure along it; the band keeps to CLEARANCE_SHARE of the clearance instead
+    from coopslam.evaluation.henhouse import BAND_WIDTH, CLEARANCE_SHARE, _clearance
+
+    truth = tiny[0]
+    rows = next(q for q in truth.quantities if q.name == "row_length")
+    near = [ln for ln in rows.lines if ln.label.endswith("y0.15")]
+    assert near
+    for ln in near:
+        c = _clearance(truth, ln.p_from, ln.p_to)
+        assert c == pytest.approx(0.15, abs=0.01)
+        assert 2 * CLEARANCE_SHARE * c < BAND_WIDTH
+    houses = next(q for q in truth.quantities if q.name == "house_length")
+    centre = next(ln for ln in houses.lines if ln.label.endswith("y+0.00"))
+    assert _clearance(truth, centre.p_from, centre.p_to) > 0.3  # mid-aisle: the full band

@@ -108,3 +108,26 @@ def test_best_path_is_the_processed_indices_in_order(improved):
     np.testing.assert_array_equal(poses[0], TRUTH[0])  # the given initial pose
     err = np.hypot(poses[:, 0] - TRUTH[:, 0], poses[:, 1] - TRUTH[:, 1])
     assert err.max() < 0.05, err
+
+
+def test_voxel_subsample_keeps_the_first_point_of_each_voxel_in_scan_order():
+    from coopslam.filter.rbpf import voxel_subsample
+
+    pts = np.array([[0.01, 0.01], [0.31, 0.0], [0.02, 0.04], [-0.01, 0.0], [0.33, 0.01], [1.0, 1.0]])
+    np.testing.assert_array_equal(voxel_subsample(pts, None), pts)
+    np.testing.assert_array_equal(voxel_subsample(pts, 0.05), pts[[0, 1, 3, 5]])  # -0.01 is the next voxel
+    assert voxel_subsample(np.empty((0, 2)), 0.05).shape == (0, 2)
+
+
+def test_voxel_thins_dense_near_hits_and_keeps_sparse_far_ones():
+    # a scan of the synthetic room: 1-degree beams are dense near the laser and sparse far from it
+    pts, hit = scan_at(TRUTH[0], n_beams=360, usable_range=4.0)
+    pf = RBPF(preset("improved").updated({"matcher": {"voxel": 0.05}}), np.random.default_rng(0))
+    thin = pf.match_points(pts, hit, SENSOR)
+    full = pts[hit]
+    rng_full, rng_thin = np.hypot(*full.T), np.hypot(*thin.T)
+    near, far = np.median(rng_full) * 0.7, np.median(rng_full) * 1.3
+    assert (rng_thin < near).sum() < 0.8 * (rng_full < near).sum()
+    assert (rng_thin > far).sum() > 0.9 * (rng_full > far).sum()
+    cells = np.floor(thin / 0.05).astype(int)
+    assert len(np.unique(cells, axis=0)) == len(thin)  # one per voxel

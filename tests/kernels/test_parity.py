@@ -108,8 +108,8 @@ def test_score_scan_matches_dense_twin(random_map, kernel, step, skip_unknown):
     assert got[2] > 0  # the poses see mapped walls
 
 
-@pytest.mark.parametrize("radius", [1, 2, 4])
-def test_correspondences_match_dense_twin(random_map, radius):
+@pytest.mark.parametrize("radius,k", [(1, 2), (2, 2), (4, 2), (2, 3), (2, 5), (4, 8)])
+def test_correspondences_match_dense_twin(random_map, radius, k):
     maps = random_map
     grid = full_dense(maps, 0)
     rng = np.random.default_rng(radius)
@@ -119,12 +119,12 @@ def test_correspondences_match_dense_twin(random_map, radius):
     near = near + rng.normal(0.0, 0.05, near.shape)
     far = rng.uniform((-12.0, -12.0), (12.0, 12.0), (200, 2))
     pts = np.ascontiguousarray(np.vstack((near, far)))
-    count, a, b = correspondences(maps.tables[0], maps.data, maps.geom, pts, radius, 0.0)
-    count_t, a_t, b_t = correspondences_dense(grid, maps.geom[:2], maps.resolution, pts, radius, 0.0)
+    count, a, b = correspondences(maps.tables[0], maps.data, maps.geom, pts, radius, 0.0, k)
+    count_t, a_t, b_t = correspondences_dense(grid, maps.geom[:2], maps.resolution, pts, radius, 0.0, k)
     np.testing.assert_array_equal(count, count_t)
-    np.testing.assert_allclose(a, a_t, rtol=0, atol=1e-12)  # NaN where missing, in both
-    np.testing.assert_allclose(b, b_t, rtol=0, atol=1e-12)
-    assert (count == 2).sum() > 50 and (count == 0).sum() > 50
+    np.testing.assert_allclose(a, a_t, rtol=0, atol=1e-9)  # NaN where missing, in both
+    np.testing.assert_allclose(b, b_t, rtol=0, atol=1e-9)
+    assert (count == min(k, (2 * radius + 1) ** 2)).sum() > 50 and (count == 0).sum() > 50
 
 
 def _plicp_twin(maps, grid, pose0, pts, prm):
@@ -133,16 +133,18 @@ def _plicp_twin(maps, grid, pose0, pts, prm):
         grid, maps.geom[:2], maps.resolution, pose0, pts, prm[P["occ"]], int(prm[P["max_iterations"]]),
         int(prm[P["search_radius_cells"]]), int(prm[P["final_radius_cells"]]), prm[P["max_distance"]],
         prm[P["trim_fraction"]], prm[P["epsilon_xy"]], prm[P["epsilon_theta"]], prm[P["min_correspondences"]],
-        prm[P["prior_xy"]], prm[P["prior_theta"]], SENSOR, prm[P["visibility_probe"]], prm[P["line_extension"]])
+        prm[P["prior_xy"]], prm[P["prior_theta"]], SENSOR, prm[P["visibility_probe"]], prm[P["line_extension"]],
+        int(prm[P["line_points"]]))
 
 
-@pytest.mark.parametrize("trim,prior,probe,extension", [(0.1, 1.0, 0.0, 1000.0), (0.0, 0.0, 0.0, 1000.0),
-                                                       (0.3, 50.0, 0.0, 1000.0), (0.0, 1.0, 1.5, 1.0)])
-def test_plicp_match_matches_dense_twin(random_map, trim, prior, probe, extension):
+@pytest.mark.parametrize("trim,prior,probe,extension,points", [
+    (0.1, 1.0, 0.0, 1000.0, 2), (0.0, 0.0, 0.0, 1000.0, 2), (0.3, 50.0, 0.0, 1000.0, 2), (0.0, 1.0, 1.5, 1.0, 2),
+    (0.1, 1.0, 0.0, 1000.0, 5), (0.0, 1.0, 1.5, 1.0, 4)])
+def test_plicp_match_matches_dense_twin(random_map, trim, prior, probe, extension, points):
     maps = random_map
     grid = full_dense(maps, 0)
     cfg = MatcherConfig(kind="plicp", trim_fraction=trim, prior_weight_xy=prior, prior_weight_theta=prior,
-                        visibility_probe=probe, line_extension=extension)
+                        visibility_probe=probe, line_extension=extension, line_points=points)
     prm = ScanMatcher(cfg, MAP).params
     rng = np.random.default_rng(int(trim * 10 + prior))
     cases = 0

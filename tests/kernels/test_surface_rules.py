@@ -113,3 +113,71 @@ def test_no_return_beams_become_free_space_endpoints():
     assert pts.shape[0] == 4 and n_bad == 2  # the max-range and +inf beams join, zero and NaN stay out
     np.testing.assert_array_equal(hit, [True, False, False, True])
     np.testing.assert_allclose(np.hypot(pts[:, 0], pts[:, 1]), [1.0, 10.0, 10.0, 2.0])
+
+
+def _thick_corridor_map(seed=3):
+    """A corridor whose walls are hit at two depths 3.5 cm apart, in neighbouring cells (wire mesh: some
+    beams stop at the face, others on the wire behind it), mapped from poses along its centre line."""
+    rng = np.random.default_rng(seed)
+    maps = MapSet(1, MAP.resolution)
+    xs = np.arange(-6.0, 6.0, 0.01)
+    for px in np.arange(-2.0, 2.01, 0.5):
+        pose = np.array([px, 0.0, 0.0])
+        depth = rng.integers(0, 2, (2, xs.size)) * 0.035
+        world = np.vstack([np.column_stack((xs, -0.48 - depth[0])), np.column_stack((xs, 0.48 + depth[1]))])
+        pts = np.ascontiguousarray(world - pose[:2])  # heading 0: base frame = world shifted
+        hit = np.ones(len(pts), bool)
+        maps.prepare(pose[None, :], SENSOR, pts)
+        maps.insert(0, pose, SENSOR, pts, hit, *LOGODDS)
+    return maps
+
+
+def test_fitted_lines_run_along_a_surface_two_cells_thick():
+    # the two nearest means of a point on such a wall often lie one behind the other, across it; their
+    # line then claims the wall constrains motion along the corridor. Lines fitted to five means do not
+    from coopslam.kernels.correspond import correspondences
+
+    maps = _thick_corridor_map()
+    q = np.ascontiguousarray(np.column_stack((np.arange(-3.0, 3.0, 0.013), np.full(462, -0.48))))
+
+    def across_fraction(k):
+        count, a, b = correspondences(maps.tables[0], maps.data, maps.geom, q, 2, 0.0, k)
+        u = (b - a)[count >= 2]
+        u /= np.hypot(u[:, 0], u[:, 1])[:, None]
+        return float((np.abs(u[:, 1]) > 0.5).mean()), int((count >= 2).sum())
+
+    two, n_two = across_fraction(2)
+    fitted, n_fit = across_fraction(5)
+    assert n_two > 400 and n_fit > 400
+    assert two > 0.15  # measured 0.37
+    assert fitted < 0.01  # measured 0.0
+
+
+def test_plicp_with_fitted_lines_finds_the_aisle_position_from_dividers():
+    # the thick faces say nothing about the position along the corridor; dividers behind them (every
+    # 1.2 m, as in the hen house) do, and fitted lines keep that: an 8 cm offset either way is undone
+    rng = np.random.default_rng(4)
+
+    def scene(x0, x1):
+        xs = np.arange(x0, x1, 0.01)
+        depth = rng.integers(0, 2, (2, xs.size)) * 0.035
+        parts = [np.column_stack((xs, -0.48 - depth[0])), np.column_stack((xs, 0.48 + depth[1]))]
+        yy = np.arange(0.53, 1.2, 0.01)
+        for xd in np.arange(-6.0, 6.01, 1.2):
+            if x0 <= xd <= x1:
+                parts += [np.column_stack((np.full(yy.size, xd), -yy)), np.column_stack((np.full(yy.size, xd + 0.6), yy))]
+        return np.vstack(parts)
+
+    maps = MapSet(1, MAP.resolution)
+    for px in np.arange(-2.0, 2.01, 0.5):
+        pose = np.array([px, 0.0, 0.0])
+        pts = np.ascontiguousarray(scene(-6.0, 6.0) - pose[:2])
+        maps.prepare(pose[None, :], SENSOR, pts)
+        maps.insert(0, pose, SENSOR, pts, np.ones(len(pts), bool), *LOGODDS)
+    truth = np.array([0.25, 0.0, 0.0])
+    pts = np.ascontiguousarray(scene(-4.0, 4.0) - truth[:2])
+    prm = ScanMatcher(MatcherConfig(kind="plicp", trim_fraction=0.0, line_points=5, prior_weight_xy=3.0,
+                                    prior_weight_theta=1.0), MAP).params
+    for off in (0.08, -0.08):
+        got, *_ = plicp_match(maps.tables[0], maps.data, maps.geom, truth + [off, 0.02, 0.01], SENSOR, pts, prm)
+        np.testing.assert_allclose(got, truth, atol=0.002)

@@ -35,6 +35,26 @@ __all__ = [
 ]
 
 BAND_WIDTH = 0.4  # metres
+CLEARANCE_SHARE = 0.6  # a band reaches at most this share of the way to a face beside its line
+
+
+def _clearance(truth: HenhouseTruth, p_from, p_to) -> float:
+    """Distance from the line p_from-p_to to the nearest outline segment that runs beside it: parallel
+    (within 5 degrees) and overlapping most of its length. Inf when there is none."""
+    a, b = np.asarray(p_from, dtype=np.float64), np.asarray(p_to, dtype=np.float64)
+    u = (b - a) / np.hypot(*(b - a))
+    n = np.array([-u[1], u[0]])
+    best = np.inf
+    for x0, y0, x1, y1 in truth.outline_segments:
+        d = np.array([x1 - x0, y1 - y0])
+        length = np.hypot(*d)
+        if length <= 0 or abs(u[0] * d[1] - u[1] * d[0]) > np.sin(np.radians(5.0)) * length:
+            continue
+        t0, t1 = sorted(((x0 - a[0]) * u[0] + (y0 - a[1]) * u[1], (x1 - a[0]) * u[0] + (y1 - a[1]) * u[1]))
+        if t1 - t0 < 1.0 or t1 < 0.0 or t0 > np.hypot(*(b - a)):  # short (a divider, a post), or not beside it
+            continue
+        best = min(best, abs((x0 - a[0]) * n[0] + (y0 - a[1]) * n[1]))
+    return float(best)
 
 QUANTITY_TITLES = {
     "house_length": "House length",
@@ -210,8 +230,9 @@ def evaluate_henhouse(
 
     band_width: metres across each line over which the faces are found (see
     :func:`~coopslam.evaluation.measure.measure_line`): wide enough to bridge the holes a map has in
-    its wire-mesh faces, narrow enough to stay inside the aisles and rows."""
-    band = max(band_width / m.resolution, 1.0)
+    its wire-mesh faces. A line closer than that to a face running beside it (a cage-row line 0.15 m
+    inside the row) gets a band of CLEARANCE_SHARE of its clearance each side, so the band stays off
+    that face: a band across it measures along the face, not between the two faces that end the line."""
     result = ate(trajectory, groundtruth, max_dt) if trajectory is not None and groundtruth is not None else None
     notes = []
     if trajectory is not None and groundtruth is not None and result is None:
@@ -229,6 +250,8 @@ def evaluate_henhouse(
     for q in truth.quantities:
         rows = []
         for ln in q.lines:
+            width = min(band_width, 2.0 * CLEARANCE_SHARE * _clearance(truth, ln.p_from, ln.p_to))
+            band = max(width / m.resolution, 1.0)
             try:
                 r = measure_line(m, to_map(ln.p_from), to_map(ln.p_to), band=band, unknown=q.unknown)
                 rows.append(LineResult(ln.label, r.length, r.length - q.true_length))

@@ -19,7 +19,18 @@ from .motion import OdometryMotionModel
 from .resampling import Resampler, make_resampler, neff
 from .tree import TrajectoryNode, chain
 
-__all__ = ["RBPF", "FilterStats"]
+__all__ = ["RBPF", "FilterStats", "voxel_subsample"]
+
+
+def voxel_subsample(pts: np.ndarray, voxel: float | None) -> np.ndarray:
+    """The first point (in scan order) of each square voxel of side ``voxel`` m, in scan order; all
+    points when ``voxel`` is None. float64 (m, 2) in, contiguous float64 (k, 2) out."""
+    pts = np.asarray(pts, dtype=np.float64)
+    if voxel is None or len(pts) == 0:
+        return np.ascontiguousarray(pts)
+    cells = np.floor(pts / voxel).astype(np.int64)
+    _, first = np.unique(cells, axis=0, return_index=True)
+    return np.ascontiguousarray(pts[np.sort(first)])
 
 
 @dataclass
@@ -64,8 +75,11 @@ class RBPF:
         self.n = n
         self.motion = OdometryMotionModel(config.motion)
         self.matcher = matcher or make_matcher(config.matcher, config.map)
+        # laser odometry: a wider first search, and no prior, which would hold each match at the
+        # constant-velocity guess (there is no odometry to hold it at) and so hide the motion
         wide = config.matcher.model_copy(update={"search_radius": max(config.matcher.search_radius,
-                                                                      config.filter.laser_search_radius)})
+                                                                      config.filter.laser_search_radius),
+                                                 "prior_weight_xy": 0.0, "prior_weight_theta": 0.0})
         self.wide_matcher = make_matcher(wide, config.map)
         self.resampler = resampler or make_resampler(config.resampler)
         self.maps = MapSet(n, config.map.resolution, config.map.tile_size)
@@ -149,11 +163,11 @@ class RBPF:
 
     def match_points(self, pts: np.ndarray, hit: np.ndarray, sensor: np.ndarray) -> np.ndarray:
         """The endpoints scan matching and weighting use: the hits, within ``matcher.match_range`` of the
-        laser if that is set (farther ones are only inserted: the map then reaches well past every
+        laser if that is set, thinned to one per ``matcher.voxel`` if that is set (farther ones are only inserted: the map then reaches well past every
         matched endpoint, so no endpoint falls off its far edge, which pulls a match backwards)."""
         r = self.config.matcher.match_range
         keep = hit if r is None else hit & (np.hypot(pts[:, 0] - sensor[0], pts[:, 1] - sensor[1]) <= r)
-        return np.ascontiguousarray(pts[keep])
+        return voxel_subsample(pts[keep], self.config.matcher.voxel)
 
     def track(self, guess: np.ndarray, sensor: np.ndarray, pts: np.ndarray, wide: bool = False) -> np.ndarray:
         """Locate a scan that is not processed: scan-match it against the best particle's map, starting

@@ -7,7 +7,10 @@ from numba import njit
 
 from .grid import tile_id
 
-__all__ = ["nearest_two", "correspondences"]
+__all__ = ["nearest_two", "nearest_line", "correspondences", "ELONGATION"]
+
+# a fitted line needs its points spread along it: across-variance at most this fraction of the along-variance
+ELONGATION = 0.25
 
 
 @njit(cache=True)
@@ -57,16 +60,101 @@ def nearest_two(table, data, geom, wx, wy, radius, occ):
 
 
 @njit(cache=True)
-def correspondences(table, data, geom, world_pts, radius, occ):
-    """``nearest_two`` for every point of float64 (m, 2). Returns count int64 (m,), a float64 (m, 2),
-    b float64 (m, 2) (NaN where missing)."""
+def nearest_line(table, data, geom, wx, wy, radius, occ, k):
+    """The line through the ``k`` occupied cell means nearest to (wx, wy) (window as in
+    :func:`nearest_two`), as the segment a-b that spans their projections onto it: the total-least-squares
+    line, so that on a surface two cells thick (a wire-mesh face hit at two depths) the line runs along
+    the surface, where the two nearest means alone may lie across it. ``k`` <= 2 is :func:`nearest_two`.
+    Returns (count, ax, ay, d2a, bx, by, d2b) like :func:`nearest_two`, d2a the squared distance to the
+    nearest mean. Where the k means do not lie along a line (across-variance above ELONGATION times the
+    along-variance: a corner, a blob) it returns the two nearest, count 2, as :func:`nearest_two` does."""
+    if k <= 2:
+        return nearest_two(table, data, geom, wx, wy, radius, occ)
+    ox, oy, res, shift = geom[0], geom[1], geom[2], int(geom[3])
+    msk = (1 << shift) - 1
+    ix = int(np.floor((wx - ox) / res))
+    iy = int(np.floor((wy - oy) / res))
+    bd = np.full(k, np.inf)
+    bxs = np.zeros(k)
+    bys = np.zeros(k)
+    for yy in range(iy - radius, iy + radius + 1):
+        for xx in range(ix - radius, ix + radius + 1):
+            t = tile_id(table, shift, xx, yy)
+            if t < 0:
+                continue
+            cy = yy & msk
+            cx = xx & msk
+            if data[t, cy, cx, 0] <= occ:
+                continue
+            mx = ox + (xx + 0.5) * res + data[t, cy, cx, 1]
+            my = oy + (yy + 0.5) * res + data[t, cy, cx, 2]
+            d2 = (mx - wx) * (mx - wx) + (my - wy) * (my - wy)
+            if d2 >= bd[k - 1]:
+                continue
+            j = k - 1
+            while j > 0 and d2 < bd[j - 1]:  # insertion keeps the earlier of equal distances first
+                bd[j] = bd[j - 1]
+                bxs[j] = bxs[j - 1]
+                bys[j] = bys[j - 1]
+                j -= 1
+            bd[j] = d2
+            bxs[j] = mx
+            bys[j] = my
+    n = 0
+    for j in range(k):
+        if bd[j] < np.inf:
+            n += 1
+    if n == 0:
+        return 0, np.nan, np.nan, np.inf, np.nan, np.nan, np.inf
+    if n == 1:
+        return 1, bxs[0], bys[0], bd[0], np.nan, np.nan, np.inf
+    if n == 2:
+        return 2, bxs[0], bys[0], bd[0], bxs[1], bys[1], bd[1]
+    cxm = 0.0
+    cym = 0.0
+    for j in range(n):
+        cxm += bxs[j]
+        cym += bys[j]
+    cxm /= n
+    cym /= n
+    sxx = 0.0
+    sxy = 0.0
+    syy = 0.0
+    for j in range(n):
+        dx = bxs[j] - cxm
+        dy = bys[j] - cym
+        sxx += dx * dx
+        sxy += dx * dy
+        syy += dy * dy
+    half = 0.5 * (sxx - syy)
+    root = np.sqrt(half * half + sxy * sxy)
+    lam1 = 0.5 * (sxx + syy) + root
+    lam2 = 0.5 * (sxx + syy) - root
+    if lam1 <= 0.0 or lam2 > ELONGATION * lam1:  # a corner or a blob: the two nearest, as Censi's
+        return 2, bxs[0], bys[0], bd[0], bxs[1], bys[1], bd[1]
+    phi = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
+    ux = np.cos(phi)
+    uy = np.sin(phi)
+    lo = np.inf
+    hi = -np.inf
+    for j in range(n):
+        t = (bxs[j] - cxm) * ux + (bys[j] - cym) * uy
+        lo = min(lo, t)
+        hi = max(hi, t)
+    return n, cxm + lo * ux, cym + lo * uy, bd[0], cxm + hi * ux, cym + hi * uy, bd[1]
+
+
+@njit(cache=True)
+def correspondences(table, data, geom, world_pts, radius, occ, k=2):
+    """``nearest_line`` (``k`` = 2: ``nearest_two``) for every point of float64 (m, 2). Returns count
+    int64 (m,), a float64 (m, 2), b float64 (m, 2) (NaN where missing)."""
     m = world_pts.shape[0]
     count = np.zeros(m, np.int64)
     a = np.full((m, 2), np.nan)
     b = np.full((m, 2), np.nan)
     for i in range(m):
-        k, ax, ay, _, bx, by, _ = nearest_two(table, data, geom, world_pts[i, 0], world_pts[i, 1], radius, occ)
-        count[i] = k
+        k_, ax, ay, _, bx, by, _ = nearest_line(table, data, geom, world_pts[i, 0], world_pts[i, 1], radius, occ, k)
+        count[i] = k_
         a[i, 0] = ax
         a[i, 1] = ay
         b[i, 0] = bx

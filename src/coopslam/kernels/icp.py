@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .correspond import nearest_two
+from .correspond import nearest_line, nearest_two
 from .grid import cell_logodds
 from .scoring import score_scan
 
@@ -23,11 +23,11 @@ PARAMS = (
     "epsilon_xy", "epsilon_theta", "min_correspondences", "prior_xy", "prior_theta",
     "kernel", "score_sigma", "likelihood_sigma", "null_likelihood", "step",
     "linear_step", "angular_step", "refinements", "minimum_score", "coarse_refinements", "coarse_heading_only", "coarse_max_shift",
-    "visibility_probe", "line_extension", "skip_unknown", "coarse_compete", "coarse_max_along",
+    "visibility_probe", "line_extension", "skip_unknown", "coarse_compete", "coarse_max_along", "line_points",
 )
 P = {name: i for i, name in enumerate(PARAMS)}
 _OCC, _MAXIT, _R0, _R1, _MAXD, _TRIM, _EXY, _ET, _MINC, _PXY, _PT = range(11)
-_KER, _SS, _LS, _NL, _STEP, _LSTEP, _ASTEP, _REF, _MINS, _COARSE, _CHEAD, _CMAX, _VIS, _EXT, _UNK, _CCOMP, _CALONG = range(11, 28)
+_KER, _SS, _LS, _NL, _STEP, _LSTEP, _ASTEP, _REF, _MINS, _COARSE, _CHEAD, _CMAX, _VIS, _EXT, _UNK, _CCOMP, _CALONG, _LPTS = range(11, 29)
 
 
 @njit(cache=True)
@@ -70,8 +70,9 @@ def _seen_side(table, data, geom, ax, ay, bx, by, nx, ny, lx, ly, probe):
 def plicp_match_from(table, data, geom, start, pose0, sensor, pts, prm):
     """Point-to-line ICP (Censi's PL-ICP metric on the map's cell means), Gauss-Newton on SE(2).
 
-    Each endpoint is paired with the two nearest occupied cell means; the squared distance to the line
-    through them is minimized; residuals above max_distance are outliers and the worst trim_fraction of
+    Each endpoint is paired with the two nearest occupied cell means (with line_points > 2: the line
+    fitted to that many nearest, :func:`~coopslam.kernels.correspond.nearest_line`); the squared
+    distance to the line through them is minimized; residuals above max_distance are outliers and the worst trim_fraction of
     the rest is dropped each iteration. A weak prior (prior_xy, prior_theta) holds directions the scan
     does not constrain (a featureless corridor) at the predicted pose. The search radius shrinks from
     search_radius_cells to final_radius_cells once a step moves less than half a cell. A point must
@@ -95,6 +96,7 @@ def plicp_match_from(table, data, geom, start, pose0, sensor, pts, prm):
     rms = np.nan
     probe = prm[_VIS]
     ext = prm[_EXT] * res
+    npts = int(prm[_LPTS])
     for it in range(1, int(prm[_MAXIT]) + 1):
         c, s = np.cos(pose[2]), np.sin(pose[2])
         lx = pose[0] + c * sensor[0] - s * sensor[1]
@@ -105,7 +107,7 @@ def plicp_match_from(table, data, geom, start, pose0, sensor, pts, prm):
             py = pts[i, 1]
             wx = pose[0] + c * px - s * py
             wy = pose[1] + s * px + c * py
-            cnt, ax, ay, d2a, bx, by, d2b = nearest_two(table, data, geom, wx, wy, radius, occ)
+            cnt, ax, ay, d2a, bx, by, d2b = nearest_line(table, data, geom, wx, wy, radius, occ, npts)
             if cnt < 2 or d2a > maxd * maxd * 4.0:
                 continue
             ux = bx - ax

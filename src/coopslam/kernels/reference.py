@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .correspond import ELONGATION
+
 __all__ = ["bresenham", "insert_scan_dense", "score_scan_dense", "correspondences_dense", "plicp_match_dense"]
 
 
@@ -126,8 +128,10 @@ def score_scan_dense(grid, origin, res, pose, sensor, pts, kernel, occ, score_si
     return score, loglik, int(found.sum())
 
 
-def correspondences_dense(grid, origin, res, world_pts, radius, occ):
-    """Twin of :func:`coopslam.kernels.correspond.correspondences` (ties broken in the same scan order)."""
+def correspondences_dense(grid, origin, res, world_pts, radius, occ, k=2, nearest_d2=False):
+    """Twin of :func:`coopslam.kernels.correspond.correspondences` (ties broken in the same scan order;
+    ``k`` > 2: the fitted line of :func:`~coopslam.kernels.correspond.nearest_line`). With
+    ``nearest_d2`` also the squared distance to the nearest mean (inf where none)."""
     cell = np.floor((world_pts - origin) / res).astype(int)
     cand_d2, cand_x, cand_y = [], [], []
     for yy in range(-radius, radius + 1):
@@ -139,19 +143,53 @@ def correspondences_dense(grid, origin, res, world_pts, radius, occ):
             cand_y.append(my)
     d2 = np.stack(cand_d2, axis=1)
     xs, ys = np.stack(cand_x, axis=1), np.stack(cand_y, axis=1)
-    order = np.argsort(d2, axis=1, kind="stable")[:, :2]
+    kk = max(k, 2)
+    order = np.argsort(d2, axis=1, kind="stable")[:, :kk]
     rows = np.arange(len(world_pts))[:, None]
     dd = d2[rows, order]
-    a = np.column_stack((xs[rows[:, 0], order[:, 0]], ys[rows[:, 0], order[:, 0]]))
-    b = np.column_stack((xs[rows[:, 0], order[:, 1]], ys[rows[:, 0], order[:, 1]]))
+    qx, qy = xs[rows, order], ys[rows, order]
     count = np.isfinite(dd).sum(axis=1)
+    a = np.column_stack((qx[:, 0], qy[:, 0]))
+    b = np.column_stack((qx[:, 1], qy[:, 1]))
+    if k > 2:
+        a, b, count = _fitted_segments(qx, qy, np.isfinite(dd), count, a, b)
     a[count < 1] = np.nan
     b[count < 2] = np.nan
-    return count, a, b
+    return (count, a, b, dd[:, 0]) if nearest_d2 else (count, a, b)
+
+
+def _fitted_segments(qx, qy, valid, count, a, b):
+    """The total-least-squares segment through each row's valid points (rows of 3 or more; rows of 2
+    keep a-b); where the points do not lie along a line, a-b and count 2."""
+    a, b, count = a.copy(), b.copy(), count.copy()
+    many = count >= 3
+    w = valid & many[:, None]
+    n = np.maximum(w.sum(axis=1), 1)
+    qx, qy = np.where(w, qx, 0.0), np.where(w, qy, 0.0)
+    cx = qx.sum(axis=1) / n
+    cy = qy.sum(axis=1) / n
+    dx = np.where(w, qx - cx[:, None], 0.0)
+    dy = np.where(w, qy - cy[:, None], 0.0)
+    sxx, sxy, syy = (dx * dx).sum(axis=1), (dx * dy).sum(axis=1), (dy * dy).sum(axis=1)
+    half = 0.5 * (sxx - syy)
+    root = np.sqrt(half * half + sxy * sxy)
+    lam1 = 0.5 * (sxx + syy) + root
+    lam2 = 0.5 * (sxx + syy) - root
+    phi = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
+    ux, uy = np.cos(phi), np.sin(phi)
+    t = dx * ux[:, None] + dy * uy[:, None]
+    lo = np.where(many, np.where(w, t, np.inf).min(axis=1), 0.0)
+    hi = np.where(many, np.where(w, t, -np.inf).max(axis=1), 0.0)
+    fit = many & ~((lam1 <= 0.0) | (lam2 > ELONGATION * lam1))  # else the two nearest (a corner, a blob)
+    a[fit] = np.column_stack((cx + lo * ux, cy + lo * uy))[fit]
+    b[fit] = np.column_stack((cx + hi * ux, cy + hi * uy))[fit]
+    count[many & ~fit] = 2
+    return a, b, count
 
 
 def plicp_match_dense(grid, origin, res, pose0, pts, occ, max_iterations, r0, r1, max_distance, trim, eps_xy,
-                      eps_theta, min_corr, prior_xy, prior_theta, sensor=(0.0, 0.0), probe=0.0, extension=1000.0):
+                      eps_theta, min_corr, prior_xy, prior_theta, sensor=(0.0, 0.0), probe=0.0, extension=1000.0,
+                      line_points=2):
     """Twin of :func:`coopslam.kernels.icp.plicp_match`: the same algorithm, vectorized over points."""
     pose = np.array(pose0, dtype=float)
     radius = r0
@@ -160,8 +198,7 @@ def plicp_match_dense(grid, origin, res, pose0, pts, occ, max_iterations, r0, r1
         c, s = np.cos(pose[2]), np.sin(pose[2])
         w = _world(pose, pts)
         laser = _world(pose, np.asarray(sensor, float).reshape(1, 2))[0]
-        count, a, b = correspondences_dense(grid, origin, res, w, radius, occ)
-        d2a = np.sum((a - w) ** 2, axis=1)
+        count, a, b, d2a = correspondences_dense(grid, origin, res, w, radius, occ, line_points, nearest_d2=True)
         u = b - a
         un = np.hypot(u[:, 0], u[:, 1])
         with np.errstate(invalid="ignore", divide="ignore"):

@@ -77,6 +77,7 @@ class ScanMatcher:
             "skip_unknown": float(config.skip_unknown),
             "coarse_compete": float(config.coarse_compete),
             "coarse_max_along": config.coarse_max_shift if config.coarse_max_along is None else config.coarse_max_along,
+            "line_points": config.line_points,
         }
         self.params = np.array([float(values[name]) for name in PARAMS])
 

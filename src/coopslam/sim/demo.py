@@ -24,7 +24,7 @@ import numpy as np
 
 from ..errors import OutputError
 from ..evaluation.henhouse import HenhouseEvaluation, evaluate_henhouse, format_tables
-from .params import SimulationParams
+from .params import NO_RETURN_FREE, SimulationParams
 
 __all__ = ["DemoResult", "run_demo", "PRESETS"]
 
@@ -91,7 +91,7 @@ def run_demo(
 
     maps, trajectories, evaluations, runs = {}, {}, {}, {}
     for k, name in enumerate(presets, start=2):
-        cfg = preset(name)
+        cfg = preset(name).updated({"input": {"no_return_free": NO_RETURN_FREE}})
         if particles is not None:
             cfg = cfg.updated({"filter": {"particles": particles}})
         tell(f"[{k}/{steps}] mapping with preset {name} ({cfg.filter.particles} particles)")

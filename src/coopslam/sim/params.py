@@ -16,7 +16,13 @@ __all__ = [
     "PathParams",
     "SimulationParams",
     "SIZES",
+    "NO_RETURN_FREE",
 ]
+
+# Mapping a simulated log: a beam of the Mid-360 with no return clears free space this far (m) (the
+# `--no-return-free` option). Down an aisle the beams along it leave 40 m without a return; GMapping
+# ignores such beams, so the laser's own row along each aisle would stay unknown.
+NO_RETURN_FREE = 10.0
 
 
 class _Section(BaseModel):
