@@ -25,12 +25,17 @@ sys.path.insert(0, str(ROOT / "bench"))
 from run import write_section  # noqa: E402  (the shared RESULTS.md section writer)
 
 # (label, matcher changes, free-space margin of the map)
+CENSI = {"line_points": 2, "voxel": None}  # two nearest means, every endpoint
 VARIANTS = [
-    ("trimming 10 % (the default)", {"trim_fraction": 0.1}, 0.0),
-    ("no trimming", {"trim_fraction": 0.0}, 0.0),
-    ("no trimming, visibility probe", {"trim_fraction": 0.0, "visibility_probe": 1.5}, 0.0),
-    ("no trimming, visibility probe, free margin 3 cm (surface rules)",
-     {"trim_fraction": 0.0, "visibility_probe": 1.5}, 0.03),
+    ("two nearest, trimming 10 % (the default)", {**CENSI, "trim_fraction": 0.1}, 0.0),
+    ("two nearest, no trimming", {**CENSI, "trim_fraction": 0.0}, 0.0),
+    ("two nearest, no trimming, visibility probe", {**CENSI, "trim_fraction": 0.0, "visibility_probe": 1.5}, 0.0),
+    ("two nearest, no trimming, visibility probe, free margin 3 cm (surface rules)",
+     {**CENSI, "trim_fraction": 0.0, "visibility_probe": 1.5}, 0.03),
+    ("5 cm voxels, trimming 10 %", {"line_points": 2, "voxel": 0.05, "trim_fraction": 0.1}, 0.0),
+    ("fitted lines (5 means), trimming 10 %", {"line_points": 5, "voxel": None, "trim_fraction": 0.1}, 0.0),
+    ("5 cm voxels, fitted lines (5 means), trimming 10 % (improved preset)",
+     {"line_points": 5, "voxel": 0.05, "trim_fraction": 0.1}, 0.0),
 ]
 
 
@@ -47,6 +52,7 @@ def main() -> int:
     from coopslam.config import preset
     from coopslam.datasets.carmen import CarmenLog
     from coopslam.evaluation.trajectory import read_tum
+    from coopslam.filter.rbpf import voxel_subsample
     from coopslam.mapping.grid import MapSet
     from coopslam.matching.base import make_matcher
     from coopslam.pipeline import _scan_arrays
@@ -75,7 +81,7 @@ def main() -> int:
             if i >= 100 and i % args.every == 0:  # match before inserting: the scan is not in the map yet
                 for s in args.starts:
                     r = matcher.match(maps.tables[0], maps.data, maps.geom, gt[i] + np.array([s, 0.0, 0.0]), sensor,
-                                      np.ascontiguousarray(pts[hit]))
+                                      voxel_subsample(pts[hit], cfg.voxel))
                     err[s].append(r.pose[0] - gt[i][0])
             maps.prepare(gt[i][None, :], sensor, pts)
             maps.insert(0, gt[i], sensor, pts, hit, mc.l_occ, mc.l_free, mc.l_min, mc.l_max, margin)
