@@ -88,6 +88,8 @@ class MatcherConfig(_Section):
     # kiss-icp does (None: all). Without it the dense near-range hits (a post beside the robot gets
     # dozens) outweigh the far scene and pull the match; with it every surface counts by its extent
     voxel: float | None = Field(None, gt=0)
+    # ... for matching only: the weights (the scan's likelihood) come from every endpoint, as GMapping's
+    weigh_all_points: bool = False
     # likelihood (weighting and hillclimb score): GMapping's sigma, lsigma, kernelSize, lskip
     score_sigma: float = Field(0.05, gt=0)  # GMapping 'sigma': score term exp(-d^2 / score_sigma)
     likelihood_sigma: float = Field(0.075, gt=0)  # GMapping 'lsigma': log-likelihood -d^2 / likelihood_sigma

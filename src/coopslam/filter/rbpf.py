@@ -136,8 +136,9 @@ class RBPF:
             match_pts = self.match_points(pts, hit, sensor)
             if match_pts.shape[0] >= 3:
                 expected = compose(self.anchor, self._since)  # each particle moved by the noise-free motion
+                weigh = self.match_points(pts, hit, sensor, thin=False) if self.config.matcher.weigh_all_points else None
                 r = self.matcher.match_all(self.maps.tables, self.maps.data, self.maps.geom, self.poses, sensor,
-                                           match_pts, expected)
+                                           match_pts, expected, weigh)
                 self.poses = r.poses
                 self.logw += r.loglik
                 self.stats.match_iterations.append(float(r.iterations.mean()))
@@ -161,13 +162,13 @@ class RBPF:
         self._since = np.zeros(3)
         self.stats.updates += 1
 
-    def match_points(self, pts: np.ndarray, hit: np.ndarray, sensor: np.ndarray) -> np.ndarray:
+    def match_points(self, pts: np.ndarray, hit: np.ndarray, sensor: np.ndarray, thin: bool = True) -> np.ndarray:
         """The endpoints scan matching and weighting use: the hits, within ``matcher.match_range`` of the
-        laser if that is set, thinned to one per ``matcher.voxel`` if that is set (farther ones are only inserted: the map then reaches well past every
+        laser if that is set, thinned to one per ``matcher.voxel`` if that is set (and ``thin``) (farther ones are only inserted: the map then reaches well past every
         matched endpoint, so no endpoint falls off its far edge, which pulls a match backwards)."""
         r = self.config.matcher.match_range
         keep = hit if r is None else hit & (np.hypot(pts[:, 0] - sensor[0], pts[:, 1] - sensor[1]) <= r)
-        return voxel_subsample(pts[keep], self.config.matcher.voxel)
+        return voxel_subsample(pts[keep], self.config.matcher.voxel if thin else None)
 
     def track(self, guess: np.ndarray, sensor: np.ndarray, pts: np.ndarray, wide: bool = False) -> np.ndarray:
         """Locate a scan that is not processed: scan-match it against the best particle's map, starting

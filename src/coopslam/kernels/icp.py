@@ -319,12 +319,13 @@ def hillclimb_match(table, data, geom, pose0, sensor, pts, prm, refinements=-1, 
 
 
 @njit(cache=True)
-def match_one(kind, table, data, geom, pose0, sensor, pts, prm, prior=None):
+def match_one(kind, table, data, geom, pose0, sensor, pts, prm, prior=None, score_pts=None):
     """Match one scan with the matcher ``kind`` (KIND_CODES), then score it at the result.
     Falls back to pose0 when the matcher found too little to hold on to. For plicp, ``coarse_refinements``
     > 0 first runs GMapping's hill climbing (that many step halvings; over the heading only with
     ``coarse_heading_only``) and starts PL-ICP from its result, a wider capture range; the PL-ICP prior
     stays at ``prior`` (default pose0: e.g. the noise-free odometry prediction of a sampled pose0).
+    The result is scored on ``score_pts`` when given (all endpoints, where ``pts`` were thinned).
     Returns (pose, iterations, converged, used_match, score, loglik, n_matched)."""
     if kind == 0:
         pose, it, conv, _, sc = hillclimb_match(table, data, geom, pose0, sensor, pts, prm)
@@ -372,14 +373,17 @@ def match_one(kind, table, data, geom, pose0, sensor, pts, prm, prior=None):
                     it += it2
     if not ok:
         pose = pose0.copy()
-    sc, ll, nm = _scored(table, data, geom, pose, sensor, pts, prm)
+    if score_pts is None:
+        sc, ll, nm = _scored(table, data, geom, pose, sensor, pts, prm)
+    else:
+        sc, ll, nm = _scored(table, data, geom, pose, sensor, score_pts, prm)
     return pose, it, conv, ok, sc, ll, nm
 
 
 @njit(cache=True, parallel=True)
-def match_all(kind, tables, data, geom, poses, sensor, pts, prm, priors):
+def match_all(kind, tables, data, geom, poses, sensor, pts, prm, priors, score_pts):
     """``match_one`` for every particle k: its map ``tables[k]``, its predicted pose ``poses[k]``, the
-    prior ``priors[k]`` (float64 (N, 3)).
+    prior ``priors[k]`` (float64 (N, 3)); results scored on ``score_pts`` (pass ``pts`` for the same).
     Returns poses float64 (N, 3), iterations int64 (N,), converged bool (N,), used_match bool (N,),
     score, loglik float64 (N,), n_matched int64 (N,)."""
     n = poses.shape[0]
@@ -391,7 +395,8 @@ def match_all(kind, tables, data, geom, poses, sensor, pts, prm, priors):
     loglik = np.zeros(n)
     nmatch = np.zeros(n, np.int64)
     for k in prange(n):
-        p, it, cv, ok, sc, ll, nm = match_one(kind, tables[k], data, geom, poses[k], sensor, pts, prm, priors[k])
+        p, it, cv, ok, sc, ll, nm = match_one(kind, tables[k], data, geom, poses[k], sensor, pts, prm, priors[k],
+                                              score_pts)
         out[k, 0] = p[0]
         out[k, 1] = p[1]
         out[k, 2] = p[2]

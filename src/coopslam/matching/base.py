@@ -90,12 +90,15 @@ class ScanMatcher:
                            used_match=bool(ok))
 
     def match_all(self, tables: np.ndarray, data: np.ndarray, geom: np.ndarray, poses: np.ndarray,
-                  sensor: np.ndarray, pts: np.ndarray, priors: np.ndarray | None = None) -> BatchMatch:
+                  sensor: np.ndarray, pts: np.ndarray, priors: np.ndarray | None = None,
+                  score_pts: np.ndarray | None = None) -> BatchMatch:
         """Match every particle k against its own map ``tables[k]`` from ``poses[k]`` (in parallel);
-        ``priors[k]`` is where the PL-ICP prior holds it (default: ``poses[k]``)."""
+        ``priors[k]`` is where the PL-ICP prior holds it (default: ``poses[k]``); the results are scored
+        (weights) on ``score_pts`` (default: ``pts``)."""
         poses = np.ascontiguousarray(poses, dtype=np.float64)
         priors = poses if priors is None else np.ascontiguousarray(priors, dtype=np.float64)
-        out = match_all(self.code, tables, data, geom, poses, sensor, pts, self.params, priors)
+        out = match_all(self.code, tables, data, geom, poses, sensor, pts, self.params, priors,
+                        pts if score_pts is None else score_pts)
         return BatchMatch(*out)
 
 
