@@ -13,6 +13,19 @@ __all__ = ["nearest_two", "nearest_line", "correspondences", "ELONGATION"]
 ELONGATION = 0.25
 
 
+@njit(cache=True, inline="always")
+def _occupied_mean(table, data, ox, oy, res, shift, msk, xx, yy, occ):
+    """(True, mean x, mean y) of cell (xx, yy) if its log-odds exceed ``occ``; (False, 0, 0) otherwise."""
+    t = tile_id(table, shift, xx, yy)
+    if t < 0:
+        return False, 0.0, 0.0
+    cy = yy & msk
+    cx = xx & msk
+    if data[t, cy, cx, 0] <= occ:
+        return False, 0.0, 0.0
+    return True, ox + (xx + 0.5) * res + data[t, cy, cx, 1], oy + (yy + 0.5) * res + data[t, cy, cx, 2]
+
+
 @njit(cache=True)
 def nearest_two(table, data, geom, wx, wy, radius, occ):
     """The two occupied cell means (log-odds > occ) nearest to world point (wx, wy) within a square
@@ -30,15 +43,9 @@ def nearest_two(table, data, geom, wx, wy, radius, occ):
     by = np.nan
     for yy in range(iy - radius, iy + radius + 1):
         for xx in range(ix - radius, ix + radius + 1):
-            t = tile_id(table, shift, xx, yy)
-            if t < 0:
+            found, mx, my = _occupied_mean(table, data, ox, oy, res, shift, msk, xx, yy, occ)
+            if not found:
                 continue
-            cy = yy & msk
-            cx = xx & msk
-            if data[t, cy, cx, 0] <= occ:
-                continue
-            mx = ox + (xx + 0.5) * res + data[t, cy, cx, 1]
-            my = oy + (yy + 0.5) * res + data[t, cy, cx, 2]
             d2 = (mx - wx) * (mx - wx) + (my - wy) * (my - wy)
             if d2 < d2a:
                 d2b = d2a
@@ -79,15 +86,9 @@ def nearest_line(table, data, geom, wx, wy, radius, occ, k):
     bys = np.zeros(k)
     for yy in range(iy - radius, iy + radius + 1):
         for xx in range(ix - radius, ix + radius + 1):
-            t = tile_id(table, shift, xx, yy)
-            if t < 0:
+            found, mx, my = _occupied_mean(table, data, ox, oy, res, shift, msk, xx, yy, occ)
+            if not found:
                 continue
-            cy = yy & msk
-            cx = xx & msk
-            if data[t, cy, cx, 0] <= occ:
-                continue
-            mx = ox + (xx + 0.5) * res + data[t, cy, cx, 1]
-            my = oy + (yy + 0.5) * res + data[t, cy, cx, 2]
             d2 = (mx - wx) * (mx - wx) + (my - wy) * (my - wy)
             if d2 >= bd[k - 1]:
                 continue
