@@ -40,9 +40,10 @@ CLEARANCE_SHARE = 0.6  # a band reaches at most this share of the way to a face 
 
 def _clearance(truth: HenhouseTruth, p_from, p_to) -> float:
     """Distance from the line p_from-p_to to the nearest outline segment that runs beside it: parallel
-    (within 5 degrees) and overlapping most of its length. Inf when there is none."""
+    (within 5 degrees), at least 1 m long and overlapping the line's span. Inf when there is none."""
     a, b = np.asarray(p_from, dtype=np.float64), np.asarray(p_to, dtype=np.float64)
-    u = (b - a) / np.hypot(*(b - a))
+    span = float(np.hypot(*(b - a)))
+    u = (b - a) / span
     n = np.array([-u[1], u[0]])
     best = np.inf
     for x0, y0, x1, y1 in truth.outline_segments:
@@ -51,7 +52,7 @@ def _clearance(truth: HenhouseTruth, p_from, p_to) -> float:
         if length <= 0 or abs(u[0] * d[1] - u[1] * d[0]) > np.sin(np.radians(5.0)) * length:
             continue
         t0, t1 = sorted(((x0 - a[0]) * u[0] + (y0 - a[1]) * u[1], (x1 - a[0]) * u[0] + (y1 - a[1]) * u[1]))
-        if t1 - t0 < 1.0 or t1 < 0.0 or t0 > np.hypot(*(b - a)):  # short (a divider, a post), or not beside it
+        if t1 - t0 < 1.0 or t1 < 0.0 or t0 > span:  # short (a divider, a post), or not beside the line
             continue
         best = min(best, abs((x0 - a[0]) * n[0] + (y0 - a[1]) * n[1]))
     return float(best)

@@ -136,7 +136,9 @@ class RBPF:
             match_pts = self.match_points(pts, hit, sensor)
             if match_pts.shape[0] >= 3:
                 expected = compose(self.anchor, self._since)  # each particle moved by the noise-free motion
-                weigh = self.match_points(pts, hit, sensor, thin=False) if self.config.matcher.weigh_all_points else None
+                weigh = None
+                if self.config.matcher.weigh_all_points:
+                    weigh = self.match_points(pts, hit, sensor, thin=False)
                 r = self.matcher.match_all(self.maps.tables, self.maps.data, self.maps.geom, self.poses, sensor,
                                            match_pts, expected, weigh)
                 self.poses = r.poses
@@ -156,16 +158,18 @@ class RBPF:
                 self.logw = np.zeros(self.n)
         self.maps.prepare(self.poses, sensor, pts)
         for k in range(self.n):
-            self.maps.insert(k, self.poses[k], sensor, pts, hit, mc.l_occ, mc.l_free, mc.l_min, mc.l_max, mc.free_margin)
+            self.maps.insert(k, self.poses[k], sensor, pts, hit, mc.l_occ, mc.l_free, mc.l_min, mc.l_max,
+                             mc.free_margin)
             self.nodes[k] = TrajectoryNode(self.poses[k].copy(), index, self.nodes[k])
         self.anchor = self.poses.copy()
         self._since = np.zeros(3)
         self.stats.updates += 1
 
     def match_points(self, pts: np.ndarray, hit: np.ndarray, sensor: np.ndarray, thin: bool = True) -> np.ndarray:
-        """The endpoints scan matching and weighting use: the hits, within ``matcher.match_range`` of the
-        laser if that is set, thinned to one per ``matcher.voxel`` if that is set (and ``thin``) (farther ones are only inserted: the map then reaches well past every
-        matched endpoint, so no endpoint falls off its far edge, which pulls a match backwards)."""
+        """The endpoints scan matching and weighting use: the hits within ``matcher.match_range`` of the
+        laser if that is set (farther ones are only inserted: the map then reaches well past every matched
+        endpoint, so no endpoint falls off its far edge, which pulls a match backwards), then, with
+        ``thin``, one per ``matcher.voxel`` if that is set."""
         r = self.config.matcher.match_range
         keep = hit if r is None else hit & (np.hypot(pts[:, 0] - sensor[0], pts[:, 1] - sensor[1]) <= r)
         return voxel_subsample(pts[keep], self.config.matcher.voxel if thin else None)
