@@ -152,6 +152,31 @@ def test_live_tiles_after_resample_are_shared():
     assert maps.memory_bytes() == maps.live_tiles * maps.tile_bytes + maps.tables.nbytes
 
 
+def test_saturated_free_space_is_not_copied():
+    """A free-space-only scan through cells already at l_min changes nothing, so the tiles it crosses stay
+    shared; one that crosses unsaturated cells copies them. Either way the map equals the unshared one."""
+    pose = np.array([0.3, -0.2, 0.4])
+    pts, _ = scan_at(pose, n_beams=90, usable_range=1.5)
+    free_only = np.zeros(len(pts), dtype=bool)
+    maps = MapSet(3, 0.05, 16)
+    maps.prepare(np.tile(pose, (3, 1)), SENSOR, pts)
+    for _ in range(int(np.ceil(L_MIN / L_FREE)) + 1):  # enough passes to saturate every crossed cell
+        maps.insert(0, pose, SENSOR, pts, free_only, *LOGODDS)
+    maps.resample(np.zeros(3, dtype=np.int64))
+    shared = maps.live_tiles
+    before = snapshot(maps, 0)
+    maps.insert(1, pose, SENSOR, pts, free_only, *LOGODDS)
+    assert maps.live_tiles == shared
+    assert_same(snapshot(maps, 1), before)
+    # longer beams reach unsaturated cells: those tiles are copied, map 0 keeps its content
+    far = pts * 1.6
+    maps.prepare(np.tile(pose, (3, 1)), SENSOR, far)
+    maps.insert(2, pose, SENSOR, far, free_only, *LOGODDS)
+    assert maps.live_tiles > shared
+    assert_same(snapshot(maps, 0), before)
+    assert np.count_nonzero(maps.dense(2)[0] < 0) > np.count_nonzero(before[0][0] < 0)
+
+
 def test_unreferenced_tiles_are_freed_and_reused():
     n = 8
     rng = np.random.default_rng(3)

@@ -99,6 +99,9 @@ def insert_scan(table, data, stamp, refcount, free_ids, n_free, geom, pose, sens
     usable range (free space only). marker: int32 > every earlier marker of this map (update marker).
     Hit cells first (log-odds += l_occ once, endpoint mean updated for every endpoint), then the free
     cells of every ray by Bresenham, endpoint cell excluded, skipping cells already updated in this scan.
+    A free cell already at ``l_min`` is left alone (the update would not change it), so a ray through
+    saturated free space in a tile shared with other maps does not copy that tile: in mapped areas most
+    of a scan's free footprint is saturated, and copies stay with the cells a scan really changes.
     margin (m): a hit beam's free ray stops this far in front of the surface it hit (the cell there
     excluded): margin / sin(incidence) along the beam, the incidence from the neighbouring endpoints (see
     :func:`_incidence_sine`). Beams that overshoot a surface by range noise, or graze it, then do not
@@ -168,19 +171,27 @@ def insert_scan(table, data, stamp, refcount, free_ids, n_free, geom, pose, sens
         last_tx = -1
         last_ty = -1
         t = -1
+        own = False
         while not (x == x1 and y == y1):
             if x >= 0 and y >= 0 and x < nx and y < ny:
                 tx = x >> shift
                 ty = y >> shift
                 if tx != last_tx or ty != last_ty:
-                    t = _writable(table, data, stamp, refcount, free_ids, n_free, tx, ty)
-                    if t < 0:
-                        return -1
+                    t = table[ty, tx]
+                    own = t >= 0 and refcount[t] == 1
                     last_tx = tx
                     last_ty = ty
                 cy = y & msk
                 cx = x & msk
-                if stamp[t, cy, cx] != marker:
+                if not own:
+                    if t >= 0 and data[t, cy, cx, 0] <= l_min:
+                        pass  # already saturated free: a free update changes nothing, so do not copy the tile
+                    else:
+                        t = _writable(table, data, stamp, refcount, free_ids, n_free, tx, ty)
+                        if t < 0:
+                            return -1
+                        own = True
+                if own and stamp[t, cy, cx] != marker:
                     stamp[t, cy, cx] = marker
                     v = data[t, cy, cx, 0] + l_free
                     data[t, cy, cx, 0] = v if v > l_min else l_min
