@@ -26,6 +26,8 @@ DATA = ROOT.parent / "shared" / "data" / "freiburg"
 RESULTS = ROOT / "docs" / "RESULTS.md"
 PY = sys.executable
 
+from coopslam.sim.params import NO_RETURN_FREE  # noqa: E402
+
 
 def coopslam(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([PY, "-m", "coopslam", *args], capture_output=True, text=True, cwd=ROOT)
@@ -120,12 +122,7 @@ def cost(args, tmp: Path) -> None:
 def memory(args, tmp: Path) -> None:
     rows = ["| log | particles | known area (m²) | peak live tiles | tile memory (MB) | one map's tiles (MB) | tiles / one map | peak RSS (MB) |",
             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
-    logs = [DATA / "intel.clf.gz", DATA / "aces.clf.gz"]
-    sim = tmp / "sim-paper"
-    p = coopslam("simulate", "henhouse", "--out", str(sim), "--quiet")
-    if p.returncode == 0:
-        logs.append(sim / "henhouse.clf")
-    for log in logs:
+    for log in (DATA / "intel.clf.gz", DATA / "aces.clf.gz"):
         for n in (1, 30):
             r = map_run(log, tmp / f"mem-{log.name}-{n}", "--particles", str(n))
             one = r.get("map_tiles_best", None)
@@ -133,9 +130,25 @@ def memory(args, tmp: Path) -> None:
                 f"| {log.name} | {n} | {r['map_area_m2_known']:.0f} | {r['map_tiles_peak']} | {r['map_memory_peak_mb']:.1f} "
                 f"| {r['map_tiles_best_mb']:.1f} | {r['map_tiles_peak'] / max(one, 1):.2f} | {r['peak_rss_mb']:.0f} |")
             print(rows[-1], flush=True)
-    text = "\n".join(rows) + stamp("python bench/run.py memory")
+    # area sweep: the same house at three lengths; the per-particle working set should not grow with area
+    sweep = ["| house length (m) | known area (m²) | one map's tiles | peak live tiles | tiles / one map | (peak - one map) / particles |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    for length in (24.7, 49.0, 98.0):
+        sim = tmp / f"sim-len{length}"
+        p = coopslam("simulate", "henhouse", "--out", str(sim), "--quiet", "--house-length", str(length),
+                     "--row-length", f"{length - 6.7:.2f}")
+        if p.returncode != 0:
+            raise RuntimeError(p.stderr)
+        r = map_run(sim / "henhouse.clf", tmp / f"mem-len{length}", "--no-return-free", str(NO_RETURN_FREE))
+        one, peak = r["map_tiles_best"], r["map_tiles_peak"]
+        sweep.append(f"| {length:.1f} | {r['map_area_m2_known']:.0f} | {one} | {peak} | {peak / max(one, 1):.2f} "
+                     f"| {(peak - one) / r['particles']:.0f} |")
+        print(sweep[-1], flush=True)
+    text = "\n".join(rows) + "\n\n" + "\n".join(sweep) + stamp("python bench/run.py memory")
     text += ("tiles / one map: peak live tiles of all particles together over the tiles of the best particle's final "
-             "map; without sharing it would be the particle count.\n")
+             "map; without sharing it would be the particle count. The sweep maps the paper's house (30 particles) at "
+             "three lengths (cage rows 6.7 m shorter): the last column is each particle's private working set, the "
+             "tiles it changed since it last shared an ancestor.\n")
     write_section("memory", text)
 
 
