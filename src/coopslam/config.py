@@ -154,6 +154,10 @@ class FilterConfig(_Section):
     temporal_update: float = Field(-1.0)  # s; <= 0 disables
     obs_gain: float = Field(3.0, gt=0)  # GMapping ogain: weights = exp((l - lmax) / (obs_gain * N))
     seed: int = 0
+    # between resamplings, a particle whose normalized weight fell below this is replaced by a copy of the
+    # best one (0: off). Without it a particle lost in a turn lives on until the Neff test next fires, and
+    # one that keeps matching its own recent, wrongly placed scans can climb back to the top
+    cull_weight: float = Field(0.0, ge=0.0, lt=1.0)
     # poses of the scans between processed ones: "odometry" carries the last processed pose forward by
     # odometry (GMapping); "matched" also scan-matches each of them against the best particle's map
     fill: Literal["odometry", "matched"] = "odometry"
@@ -216,7 +220,7 @@ PRESETS: dict[str, dict] = {
         "matcher": {"kind": "plicp", "coarse_refinements": 3, "prior_weight_xy": 3.0, "prior_weight_theta": 1.0,
                     "voxel": 0.05, "line_points": 5},
         "resampler": {"kind": "classified"},
-        "filter": {"fill": "matched", "fill_smoothing": True},
+        "filter": {"fill": "matched", "fill_smoothing": True, "cull_weight": 1e-6},
     },
 }
 

@@ -131,3 +131,25 @@ def test_voxel_thins_dense_near_hits_and_keeps_sparse_far_ones():
     assert (rng_thin > far).sum() > 0.9 * (rng_full > far).sum()
     cells = np.floor(thin / 0.05).astype(int)
     assert len(np.unique(cells, axis=0)) == len(thin)  # one per voxel
+
+
+@pytest.mark.parametrize("cull", [0.0, 1e-6])
+def test_a_hopeless_particle_is_culled_between_resamplings(cull):
+    """A particle whose weight fell to nothing is replaced by a copy of the best one at the next update
+    when the Neff test does not fire (filter.cull_weight); with culling off it lives on."""
+    pf = run_filter("improved", steps=len(TRUTH) - 1, filter={"particles": 12, "cull_weight": cull})
+    pf.logw[0] = pf.logw.max() - 1e5  # lost: no weight left
+    resamplings, culled = pf.stats.resamplings, pf.stats.culled
+    odom, scans = drive()
+    pf.process(INDICES[-1], odom[-1], SENSOR, *scans[-1])
+    assert pf.stats.resamplings == resamplings  # the Neff test did not fire: 11 of 12 particles carry weight
+    if cull == 0.0:
+        assert pf.stats.culled == culled and pf.weights[0] < 1e-9
+        return
+    assert pf.stats.culled == culled + 1
+    assert pf.weights.min() > 1e-3
+    siblings = [k for k in range(1, pf.n) if pf.nodes[k].parent is pf.nodes[0].parent]
+    assert siblings  # particle 0 now continues another particle's history
+    k = siblings[0]
+    np.testing.assert_array_equal(pf.nodes[0].pose, pf.poses[0])
+    assert pf.nodes[0] is not pf.nodes[k]

@@ -43,6 +43,7 @@ class FilterStats:
     match_converged: list[float] = field(default_factory=list)  # fraction of particles, per update
     match_used: list[float] = field(default_factory=list)  # fraction of particles whose match was kept
     track_rejected: int = 0  # tracked scans whose match moved too far from the prediction
+    culled: int = 0  # particles replaced between resamplings (filter.cull_weight)
 
     def summary(self, n_particles: int) -> dict:
         def stats(v):
@@ -54,6 +55,7 @@ class FilterStats:
         return {
             "updates": self.updates,
             "resamplings": self.resamplings,
+            "culled": self.culled,
             "neff_over_n": stats(self.neff),
             "distinct_parents_at_resampling": stats(self.diversity),
             "distinct_parents_fraction": None if not self.diversity else float(np.mean(self.diversity) / n_particles),
@@ -152,10 +154,16 @@ class RBPF:
             if parents is not None:
                 self.stats.resamplings += 1
                 self.stats.diversity.append(int(np.unique(parents).size))
-                self.poses = self.poses[parents]
-                self.nodes = [self.nodes[p] for p in parents]
-                self.maps.resample(parents)
+                self._replace(parents)
                 self.logw = np.zeros(self.n)
+            elif self.config.filter.cull_weight > 0.0:
+                lost = w < self.config.filter.cull_weight
+                if lost.any():
+                    parents = np.arange(self.n)
+                    parents[lost] = self.best
+                    self.stats.culled += int(lost.sum())
+                    self._replace(parents)
+                    self.logw = self.logw[parents]
         self.maps.prepare(self.poses, sensor, pts)
         for k in range(self.n):
             self.maps.insert(k, self.poses[k], sensor, pts, hit, mc.l_occ, mc.l_free, mc.l_min, mc.l_max,
@@ -164,6 +172,12 @@ class RBPF:
         self.anchor = self.poses.copy()
         self._since = np.zeros(3)
         self.stats.updates += 1
+
+    def _replace(self, parents: np.ndarray) -> None:
+        """Particle k becomes a copy of particle ``parents[k]``: pose, trajectory node and map (shared tiles)."""
+        self.poses = self.poses[parents]
+        self.nodes = [self.nodes[p] for p in parents]
+        self.maps.resample(parents)
 
     def match_points(self, pts: np.ndarray, hit: np.ndarray, sensor: np.ndarray, thin: bool = True) -> np.ndarray:
         """The endpoints scan matching and weighting use: the hits within ``matcher.match_range`` of the
