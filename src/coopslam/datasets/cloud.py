@@ -13,7 +13,7 @@ Projection (:func:`project_cloud`, a pure function on arrays, usable by a simula
    frame's own ``z = 0`` is taken as the floor), and the base x-y plane is taken as parallel to the floor
    (no IMU tilt correction: on litter the robot may pitch a degree or two, about 3 cm at 1 m);
 4. binned by bearing ``atan2(y, x)`` in the base frame, bins centred on ``-pi + i * increment``, 360°;
-5. per bin, the mean planar range of the returns within ``cluster`` (8 cm) of the nearest one, inside
+5. per bin, the mean planar range of the returns within ``cluster`` (12 cm) of the nearest one, inside
    ``[range_min, range_max)`` (the nearest alone would be biased towards the robot by the range noise);
    empty bins get ``+inf``
    (REP-117: no return), which every consumer treats as a no-hit.
@@ -30,6 +30,13 @@ Defaults, chosen for a hen house (aviary or floor system, wire mesh, feed and dr
 * ``angular_resolution = 0.5°`` (720 bins): wire mesh and thin posts give sparse returns; coarser
   bins collect more points each (a steadier nearest return), finer bins would leave mesh walls
   full of holes. At 10 m a 0.5° bin is 8.7 cm wide, comparable to 5–10 cm map cells.
+* ``cluster = 0.12`` m: a face seen by tens of points per bin spreads over a few centimetres of range
+  noise, and over more where it is seen obliquely or far away (a 0.5° bin at 20 m is 17 cm wide). The
+  nearest return alone sits about two noise deviations short; a window of 8 cm still cut the far end
+  walls short (house length 3.0 cm RMSE on the simulated small house against 0.6 cm at 12 cm, aisle
+  and row lengths the same or better; RESULTS.md, 3D hen house). Returns from behind a mesh face
+  (dividers, the centre partition) that fall inside the window are averaged in too; on the simulated
+  house that did not widen the aisles (2.2 cm RMSE at 12 cm and at 8 cm).
 * ``range_min = 0.3`` m: drops self-returns from the robot's body and mast and dust right at the window.
 * ``range_max = 30`` m (or ``options.max_range``): houses are 12–25 m wide; far returns through dust and
   off mesh at grazing angles are the noisiest, and a long house is mapped while driving along it.
@@ -336,7 +343,7 @@ class CloudProjection:
     angular_resolution: float = DEFAULT_ANGULAR_RESOLUTION
     range_min: float = DEFAULT_RANGE_MIN
     range_max: float = DEFAULT_RANGE_MAX
-    cluster: float = 0.08  # m: returns this close behind a bin's nearest are averaged with it (0: nearest)
+    cluster: float = 0.12  # m: returns this close behind a bin's nearest are averaged with it (0: nearest)
 
     def __post_init__(self) -> None:
         for name in ("min_height", "max_height", "angular_resolution", "range_min", "range_max", "cluster"):
