@@ -6,16 +6,15 @@ with the improved preset and measured with ``evaluate_henhouse``.
     python bench/henhouse3d.py --size paper --rate 2 # the paper's house (long)
 
 Rows: the 2D log; the 3D bag read with de-skew (per-point times and odometry, ``coopslam map --deskew``)
-and without; and, as an experiment outside coopslam, the 3D bag with a projection that takes per bearing
-bin the mean range of the points within ``--cluster-window`` of the nearest one instead of the nearest
-one (the nearest of k noisy returns of one surface is biased short by about σ·E[min of k normals]).
+and without; and the 3D bag with de-skew and other projection windows (a bin's range is the mean of the
+returns within the window of its nearest one, 12 cm by default; window 0 is the nearest return alone,
+which is biased short by about σ·E[min of k normals] for k noisy returns of one surface).
 The table goes into docs/RESULTS.md between ``<!-- bench:henhouse3d -->`` markers and is printed.
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
 import tempfile
@@ -23,7 +22,6 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
-import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 QUANTITIES = ("house_length", "aisle_width", "row_length")
@@ -31,49 +29,24 @@ sys.path.insert(0, str(ROOT / "bench"))
 from run import write_section  # noqa: E402  (the shared RESULTS.md section writer)
 
 
-def cluster_projection(window: float):
-    """project_cloud with the per-bin range = mean of the points within ``window`` of the nearest."""
-    from coopslam.datasets.cloud import CloudProjection, project_cloud
-    from coopslam.datasets.tf import Transform
-
-    def project(points, times=None, extrinsic=None, projection=None, *, motion=None, floor_height=0.0):
-        proj = projection or CloudProjection()
-        nearest = project_cloud(points, times, extrinsic, proj, motion=motion, floor_height=floor_height)
-        m = extrinsic.matrix() if isinstance(extrinsic, Transform) else np.eye(4) if extrinsic is None else extrinsic
-        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        q = p @ m[:3, :3].T + m[:3, 3]
-        h = q[:, 2] + floor_height
-        keep = (h >= proj.min_height) & (h <= proj.max_height)
-        x, y = q[keep, 0], q[keep, 1]
-        if motion is not None and times is not None and x.size:
-            t = np.asarray(times, dtype=np.float64)[keep]
-            mt, mp = np.asarray(motion[0]), np.asarray(motion[1])
-            ox, oy = np.interp(t, mt, mp[:, 0]), np.interp(t, mt, mp[:, 1])
-            ot = np.interp(t, mt, np.unwrap(mp[:, 2]))
-            c, s = np.cos(ot), np.sin(ot)
-            x, y = ox + c * x - s * y, oy + s * x + c * y
-        r = np.hypot(x, y)
-        ok = (r >= proj.range_min) & (r < proj.range_max)
-        r, a = r[ok], np.arctan2(y[ok], x[ok])
-        n = proj.n_bins
-        bins = np.rint((a + math.pi) / proj.angle_increment).astype(np.int64) % n
-        near = r <= nearest[bins] + window
-        total = np.bincount(bins[near], r[near], n)
-        count = np.bincount(bins[near], None, n)
-        return np.where(count > 0, total / np.maximum(count, 1), np.inf)
-
-    return project
-
-
 @contextmanager
-def projection_patched(window: float | None):
+def projection_window(window: float | None):
+    """Map with the cloud projection's ``cluster`` window set to ``window`` (None: the default)."""
+    import dataclasses
+
     import coopslam.datasets.rosbag as rosbag
+    from coopslam.datasets.cloud import CloudProjection
 
     if window is None:
         yield
         return
     saved = rosbag.project_cloud
-    rosbag.project_cloud = cluster_projection(window)
+
+    def project(points, times=None, extrinsic=None, projection=None, **kw):
+        proj = dataclasses.replace(projection or CloudProjection(), cluster=window)
+        return saved(points, times, extrinsic, proj, **kw)
+
+    rosbag.project_cloud = project
     try:
         yield
     finally:
@@ -88,7 +61,7 @@ def measure(log: Path, truth: Path, gt: Path, cfg, deskew: bool | None, window: 
 
     t0 = time.perf_counter()
     options = None if deskew is None else pipeline.dataset_options(cfg, deskew=deskew)
-    with projection_patched(window):
+    with projection_window(window):
         res = pipeline.run(log, None, cfg, options=options)
     ev = evaluate_henhouse(read_truth(truth), res.map, res.trajectory, read_tum(gt))
     out = {"wall": time.perf_counter() - t0, "ate": ev.ate.rmse if ev.ate else float("nan")}
@@ -104,7 +77,6 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--points", type=int, default=20000, help="points per 3D frame (default 20000)")
     ap.add_argument("--particles", type=int, default=30)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--cluster-window", type=float, default=0.08, help="m, the experimental projection's window")
     ap.add_argument("--no-write", action="store_true", help="print only, leave docs/RESULTS.md alone")
     args = ap.parse_args(argv)
 
@@ -129,8 +101,8 @@ def main(argv: list[str] | None = None) -> int:
             ("2D log (CARMEN)", measure(r2.log, r2.truth, r2.groundtruth, cfg, None)),
             ("3D bag, --deskew", measure(r3.bag, r3.truth, r3.groundtruth, cfg, True)),
             ("3D bag, no de-skew", measure(r3.bag, r3.truth, r3.groundtruth, cfg, False)),
-            (f"3D bag, --deskew, cluster-mean projection ({args.cluster_window * 100:.0f} cm; experiment)",
-             measure(r3.bag, r3.truth, r3.groundtruth, cfg, True, args.cluster_window)),
+            ("3D bag, --deskew, nearest return per bin (window 0)", measure(r3.bag, r3.truth, r3.groundtruth, cfg, True, 0.0)),
+            ("3D bag, --deskew, window 8 cm", measure(r3.bag, r3.truth, r3.groundtruth, cfg, True, 0.08)),
         ]
     ref = rows[0][1]
     lines = [
