@@ -49,7 +49,7 @@ class MotionConfig(_Section):
     rot_from_rot: float = Field(0.2, ge=0)  # rad of heading noise per rad turned
     lateral_factor: float = Field(0.3, ge=0)  # GMapping's sxy = 0.3 * srr (cross-coupling)
     matched_scale: float = Field(0.25, ge=0)  # noise of scan-matched increments, as a fraction of the above
-    laser_scale: float = Field(1.0, ge=0)  # noise of laser-odometry increments (no wheel odometry), fraction
+    laser_scale: float = Field(1.0, ge=0)  # noise of laser-odometry increments (--odometry laser), fraction
     # "scan": one draw per odometry reading, noise adding up step by step (GMapping); "update": one draw of
     # the whole motion between processed scans (a wider spread)
     draw: Literal["scan", "update"] = "scan"
@@ -170,7 +170,7 @@ class FilterConfig(_Section):
     # a tracked scan's match is rejected (the prediction kept) if it moves the pose farther than this
     track_gate_xy: float = Field(0.15, gt=0)  # m
     track_gate_theta: float = Field(0.1, gt=0)  # rad
-    laser_search_radius: float = Field(0.6, gt=0)  # m: laser odometry's first search radius and gate
+    laser_search_radius: float = Field(0.6, gt=0)  # m: laser odometry's gate: a match farther from its guess is rejected
 
 
 class InputConfig(_Section):

@@ -21,6 +21,7 @@ from .config import Config
 from .datasets.base import Dataset, DatasetOptions, open_dataset
 from .errors import InputError, OutputError
 from .evaluation.trajectory import Trajectory, write_tum
+from .filter.laserodom import LaserOdometry
 from .filter.rbpf import RBPF
 from .mapping.io import MapImage, map_pixels, write_map
 from .se2 import compose, relative
@@ -123,6 +124,11 @@ def _spread_gaps(poses: np.ndarray, owner: np.ndarray, rels: np.ndarray, pose_of
         i = j
 
 
+def _laser_odometry(config: Config) -> LaserOdometry:
+    """The laser-odometry front end of ``--odometry laser``: the filter's matcher settings on a local map."""
+    return LaserOdometry(config.matcher, config.map, gate_xy=config.filter.laser_search_radius)
+
+
 def _progress(enabled: bool):
     if not enabled:
         return None
@@ -160,7 +166,8 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
     notes: list[str] = []
     k_last = -1
     rel = np.zeros(3)
-    inc_laser = np.zeros(3)  # laser odometry: the last increment, a constant-velocity guess for the next
+    laser_odometry: LaserOdometry | None = None
+    t_laser = 0.0
     moved = turned = 0.0
     prev_odom: np.ndarray | None = None
     last_update_stamp = -np.inf
@@ -175,31 +182,34 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
                 raise InputError(scan.source or dataset.name, "scan has no odometry (wheel odometry is required "
                                  "here; --odometry laser maps from the laser alone)")
             laser = True
-            notes.append("no wheel odometry in the input: laser odometry (scan-to-map PL-ICP) used instead")
+            notes.append("no wheel odometry in the input: laser odometry (scan-to-local-map PL-ICP) used instead")
             log.warning("%s: %s", dataset.name, notes[-1])
-        odom = None if laser else np.asarray(scan.odom, dtype=np.float64)
-        matched_motion = laser or fc.proposal == "matched"
-        # laser odometry cannot see motion along a featureless corridor: give it the full motion noise
-        noise_scale = config.motion.laser_scale if laser else config.motion.matched_scale
-        stamps.append(scan.stamp)
-        if odom is not None:
-            odoms.append(odom)
         sensor = np.ascontiguousarray(scan.laser_offset[:2])
         pts, hit, n_bad, n_clip = _scan_arrays(scan, usable, config.input.no_return_free)
         usable_scan = int(hit.sum()) >= 3
+        if laser:
+            if laser_odometry is None:
+                laser_odometry = _laser_odometry(config)
+            t0 = time.perf_counter()
+            odom = laser_odometry.step(scan.stamp, pts, hit, sensor)
+            t_laser += time.perf_counter() - t0
+        else:
+            odom = np.asarray(scan.odom, dtype=np.float64)
+        matched_motion = fc.proposal == "matched"
+        # the motion noise factor: scan-matched increments, laser odometry, or wheel odometry (1)
+        noise_scale = config.motion.matched_scale if matched_motion else config.motion.laser_scale if laser else None
+        stamps.append(scan.stamp)
+        odoms.append(odom)
         if k_last >= 0:
-            inc = inc_laser if laser else relative(prev_odom, odom)
-            guess = compose(rel, inc)
-            if (laser or fc.fill == "matched" or fc.proposal == "matched") and usable_scan:
+            guess = compose(rel, relative(prev_odom, odom))
+            if (fc.fill == "matched" or fc.proposal == "matched") and usable_scan:
                 t0 = time.perf_counter()
-                new_rel = f.track(guess, sensor, f.match_points(pts, hit, sensor), wide=laser)
+                new_rel = f.track(guess, sensor, f.match_points(pts, hit, sensor))
                 t_track += time.perf_counter() - t0
                 n_tracked += 1
             else:
                 new_rel = guess
             step = relative(rel, new_rel)
-            if laser:
-                inc_laser = step
             moved += float(np.hypot(step[0], step[1]))
             turned += abs(float(step[2]))
             rel = new_rel
@@ -231,7 +241,7 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
             if matched_motion:
                 f.predict(delta=step, scale=noise_scale)
             else:
-                f.predict(odom=odom)
+                f.predict(odom=odom, scale=noise_scale)
             t_proc += time.perf_counter() - t0
         owner.append(k_last)
         rels.append(rel.copy())
@@ -292,6 +302,7 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
         "odometry": "laser" if laser else "wheel",
         "notes": notes,
         "tracking_seconds": t_track,
+        "laser_odometry": None if laser_odometry is None else {**vars(laser_odometry.stats), "seconds": t_laser},
         "data_duration_seconds": duration,
         "real_time_factor": duration / wall if wall > 0 else None,
         "peak_rss_mb": _peak_rss_mb(),
@@ -308,7 +319,7 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
                     stats.skipped_backwards_stamps, stats.skipped_duplicate_stamps)
     return MappingResult(map=m, trajectory=Trajectory(stamps_a, poses), processed=Trajectory(stamps_a[idx], best),
                          report=report, config=config,
-                         odometry=np.asarray(odoms) if len(odoms) == len(stamps) else None)
+                         odometry=np.asarray(odoms) if not laser and len(odoms) == len(stamps) else None)
 
 
 def _check_writable(out_dir: Path) -> None:

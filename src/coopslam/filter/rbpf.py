@@ -77,12 +77,6 @@ class RBPF:
         self.n = n
         self.motion = OdometryMotionModel(config.motion)
         self.matcher = matcher or make_matcher(config.matcher, config.map)
-        # laser odometry: a wider first search, and no prior, which would hold each match at the
-        # constant-velocity guess (there is no odometry to hold it at) and so hide the motion
-        wide = config.matcher.model_copy(update={"search_radius": max(config.matcher.search_radius,
-                                                                      config.filter.laser_search_radius),
-                                                 "prior_weight_xy": 0.0, "prior_weight_theta": 0.0})
-        self.wide_matcher = make_matcher(wide, config.map)
         self.resampler = resampler or make_resampler(config.resampler)
         self.maps = MapSet(n, config.map.resolution, config.map.tile_size)
         self.poses = np.zeros((n, 3))
@@ -107,8 +101,9 @@ class RBPF:
     def predict(self, odom: np.ndarray | None = None, delta: np.ndarray | None = None, scale: float | None = None) -> None:
         """Move every particle by one motion step, drawn from the motion model: from the last odometry
         reading to ``odom`` (3,), or by the scan-matched increment ``delta`` (3,) with the smaller noise
-        of ``motion.matched_scale``. Like GMapping, called for every odometry reading (every input
-        scan), so the noise adds up step by step, not in one draw per processed scan."""
+        of ``motion.matched_scale`` (``scale``, if given, replaces the noise factor of either: 1 for
+        odometry). Like GMapping, called for every odometry reading (every input scan), so the noise adds
+        up step by step, not in one draw per processed scan."""
         if self.stats.updates == 0:  # before the first processed scan the particles stay at the start
             self._odom = None if odom is None else np.array(odom, dtype=np.float64)
             return
@@ -119,7 +114,8 @@ class RBPF:
         elif odom is not None:
             if self._odom is not None:
                 self._since = compose(self._since, relative(self._odom, odom))
-                self.poses = self.motion.sample(self.poses, self._odom, odom, self.rng)
+                self.poses = self.motion.sample_increment(self.poses, relative(self._odom, odom), self.rng,
+                                                          1.0 if scale is None else scale)
             self._odom = np.array(odom, dtype=np.float64)
 
     def process(self, index: int, odom: np.ndarray | None, sensor: np.ndarray, pts: np.ndarray, hit: np.ndarray,
@@ -188,23 +184,20 @@ class RBPF:
         keep = hit if r is None else hit & (np.hypot(pts[:, 0] - sensor[0], pts[:, 1] - sensor[1]) <= r)
         return voxel_subsample(pts[keep], self.config.matcher.voxel if thin else None)
 
-    def track(self, guess: np.ndarray, sensor: np.ndarray, pts: np.ndarray, wide: bool = False) -> np.ndarray:
+    def track(self, guess: np.ndarray, sensor: np.ndarray, pts: np.ndarray) -> np.ndarray:
         """Locate a scan that is not processed: scan-match it against the best particle's map, starting
         from ``guess``, its pose relative to that particle's pose at the last processed scan (nothing is
         inserted). Returns the matched pose in the same relative form; the guess if matching failed or
-        moved farther from it than the track gate. ``wide``: a guess without wheel odometry (laser
-        odometry): search and gate with the wider laser-odometry radius."""
+        moved farther from it than the track gate."""
         b = self.best
         fc = self.config.filter
-        matcher = self.wide_matcher if wide else self.matcher
         pred = compose(self.anchor[b], guess)
-        r = matcher.match(self.maps.tables[b], self.maps.data, self.maps.geom, pred, sensor, pts)
+        r = self.matcher.match(self.maps.tables[b], self.maps.data, self.maps.geom, pred, sensor, pts)
         guess = np.asarray(guess, dtype=np.float64)
         if not r.used_match:
             return guess
         d = relative(pred, r.pose)
-        gate_xy, gate_t = (fc.laser_search_radius, 2 * fc.track_gate_theta) if wide else (fc.track_gate_xy, fc.track_gate_theta)
-        if np.hypot(d[0], d[1]) > gate_xy or abs(d[2]) > gate_t:
+        if np.hypot(d[0], d[1]) > fc.track_gate_xy or abs(d[2]) > fc.track_gate_theta:
             self.stats.track_rejected += 1
             return guess
         return relative(self.anchor[b], r.pose)
