@@ -154,10 +154,14 @@ class FilterConfig(_Section):
     temporal_update: float = Field(-1.0)  # s; <= 0 disables
     obs_gain: float = Field(3.0, gt=0)  # GMapping ogain: weights = exp((l - lmax) / (obs_gain * N))
     seed: int = 0
-    # between resamplings, a particle whose normalized weight fell below this is replaced by a copy of the
-    # best one (0: off). Without it a particle lost in a turn lives on until the Neff test next fires, and
-    # one that keeps matching its own recent, wrongly placed scans can climb back to the top
+    # between resamplings, a particle whose normalized weight fell below cull_weight and that lies more
+    # than cull_distance (m) or cull_angle (rad) from the best one is replaced by a copy of the best (0:
+    # off). Without it a particle lost in a turn lives on until the Neff test next fires, keeps matching
+    # its own misplaced scans, and can climb back to the top. Particles near the best are left to
+    # resampling: culling those too cost ACES accuracy (measured, docs/RESULTS.md)
     cull_weight: float = Field(0.0, ge=0.0, lt=1.0)
+    cull_distance: float = Field(0.5, ge=0.0)
+    cull_angle: float = Field(0.17, ge=0.0)
     # poses of the scans between processed ones: "odometry" carries the last processed pose forward by
     # odometry (GMapping); "matched" also scan-matches each of them against the best particle's map
     fill: Literal["odometry", "matched"] = "odometry"

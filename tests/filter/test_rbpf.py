@@ -133,23 +133,26 @@ def test_voxel_thins_dense_near_hits_and_keeps_sparse_far_ones():
     assert len(np.unique(cells, axis=0)) == len(thin)  # one per voxel
 
 
-@pytest.mark.parametrize("cull", [0.0, 1e-6])
-def test_a_hopeless_particle_is_culled_between_resamplings(cull):
-    """A particle whose weight fell to nothing is replaced by a copy of the best one at the next update
-    when the Neff test does not fire (filter.cull_weight); with culling off it lives on."""
+@pytest.mark.parametrize("cull, far", [(0.0, True), (1e-6, True), (1e-6, False)])
+def test_a_lost_particle_is_culled_between_resamplings(cull, far):
+    """A particle whose weight fell to nothing and that lies far from the best one is replaced by a copy
+    of the best at the next update when the Neff test does not fire (filter.cull_weight); with culling
+    off, or near the best, it lives on."""
     pf = run_filter("improved", steps=len(TRUTH) - 1, filter={"particles": 12, "cull_weight": cull})
-    pf.logw[0] = pf.logw.max() - 1e5  # lost: no weight left
+    k0 = (pf.best + 1) % pf.n
+    pf.logw[k0] = pf.logw.max() - 1e5  # no weight left
+    if far:  # 2 m and 1 rad off: out of the matcher's reach
+        pf.poses[k0] = compose(pf.poses[k0], [2.0, 0.0, 1.0])
     resamplings, culled = pf.stats.resamplings, pf.stats.culled
     odom, scans = drive()
     pf.process(INDICES[-1], odom[-1], SENSOR, *scans[-1])
     assert pf.stats.resamplings == resamplings  # the Neff test did not fire: 11 of 12 particles carry weight
-    if cull == 0.0:
-        assert pf.stats.culled == culled and pf.weights[0] < 1e-9
+    if cull == 0.0 or not far:
+        assert pf.stats.culled == culled and pf.weights[k0] < 1e-9
         return
     assert pf.stats.culled == culled + 1
     assert pf.weights.min() > 1e-3
-    siblings = [k for k in range(1, pf.n) if pf.nodes[k].parent is pf.nodes[0].parent]
-    assert siblings  # particle 0 now continues another particle's history
-    k = siblings[0]
-    np.testing.assert_array_equal(pf.nodes[0].pose, pf.poses[0])
-    assert pf.nodes[0] is not pf.nodes[k]
+    siblings = [k for k in range(pf.n) if k != k0 and pf.nodes[k].parent is pf.nodes[k0].parent]
+    assert siblings  # the culled particle now continues another particle's history
+    np.testing.assert_array_equal(pf.nodes[k0].pose, pf.poses[k0])
+    assert all(pf.nodes[k0] is not pf.nodes[k] for k in siblings)

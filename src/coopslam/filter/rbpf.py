@@ -153,7 +153,10 @@ class RBPF:
                 self._replace(parents)
                 self.logw = np.zeros(self.n)
             elif self.config.filter.cull_weight > 0.0:
-                lost = w < self.config.filter.cull_weight
+                fc = self.config.filter
+                d = relative(self.poses[self.best], self.poses)  # (N, 3) each particle seen from the best
+                far = (np.hypot(d[:, 0], d[:, 1]) > fc.cull_distance) | (np.abs(d[:, 2]) > fc.cull_angle)
+                lost = (w < fc.cull_weight) & far
                 if lost.any():
                     parents = np.arange(self.n)
                     parents[lost] = self.best
