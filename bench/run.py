@@ -1,7 +1,7 @@
 """Benchmarks of coopslam on the Freiburg logs: accuracy, speed, memory, cost growth, determinism.
 
     python bench/run.py                     # everything (about 30-40 min on 2 cores)
-    python bench/run.py accuracy            # one section: accuracy | cost | memory | determinism | inputs
+    python bench/run.py accuracy            # one section: accuracy | cost | memory | determinism | inputs | odometry
     python bench/run.py accuracy --datasets intel --seeds 0 1 2
 
 Every run is a separate ``coopslam map`` process (so peak RSS is that run's own), reading
@@ -186,9 +186,54 @@ def inputs(args, tmp: Path) -> None:
     write_section("inputs", "\n".join(rows) + stamp("python bench/run.py inputs"))
 
 
+def odometry(args, tmp: Path) -> None:
+    """Intel's odometry alone, no filter: its wheel odometry against coopslam's laser odometry, on the
+    relations metric split by the time between the two poses of a relation (short ones show local
+    accuracy, long ones the drift)."""
+    import numpy as np
+
+    from coopslam import pipeline
+    from coopslam.config import preset
+    from coopslam.datasets.base import open_dataset
+    from coopslam.evaluation.relations import evaluate_relations, read_relations
+    from coopslam.evaluation.trajectory import Trajectory
+    from coopslam.filter.laserodom import LaserOdometry
+
+    cfg = preset("improved")
+    rel = read_relations(DATA / "intel.relations")
+    lo = LaserOdometry(cfg.matcher, cfg.map)
+    stamps, laser, wheel = [], [], []
+    t0 = time.perf_counter()
+    for scan in open_dataset(DATA / "intel.clf.gz", pipeline.dataset_options(cfg)):
+        pts, hit, _, _ = pipeline._scan_arrays(scan, None, None)
+        laser.append(lo.step(scan.stamp, pts, hit, np.ascontiguousarray(scan.laser_offset[:2])))
+        stamps.append(scan.stamp)
+        wheel.append(scan.odom)
+    wall = time.perf_counter() - t0
+    bands = ((0, 2), (2, 10), (10, 1e9))
+    head = " | ".join(f"relations {a:g}-{b:g} s (m)" if b < 1e9 else f"relations > {a:g} s (m)" for a, b in bands)
+    rows = [f"| odometry | {head} | all relations (m) | rot. error (deg) | wall (s) |",
+            "| --- |" + " --- |" * (len(bands) + 3)]
+    for name, poses, secs in (("wheel (from the log)", wheel, None), ("laser (coopslam)", laser, wall)):
+        e = evaluate_relations(Trajectory(np.asarray(stamps), np.asarray(poses)), rel)
+        dt = (rel.t2 - rel.t1)[e.matched_mask]
+        cells = []
+        for a, b in bands:
+            s = (dt >= a) & (dt < b)
+            cells.append(f"{e.trans_errors[s].mean():.3f} (median {np.median(e.trans_errors[s]):.3f}, n {s.sum()})")
+        rows.append(f"| {name} | {' | '.join(cells)} | {e.trans_mean:.3f} | {e.rot_mean_deg:.2f} | "
+                    f"{'–' if secs is None else f'{secs:.1f}'} |")
+        print(rows[-1], flush=True)
+    st = lo.stats
+    text = "\n".join(rows) + stamp("python bench/run.py odometry")
+    text += (f"Laser odometry: {st.scans} scans, {st.keyframes} key scans, {st.retried} matched only from another "
+             f"heading, {st.rejected} rejected. Mean (median, count) translation error per relation.\n")
+    write_section("odometry", text)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("sections", nargs="*", default=["accuracy", "cost", "memory", "determinism", "inputs"])
+    ap.add_argument("sections", nargs="*", default=["accuracy", "cost", "memory", "determinism", "inputs", "odometry"])
     ap.add_argument("--datasets", nargs="+", default=["intel", "aces", "mit-csail"])
     ap.add_argument("--presets", nargs="+", default=["gmapping", "improved"])
     ap.add_argument("--seeds", nargs="+", type=int, default=[0])
