@@ -158,10 +158,11 @@ class FilterConfig(_Section):
     # than cull_distance (m) or cull_angle (rad) from the best one is replaced by a copy of the best (0:
     # off). Without it a particle lost in a turn lives on until the Neff test next fires, keeps matching
     # its own misplaced scans, and can climb back to the top. Particles near the best are left to
-    # resampling: culling those too cost ACES accuracy (measured, docs/RESULTS.md)
+    # resampling: culling those too cost ACES accuracy, and a 0.5 m / 0.17 rad radius broke
+    # Intel seed 0 (measured, docs/RESULTS.md)
     cull_weight: float = Field(0.0, ge=0.0, lt=1.0)
-    cull_distance: float = Field(0.5, ge=0.0)
-    cull_angle: float = Field(0.17, ge=0.0)
+    cull_distance: float = Field(1.0, ge=0.0)
+    cull_angle: float = Field(0.35, ge=0.0)
     # poses of the scans between processed ones: "odometry" carries the last processed pose forward by
     # odometry (GMapping); "matched" also scan-matches each of them against the best particle's map
     fill: Literal["odometry", "matched"] = "odometry"
