@@ -159,7 +159,8 @@ class FilterConfig(_Section):
     # off). Without it a particle lost in a turn lives on until the Neff test next fires, keeps matching
     # its own misplaced scans, and can climb back to the top. Particles near the best are left to
     # resampling: culling those too cost ACES accuracy, and a 0.5 m / 0.17 rad radius broke
-    # Intel seed 0 (measured, docs/RESULTS.md)
+    # Intel seed 0. Off in both presets: 1e-6 maps the 2 Hz 3D bag but broke intel.bag on seeds 0 and 2
+    # (measured, docs/RESULTS.md)
     cull_weight: float = Field(0.0, ge=0.0, lt=1.0)
     cull_distance: float = Field(1.0, ge=0.0)
     cull_angle: float = Field(0.35, ge=0.0)
@@ -225,7 +226,7 @@ PRESETS: dict[str, dict] = {
         "matcher": {"kind": "plicp", "coarse_refinements": 3, "prior_weight_xy": 3.0, "prior_weight_theta": 1.0,
                     "voxel": 0.05, "line_points": 5},
         "resampler": {"kind": "classified"},
-        "filter": {"fill": "matched", "fill_smoothing": True, "cull_weight": 1e-6},
+        "filter": {"fill": "matched", "fill_smoothing": True},
     },
 }
 
