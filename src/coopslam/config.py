@@ -171,7 +171,7 @@ class FilterConfig(_Section):
     # between, in proportion to the distance travelled (a smoother for the trajectory; the map is the same)
     fill_smoothing: bool = False
     # motion input of the filter: "odometry" (GMapping) or "matched": the increment found by scan-matching
-    # every scan against the best particle's map (needs no wheel odometry; used with --odometry laser)
+    # every scan against the best particle's map, starting from the odometry (wheel or laser) increment
     proposal: Literal["odometry", "matched"] = "odometry"
     # a tracked scan's match is rejected (the prediction kept) if it moves the pose farther than this
     track_gate_xy: float = Field(0.15, gt=0)  # m
