@@ -14,16 +14,27 @@ ELONGATION = 0.25
 
 
 @njit(cache=True, inline="always")
-def _occupied_mean(table, data, ox, oy, res, shift, msk, xx, yy, occ):
-    """(True, mean x, mean y) of cell (xx, yy) if its log-odds exceed ``occ``; (False, 0, 0) otherwise."""
+def _window_centre(geom, wx, wy):
+    """Map geometry unpacked (ox, oy, res, shift, tile mask) and the cell (ix, iy) of world point (wx, wy):
+    the centre of the search window of :func:`nearest_two` and :func:`nearest_line`."""
+    ox, oy, res, shift = geom[0], geom[1], geom[2], int(geom[3])
+    return ox, oy, res, shift, (1 << shift) - 1, int(np.floor((wx - ox) / res)), int(np.floor((wy - oy) / res))
+
+
+@njit(cache=True, inline="always")
+def _occupied_mean(table, data, ox, oy, res, shift, msk, xx, yy, occ, wx, wy):
+    """(True, mean x, mean y, squared distance to (wx, wy)) of cell (xx, yy) if its log-odds exceed
+    ``occ``; (False, 0, 0, inf) otherwise."""
     t = tile_id(table, shift, xx, yy)
     if t < 0:
-        return False, 0.0, 0.0
+        return False, 0.0, 0.0, np.inf
     cy = yy & msk
     cx = xx & msk
     if data[t, cy, cx, 0] <= occ:
-        return False, 0.0, 0.0
-    return True, ox + (xx + 0.5) * res + data[t, cy, cx, 1], oy + (yy + 0.5) * res + data[t, cy, cx, 2]
+        return False, 0.0, 0.0, np.inf
+    mx = ox + (xx + 0.5) * res + data[t, cy, cx, 1]
+    my = oy + (yy + 0.5) * res + data[t, cy, cx, 2]
+    return True, mx, my, (mx - wx) * (mx - wx) + (my - wy) * (my - wy)
 
 
 @njit(cache=True)
@@ -31,10 +42,7 @@ def nearest_two(table, data, geom, wx, wy, radius, occ):
     """The two occupied cell means (log-odds > occ) nearest to world point (wx, wy) within a square
     window of ``radius`` cells around its cell. Returns (count, ax, ay, d2a, bx, by, d2b), count in 0..2,
     a the nearest; missing entries are NaN/inf."""
-    ox, oy, res, shift = geom[0], geom[1], geom[2], int(geom[3])
-    msk = (1 << shift) - 1
-    ix = int(np.floor((wx - ox) / res))
-    iy = int(np.floor((wy - oy) / res))
+    ox, oy, res, shift, msk, ix, iy = _window_centre(geom, wx, wy)
     d2a = np.inf
     d2b = np.inf
     ax = np.nan
@@ -43,10 +51,9 @@ def nearest_two(table, data, geom, wx, wy, radius, occ):
     by = np.nan
     for yy in range(iy - radius, iy + radius + 1):
         for xx in range(ix - radius, ix + radius + 1):
-            found, mx, my = _occupied_mean(table, data, ox, oy, res, shift, msk, xx, yy, occ)
+            found, mx, my, d2 = _occupied_mean(table, data, ox, oy, res, shift, msk, xx, yy, occ, wx, wy)
             if not found:
                 continue
-            d2 = (mx - wx) * (mx - wx) + (my - wy) * (my - wy)
             if d2 < d2a:
                 d2b = d2a
                 bx = ax
@@ -77,19 +84,15 @@ def nearest_line(table, data, geom, wx, wy, radius, occ, k):
     along-variance: a corner, a blob) it returns the two nearest, count 2, as :func:`nearest_two` does."""
     if k <= 2:
         return nearest_two(table, data, geom, wx, wy, radius, occ)
-    ox, oy, res, shift = geom[0], geom[1], geom[2], int(geom[3])
-    msk = (1 << shift) - 1
-    ix = int(np.floor((wx - ox) / res))
-    iy = int(np.floor((wy - oy) / res))
+    ox, oy, res, shift, msk, ix, iy = _window_centre(geom, wx, wy)
     bd = np.full(k, np.inf)
     bxs = np.zeros(k)
     bys = np.zeros(k)
     for yy in range(iy - radius, iy + radius + 1):
         for xx in range(ix - radius, ix + radius + 1):
-            found, mx, my = _occupied_mean(table, data, ox, oy, res, shift, msk, xx, yy, occ)
+            found, mx, my, d2 = _occupied_mean(table, data, ox, oy, res, shift, msk, xx, yy, occ, wx, wy)
             if not found:
                 continue
-            d2 = (mx - wx) * (mx - wx) + (my - wy) * (my - wy)
             if d2 >= bd[k - 1]:
                 continue
             j = k - 1
