@@ -183,14 +183,12 @@ def insert_scan(table, data, stamp, refcount, free_ids, n_free, geom, pose, sens
                     last_ty = ty
                 cy = y & msk
                 cx = x & msk
-                if not own:
-                    if t >= 0 and data[t, cy, cx, 0] <= l_min:
-                        pass  # already saturated free: a free update changes nothing, so do not copy the tile
-                    else:
-                        t = _writable(table, data, stamp, refcount, free_ids, n_free, tx, ty)
-                        if t < 0:
-                            return -1
-                        own = True
+                # a shared tile is copied only if the update changes the cell (not already saturated free)
+                if not own and not (t >= 0 and data[t, cy, cx, 0] <= l_min):
+                    t = _writable(table, data, stamp, refcount, free_ids, n_free, tx, ty)
+                    if t < 0:
+                        return -1
+                    own = True
                 if own and stamp[t, cy, cx] != marker:
                     stamp[t, cy, cx] = marker
                     v = data[t, cy, cx, 0] + l_free
