@@ -26,9 +26,10 @@ class OdometryMotionModel:
 
     config: MotionConfig
 
-    def sample(self, poses: np.ndarray, odom_from: np.ndarray, odom_to: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """poses: float64 (N, 3). Returns the sampled poses, float64 (N, 3)."""
-        return self.sample_increment(poses, relative(odom_from, odom_to), rng)
+    def sample(self, poses: np.ndarray, odom_from: np.ndarray, odom_to: np.ndarray, rng: np.random.Generator,
+               scale: float = 1.0) -> np.ndarray:
+        """poses: float64 (N, 3). Returns the sampled poses, float64 (N, 3); noise times ``scale``."""
+        return self.sample_increment(poses, relative(odom_from, odom_to), rng, scale)
 
     def sample_increment(self, poses: np.ndarray, delta: np.ndarray, rng: np.random.Generator,
                          scale: float = 1.0) -> np.ndarray:

@@ -114,8 +114,7 @@ class RBPF:
         elif odom is not None:
             if self._odom is not None:
                 self._since = compose(self._since, relative(self._odom, odom))
-                self.poses = self.motion.sample_increment(self.poses, relative(self._odom, odom), self.rng,
-                                                          1.0 if scale is None else scale)
+                self.poses = self.motion.sample(self.poses, self._odom, odom, self.rng, 1.0 if scale is None else scale)
             self._odom = np.array(odom, dtype=np.float64)
 
     def process(self, index: int, odom: np.ndarray | None, sensor: np.ndarray, pts: np.ndarray, hit: np.ndarray,
