@@ -28,7 +28,7 @@ def gt_map(log: Path, gt, cfg, no_return_free: float):
     from coopslam import pipeline
     from coopslam.datasets.carmen import CarmenLog
     from coopslam.mapping.grid import MapSet
-    from coopslam.mapping.io import MapImage
+    from coopslam.se2 import wrap_angle
 
     mc, fc = cfg.map, cfg.filter
     maps = MapSet(1, mc.resolution, mc.tile_size)
@@ -37,18 +37,14 @@ def gt_map(log: Path, gt, cfg, no_return_free: float):
         p = gt.poses[min(int(np.searchsorted(gt.stamps, scan.stamp)), len(gt.stamps) - 1)]
         if last is not None:
             d = p - last
-            if np.hypot(d[0], d[1]) < fc.linear_update and abs((d[2] + np.pi) % (2 * np.pi) - np.pi) < fc.angular_update:
+            if np.hypot(d[0], d[1]) < fc.linear_update and abs(wrap_angle(d[2])) < fc.angular_update:
                 continue
         pts, hit, _, _ = pipeline._scan_arrays(scan, None, no_return_free)
         sensor = np.ascontiguousarray(scan.laser_offset[:2])
         maps.prepare(p[None, :], sensor, pts)
         maps.insert(0, p, sensor, pts, hit, mc.l_occ, mc.l_free, mc.l_min, mc.l_max, mc.free_margin)
         last = p
-    lo, origin = maps.dense(0, 0)
-    hits, _ = maps.dense(0, 3)
-    occ = 1.0 - 1.0 / (1.0 + np.exp(lo.astype(np.float64)))
-    occ[(np.abs(lo) < 1e-6) & (hits == 0)] = np.nan
-    return MapImage(occupancy=occ, resolution=mc.resolution, origin=(origin[0], origin[1], 0.0))
+    return pipeline.map_image(maps, 0)
 
 
 def main(argv: list[str] | None = None) -> int:

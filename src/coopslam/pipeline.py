@@ -23,6 +23,7 @@ from .errors import InputError, OutputError
 from .evaluation.trajectory import Trajectory, write_tum
 from .filter.laserodom import LaserOdometry
 from .filter.rbpf import RBPF
+from .mapping.grid import MapSet
 from .mapping.io import MapImage, map_pixels, write_map
 from .se2 import compose, relative
 from .types import Scan
@@ -139,13 +140,14 @@ def _progress(enabled: bool):
     return tqdm(unit=" scans", desc="mapping", file=sys.stderr, dynamic_ncols=True, mininterval=0.5)
 
 
-def _to_map_image(f: RBPF) -> MapImage:
-    lo, origin = f.maps.dense(f.best, 0)
-    hits, _ = f.maps.dense(f.best, 3)
+def map_image(maps: MapSet, k: int) -> MapImage:
+    """Map k of ``maps`` as occupancy probabilities (NaN where never observed)."""
+    lo, origin = maps.dense(k, 0)
+    hits, _ = maps.dense(k, 3)
     p = 1.0 - 1.0 / (1.0 + np.exp(lo.astype(np.float64)))
     unknown = (np.abs(lo) < 1e-6) & (hits == 0)
     p[unknown] = np.nan
-    return MapImage(occupancy=p, resolution=f.config.map.resolution, origin=(origin[0], origin[1], 0.0))
+    return MapImage(occupancy=p, resolution=maps.resolution, origin=(origin[0], origin[1], 0.0))
 
 
 def build_map(dataset: Dataset, config: Config, progress: bool = False) -> MappingResult:
@@ -279,7 +281,7 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
 
     stats = dataset.stats
     duration = float(stamps_a[-1] - stamps_a[0]) if len(stamps_a) > 1 else 0.0
-    m = _to_map_image(f)
+    m = map_image(f.maps, f.best)
     best_tiles = int((f.maps.tables[f.best] >= 0).sum())
     report = {
         "input": str(dataset.name),
