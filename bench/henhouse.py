@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
 from run import stamp, write_section  # noqa: E402
 
-from coopslam.sim.params import NO_RETURN_FREE  # noqa: E402
+from coopslam.sim.params import MAP_RESOLUTION, NO_RETURN_FREE  # noqa: E402
 
 PY = sys.executable
 QUANTITIES = [("house_length", "house length"), ("aisle_width", "aisle width"), ("row_length", "cage-row length")]
@@ -42,9 +42,10 @@ def cli(*args: str) -> subprocess.CompletedProcess:
     return p
 
 
-def one(sim: Path, out: Path, preset: str, resolution: float) -> dict:
+def one(sim: Path, out: Path, preset: str, resolution: float, export_resolution: float) -> dict:
     cli("map", str(sim / "henhouse.clf"), "--out", str(out), "--quiet", "--preset", preset,
-        "--resolution", str(resolution), "--no-return-free", str(NO_RETURN_FREE))
+        "--resolution", str(resolution), "--export-resolution", str(export_resolution),
+        "--no-return-free", str(NO_RETURN_FREE))
     ev = json.loads(cli("eval", "henhouse", str(sim / "truth.yaml"), str(out / "map.yaml"),
                         str(out / "trajectory.tum"), "--json").stdout)
     rep = json.loads((out / "report.json").read_text())
@@ -75,7 +76,8 @@ def table(results: dict[str, list[dict]], with_paper: bool) -> list[str]:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    ap.add_argument("--resolution", type=float, default=0.05)
+    ap.add_argument("--resolution", type=float, default=0.05, help="the filter's cells")
+    ap.add_argument("--export-resolution", type=float, default=MAP_RESOLUTION, help="the written (measured) map's cells")
     ap.add_argument("--no-second", action="store_true", help="skip the second house")
     args = ap.parse_args()
     t0 = time.time()
@@ -92,11 +94,12 @@ def main() -> int:
                 sim = tmp / f"sim-{len(extra)}-{seed}"
                 cli("simulate", "henhouse", "--out", str(sim), "--seed", str(seed), "--quiet", *extra)
                 for preset in results:
-                    r = one(sim, tmp / f"map-{len(extra)}-{seed}-{preset}", preset, args.resolution)
+                    r = one(sim, tmp / f"map-{len(extra)}-{seed}-{preset}", preset, args.resolution, args.export_resolution)
                     results[preset].append(r)
                     print(title[:12], seed, preset, {k: round(v["max_abs_error"], 3) for k, v in r["q"].items()},
                           "ATE", round(r["ate"], 3), flush=True)
-            text.append(f"### {title}, seeds {' '.join(map(str, seeds))}, {args.resolution} m cells\n")
+            text.append(f"### {title}, seeds {' '.join(map(str, seeds))}, filter {args.resolution} m cells, "
+                        f"map {args.export_resolution} m cells\n")
             text += table(results, with_paper=not extra)
             text.append("")
     text.append("Max error: median over the seeds (per seed in brackets); MSE: median over the seeds. "

@@ -163,3 +163,34 @@ def test_fill_smoothing_keeps_processed_poses_and_the_map(tmp_path):
     proc = np.isin(a.trajectory.stamps, a.processed.stamps)
     np.testing.assert_array_equal(a.trajectory.poses[proc], b.trajectory.poses[proc])
     assert not np.allclose(a.trajectory.poses[~proc], b.trajectory.poses[~proc])
+
+
+def test_export_settings_change_the_map_not_the_trajectory():
+    """The written map is drawn again from the best trajectory with its own cell size and free margin;
+    the filter, and so the trajectory, does not see those settings."""
+    base = preset("improved").updated(FAST)
+    own = pipeline.run(EXAMPLE, None, base.updated({"map": {"export_free_margin": base.map.free_margin}}))
+    fine = pipeline.run(EXAMPLE, None, base.updated({"map": {"export_resolution": 0.025}}))
+    assert not own.report["map_drawn_from_trajectory"] and fine.report["map_drawn_from_trajectory"]
+    np.testing.assert_array_equal(own.trajectory.poses, fine.trajectory.poses)
+    assert own.map.resolution == 0.05 and fine.map.resolution == 0.025
+    known = lambda m: np.isfinite(m.occupancy).sum() * m.resolution**2  # noqa: E731
+    assert known(fine.map) == pytest.approx(known(own.map), rel=0.15)  # finer cells: gaps between far rays
+
+
+def test_render_map_redraws_the_filter_map():
+    """With the filter's own settings, render_map at the inserted poses gives the filter's map exactly."""
+    from coopslam.mapping.grid import MapSet
+    from tests.synthetic import SENSOR, scan_at
+
+    mc = preset("improved").map.model_copy(update={"export_free_margin": 0.0})
+    rng = np.random.default_rng(3)
+    poses = np.array([[0.1 * k, 0.02 * k, 0.05 * k] for k in range(6)])
+    scans = [(SENSOR, *scan_at(p, n_beams=360, sigma=0.01, rng=rng)) for p in poses]
+    maps = MapSet(1, mc.resolution, mc.tile_size)
+    for p, (s, pts, hit) in zip(poses, scans):
+        maps.prepare(p[None, :], s, pts)
+        maps.insert(0, p, s, pts, hit, mc.l_occ, mc.l_free, mc.l_min, mc.l_max, 0.0)
+    a, b = pipeline.map_image(maps, 0), pipeline.render_map(scans, poses, mc)
+    assert a.origin == b.origin
+    np.testing.assert_array_equal(a.occupancy, b.occupancy)

@@ -62,12 +62,18 @@ class MapConfig(_Section):
     l_free: float = -0.4  # log-odds added to a traversed cell
     l_min: float = -2.0
     l_max: float = 3.5
-    # free space ends this far short of each hit: beams that overshoot a surface by range noise leave the
-    # cells in front of it occupied (else the surface drifts away from where it was seen)
+    # free space of a hit beam ends short of its endpoint by margin * (1 / sin(incidence) - 1): grazing
+    # beams do not clear the surface they run along (coopslam.kernels.grid.insert_scan)
     free_margin: float = Field(0.0, ge=0.0, le=1.0)
     occupied_logodds: float = 0.0  # a cell with log-odds above this counts as occupied for matching
     export_occupied: float = 0.65  # probability thresholds for the exported map
     export_free: float = 0.196
+    # The exported map (map.pgm) is drawn again from the best particle's trajectory when these differ
+    # from the filter's own map settings: its cell size (None: resolution) and its free_margin (the
+    # faces a person measures in it keep the cells that grazing beams would clear; the filter's
+    # matching does better without). See coopslam.pipeline.render_map.
+    export_resolution: float | None = Field(None, gt=0.0, le=1.0)
+    export_free_margin: float = Field(0.03, ge=0.0, le=1.0)
 
     @model_validator(mode="after")
     def _check(self) -> "MapConfig":

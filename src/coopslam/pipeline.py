@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import Config
+from .config import Config, MapConfig
 from .datasets.base import Dataset, DatasetOptions, open_dataset
 from .errors import InputError, OutputError
 from .evaluation.trajectory import Trajectory, write_tum
@@ -150,6 +150,29 @@ def map_image(maps: MapSet, k: int) -> MapImage:
     return MapImage(occupancy=p, resolution=maps.resolution, origin=(origin[0], origin[1], 0.0))
 
 
+def renders_export(mc: MapConfig) -> bool:
+    """Whether the exported map differs from the filter's own (and is drawn again by :func:`render_map`)."""
+    res = mc.export_resolution if mc.export_resolution is not None else mc.resolution
+    return res != mc.resolution or mc.export_free_margin != mc.free_margin
+
+
+def render_map(scans, poses: np.ndarray, mc: MapConfig) -> MapImage:
+    """The exported map: ``scans`` ((sensor, endpoints, hit) in the base frame, as the filter inserted
+    them) drawn into one fresh map at ``poses`` with the export settings (cell size, free margin).
+
+    The filter's maps serve its matching: there a free margin hurts (thicker faces pull the matches).
+    What a person measures is different: beams that graze a wire-mesh face on their way down an aisle
+    clear the face's cells, and a margin that grows at grazing incidence keeps them (``bench/gtposes.py``).
+    GMapping's ROS node draws its published map the same way, from the best particle's trajectory."""
+    res = mc.export_resolution if mc.export_resolution is not None else mc.resolution
+    maps = MapSet(1, res, mc.tile_size)
+    for (sensor, pts, hit), pose in zip(scans, np.asarray(poses, dtype=np.float64)):
+        pts = np.ascontiguousarray(pts, dtype=np.float64)
+        maps.prepare(pose[None, :], sensor, pts)
+        maps.insert(0, pose, sensor, pts, hit, mc.l_occ, mc.l_free, mc.l_min, mc.l_max, mc.export_free_margin)
+    return map_image(maps, 0)
+
+
 def build_map(dataset: Dataset, config: Config, progress: bool = False) -> MappingResult:
     """Run the filter over a dataset. Raises InputError for data it cannot use (no scans, no odometry)."""
     compile_s = warm_up(config)
@@ -176,6 +199,8 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
     invalid_beams = clipped_beams = 0
     t_proc = t_track = 0.0
     n_tracked = 0
+    render = renders_export(config.map)
+    kept: dict[int, tuple] = {}  # processed scans (float32 endpoints) for render_map, when it is needed
     bar = _progress(progress)
     t_start = time.perf_counter()
     for i, scan in enumerate(dataset):
@@ -225,6 +250,8 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
                 span_end[i] = rel.copy()  # this scan's pose from the previous processed one, before matching
             invalid_beams += n_bad
             clipped_beams += n_clip
+            if render:
+                kept[i] = (sensor, pts.astype(np.float32), hit)
             t0 = time.perf_counter()
             if k_last < 0:
                 f.process(i, odom, sensor, pts, hit)
@@ -281,7 +308,9 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
 
     stats = dataset.stats
     duration = float(stamps_a[-1] - stamps_a[0]) if len(stamps_a) > 1 else 0.0
-    m = map_image(f.maps, f.best)
+    t0 = time.perf_counter()
+    m = render_map([kept[int(k)] for k in idx], best, config.map) if render else map_image(f.maps, f.best)
+    t_render = time.perf_counter() - t0
     best_tiles = int((f.maps.tables[f.best] >= 0).sum())
     report = {
         "input": str(dataset.name),
@@ -314,7 +343,10 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
         "map_tiles_best": best_tiles,
         "map_tiles_best_mb": best_tiles * f.maps.tile_bytes / 2**20,
         "map_size_cells": list(m.shape),
-        "map_area_m2_known": float(np.isfinite(m.occupancy).sum() * config.map.resolution**2),
+        "map_resolution": m.resolution,
+        "map_drawn_from_trajectory": render,
+        "map_render_seconds": t_render,
+        "map_area_m2_known": float(np.isfinite(m.occupancy).sum() * m.resolution**2),
     }
     if stats.skipped_backwards_stamps or stats.skipped_duplicate_stamps:
         log.warning("%s: skipped %d backwards and %d duplicate stamps", dataset.name,

@@ -33,7 +33,7 @@ def _along(x0, x1, step):
 def test_free_margin_keeps_a_wall_seen_at_grazing_incidence():
     # a corridor 0.82 m wide seen from its centre line: far down it the beams graze the walls, and beams
     # overshooting by range noise clear the wall cells of the beams before them, unless the free ray
-    # stops short of the surface (margin / sin(incidence) along the beam)
+    # stops short of the surface (margin * (1 / sin(incidence) - 1) along the beam)
     wy = 0.41
     corridor = np.array([(-30.0, -wy, 30.0, -wy), (-30.0, wy, 30.0, wy)])
 
@@ -48,16 +48,18 @@ def test_free_margin_keeps_a_wall_seen_at_grazing_incidence():
     assert with_margin > 1.5 * without  # measured 0.44 against 0.24
 
 
-def test_free_margin_leaves_the_free_space_before_a_surface():
-    # the room in front of a wall square to the beams stays free up to about the margin
+def test_free_margin_does_not_move_a_surface_square_to_the_beams():
+    # a wall square to the beams: free space reaches the wall cell, whatever the margin, so the wall is
+    # not drawn towards the sensor (an earlier margin / sin(incidence) rule stopped a margin short)
     wall = np.array([(2.0, -3.0, 2.0, 3.0)])
-    g_maps = _map([np.zeros(3)] * 4, wall, margin=0.05, max_range=5.0)
-    g, o, r = full_dense(g_maps, 0)["logodds"], g_maps.geom[:2], g_maps.resolution
-    iy = int(np.floor((0.0 - o[1]) / r))
-    row = g[iy]
-    cells_x = o[0] + (np.arange(row.size) + 0.5) * r
-    assert np.all(row[(cells_x > 0.3) & (cells_x < 1.85)] < 0)  # free up to the margin
-    assert row[np.argmin(np.abs(cells_x - 2.025))] > 0  # the wall cell is occupied
+    for margin in (0.0, 0.05, 0.2):
+        g_maps = _map([np.zeros(3)] * 4, wall, margin=margin, max_range=5.0)
+        g, o, r = full_dense(g_maps, 0)["logodds"], g_maps.geom[:2], g_maps.resolution
+        iy = int(np.floor((0.0 - o[1]) / r))
+        row = g[iy]
+        cells_x = o[0] + (np.arange(row.size) + 0.5) * r
+        assert np.all(row[(cells_x > 0.3) & (cells_x < 2.0)] < 0), margin  # free up to the wall cell
+        assert row[np.argmin(np.abs(cells_x - 2.025))] > 0  # the wall cell is occupied
 
 
 def _posts():

@@ -102,12 +102,12 @@ def insert_scan(table, data, stamp, refcount, free_ids, n_free, geom, pose, sens
     A free cell already at ``l_min`` is left alone (the update would not change it), so a ray through
     saturated free space in a tile shared with other maps does not copy that tile: in mapped areas most
     of a scan's free footprint is saturated, and copies stay with the cells a scan really changes.
-    margin (m): a hit beam's free ray stops this far in front of the surface it hit (the cell there
-    excluded): margin / sin(incidence) along the beam, the incidence from the neighbouring endpoints (see
-    :func:`_incidence_sine`). Beams that overshoot a surface by range noise, or graze it, then do not
-    clear the cells in front of it: without it a surface drifts into the cells behind it, away from where
-    it was seen, a biased edge that pulls scan matching backwards along a corridor. Clipped beams clear
-    to their end.
+    margin (m): a hit beam's free ray stops margin * (1 / sin(incidence) - 1) short of its endpoint (the
+    cell of that stop point cleared, unless it is the endpoint's), the incidence from the neighbouring endpoints (see :func:`_incidence_sine`):
+    nothing at normal incidence, about margin / sin(incidence) at grazing incidence. A beam that grazes a
+    surface runs through the cells of that surface for a long way before it ends on it, and would clear
+    them; square to a surface, stopping short would only move the surface towards the sensor (an earlier
+    margin / sin rule did: house lengths read short, row lengths long). Clipped beams clear to their end.
     Returns the number of cells written (or -1 if the free stack ran out).
     """
     ox, oy, res, shift = geom[0], geom[1], geom[2], int(geom[3])
@@ -151,16 +151,18 @@ def insert_scan(table, data, stamp, refcount, free_ids, n_free, geom, pose, sens
     for i in range(m):
         x1 = ex[i]
         y1 = ey[i]
+        last = False  # the ray clears its last cell too (the one holding the stop point short of a hit)
         if hit[i] and margin > 0.0:
             bx = c * pts[i, 0] - s * pts[i, 1] + pose[0] - sx
             by = s * pts[i, 0] + c * pts[i, 1] + pose[1] - sy
             length = np.sqrt(bx * bx + by * by)
-            along = margin / _incidence_sine(pts, hit, sensor, i)
+            along = margin * (1.0 / _incidence_sine(pts, hit, sensor, i) - 1.0)
             if length <= along:
                 continue
             f = 1.0 - along / length
             x1 = int(np.floor((sx + f * bx - ox) / res))
             y1 = int(np.floor((sy + f * by - oy) / res))
+            last = True
         ddx = abs(x1 - x0)
         ddy = -abs(y1 - y0)
         stx = 1 if x0 < x1 else -1
@@ -172,7 +174,10 @@ def insert_scan(table, data, stamp, refcount, free_ids, n_free, geom, pose, sens
         last_ty = -1
         t = -1
         own = False
-        while not (x == x1 and y == y1):
+        while True:
+            end = x == x1 and y == y1
+            if end and not last:
+                break
             if x >= 0 and y >= 0 and x < nx and y < ny:
                 tx = x >> shift
                 ty = y >> shift
@@ -194,6 +199,8 @@ def insert_scan(table, data, stamp, refcount, free_ids, n_free, geom, pose, sens
                     v = data[t, cy, cx, 0] + l_free
                     data[t, cy, cx, 0] = v if v > l_min else l_min
                     written += 1
+            if end:
+                break
             e2 = 2 * err
             if e2 >= ddy:
                 err += ddy

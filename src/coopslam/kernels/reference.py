@@ -74,12 +74,15 @@ def insert_scan_dense(grid: dict, origin, res, pose, sensor, pts, hit, l_occ, l_
     for i, ((ix, iy), (wx, wy), h) in enumerate(zip(cells, w, hit)):
         if h and margin > 0.0:
             length = np.hypot(wx - s[0], wy - s[1])
-            along = margin / _incidence_sine(pts, hit, sensor, i)
+            along = margin * (1.0 / _incidence_sine(pts, hit, sensor, i) - 1.0)
             if length <= along:
                 continue
             f = 1.0 - along / length
-            ix, iy = np.floor((s + f * (np.array([wx, wy]) - s) - origin) / res).astype(int)
-        for x, y in bresenham(c0[0], c0[1], ix, iy):
+            jx, jy = np.floor((s + f * (np.array([wx, wy]) - s) - origin) / res).astype(int)
+            ray = bresenham(c0[0], c0[1], jx, jy) + [(jx, jy)]  # the stop point's cell too
+        else:
+            ray = bresenham(c0[0], c0[1], ix, iy)
+        for x, y in ray:
             if not touched[y, x]:
                 touched[y, x] = True
                 lo[y, x] = max(l_min, lo[y, x] + l_free)

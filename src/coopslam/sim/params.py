@@ -17,12 +17,18 @@ __all__ = [
     "SimulationParams",
     "SIZES",
     "NO_RETURN_FREE",
+    "MAP_RESOLUTION",
 ]
 
 # Mapping a simulated log: a beam of the Mid-360 with no return clears free space this far (m) (the
 # `--no-return-free` option). Down an aisle the beams along it leave 40 m without a return; GMapping
 # ignores such beams, so the laser's own row along each aisle would stay unknown.
 NO_RETURN_FREE = 10.0
+
+# ... and the written map's cell size (m; the `--export-resolution` option) for measuring it: a trinary
+# map puts each face only within its cell, and an aisle width has two faces (bench/gtposes.py). The
+# filter keeps its 0.05 m cells.
+MAP_RESOLUTION = 0.025
 
 
 class _Section(BaseModel):
