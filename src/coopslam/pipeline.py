@@ -143,9 +143,13 @@ def _progress(enabled: bool):
 def map_image(maps: MapSet, k: int) -> MapImage:
     """Map k of ``maps`` as occupancy probabilities (NaN where never observed)."""
     lo, origin = maps.dense(k, 0)
-    hits, _ = maps.dense(k, 3)
-    p = 1.0 - 1.0 / (1.0 + np.exp(lo.astype(np.float64)))
-    unknown = (np.abs(lo) < 1e-6) & (hits == 0)
+    unknown = np.abs(lo) < 1e-6
+    unknown &= maps.dense(k, 3)[0] == 0
+    p = np.empty(lo.shape, np.float64)  # computed in place: a hen house at 2 cm is millions of cells
+    np.negative(lo, out=lo)
+    np.exp(lo, out=lo)
+    lo += 1.0
+    np.divide(1.0, lo, out=p)
     p[unknown] = np.nan
     return MapImage(occupancy=p, resolution=maps.resolution, origin=(origin[0], origin[1], 0.0))
 
@@ -280,7 +284,6 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
                 bar.set_postfix(processed=f.stats.updates, refresh=False)
     if bar is not None:
         bar.close()
-    wall = time.perf_counter() - t_start
     if not stamps:
         raise InputError(dataset.name, "no laser scans")
     if f.stats.updates == 0:
@@ -308,10 +311,16 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
 
     stats = dataset.stats
     duration = float(stamps_a[-1] - stamps_a[0]) if len(stamps_a) > 1 else 0.0
-    t0 = time.perf_counter()
-    m = render_map([kept[int(k)] for k in idx], best, config.map) if render else map_image(f.maps, f.best)
-    t_render = time.perf_counter() - t0
     best_tiles = int((f.maps.tables[f.best] >= 0).sum())
+    tiles_peak, tile_bytes = f.maps.peak_tiles, f.maps.tile_bytes
+    t0 = time.perf_counter()
+    if render:
+        f.maps = MapSet(1, config.map.resolution)  # the particles' maps are done with: free them first
+        m = render_map([kept[int(k)] for k in idx], best, config.map)
+    else:
+        m = map_image(f.maps, f.best)
+    t_render = time.perf_counter() - t0
+    wall = time.perf_counter() - t_start  # reading, filtering and drawing the map
     report = {
         "input": str(dataset.name),
         "preset": config.preset,
@@ -337,11 +346,11 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
         "data_duration_seconds": duration,
         "real_time_factor": duration / wall if wall > 0 else None,
         "peak_rss_mb": _peak_rss_mb(),
-        "map_tiles_peak": f.maps.peak_tiles,
-        "map_tile_bytes": f.maps.tile_bytes,
-        "map_memory_peak_mb": f.maps.peak_tiles * f.maps.tile_bytes / 2**20,
+        "map_tiles_peak": tiles_peak,
+        "map_tile_bytes": tile_bytes,
+        "map_memory_peak_mb": tiles_peak * tile_bytes / 2**20,
         "map_tiles_best": best_tiles,
-        "map_tiles_best_mb": best_tiles * f.maps.tile_bytes / 2**20,
+        "map_tiles_best_mb": best_tiles * tile_bytes / 2**20,
         "map_size_cells": list(m.shape),
         "map_resolution": m.resolution,
         "map_drawn_from_trajectory": render,

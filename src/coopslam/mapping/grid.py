@@ -93,10 +93,14 @@ class MapSet:
         old = self.capacity
         new_cap = max(2 * old, old + n_tiles - int(self.n_free[0]) + 64)
         t = self.tile_size
+        # copy the tiles up to the last one in use only: the rest of the old pool is free (a tile is
+        # cleared or copied over when it is handed out), and copying it would make all of it resident
+        live = np.flatnonzero(self.refcount[:old])
+        used = int(live[-1]) + 1 if live.size else 0
         data = np.zeros((new_cap, t, t, 4), dtype=np.float32)
-        data[:old] = self.data
+        data[:used] = self.data[:used]
         stamp = np.zeros((new_cap, t, t), dtype=np.int32)
-        stamp[:old] = self.stamp
+        stamp[:used] = self.stamp[:used]
         refcount = np.zeros(new_cap, dtype=np.int32)
         refcount[:old] = self.refcount
         self.data, self.stamp, self.refcount = data, stamp, refcount

@@ -28,7 +28,7 @@ NO_RETURN_FREE = 10.0
 # ... and the written map's cell size (m; the `--export-resolution` option) for measuring it: a trinary
 # map puts each face only within its cell, and an aisle width has two faces (bench/gtposes.py). The
 # filter keeps its 0.05 m cells.
-MAP_RESOLUTION = 0.025
+MAP_RESOLUTION = 0.02
 
 
 class _Section(BaseModel):
