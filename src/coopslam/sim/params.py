@@ -27,8 +27,9 @@ NO_RETURN_FREE = 10.0
 
 # ... and the written map's cell size (m; the `--export-resolution` option) for measuring it: a trinary
 # map puts each face only within its cell, and an aisle width has two faces (bench/gtposes.py). The
-# filter keeps its 0.05 m cells.
-MAP_RESOLUTION = 0.02
+# filter keeps its 0.05 m cells. At 0.02 m, finer than the 2 cm range noise, a row-end panel came out
+# holed and one measuring line of 36 ran on to a divider 67 m away (docs/RESULTS.md).
+MAP_RESOLUTION = 0.025
 
 
 class _Section(BaseModel):
