@@ -42,7 +42,10 @@ class LaserOdometryStats:
 class LaserOdometry:
     """Incremental laser odometry (see the module docstring).
 
-    matcher: the scan matcher's settings (its prior weights are ignored: the guess is only a start).
+    matcher: the scan matcher's settings (its prior weights are ignored: the guess is only a start), with
+    ``trim_fraction`` instead of its own: trimming the worst residuals drops the few points that fix the
+    motion along a corridor, so a match from a guess off by the whole motion (the robot starting to move)
+    keeps the guess (Intel at 28 s: 0.6 m driven in 2 s, -0.04 m tracked with 10 % trimming, 0.51 m without).
     map_config: cell size and log-odds of the local map.
     gate_xy, gate_theta: a match farther than this from where it started is rejected; if every start
     fails, the guess is kept (counted in ``stats.rejected``).
@@ -50,9 +53,9 @@ class LaserOdometry:
 
     def __init__(self, matcher: MatcherConfig, map_config: MapConfig, window: int = 20, key_distance: float = 0.3,
                  key_angle: float = 0.15, gate_xy: float = 0.6, gate_theta: float = 0.35, velocity_window: float = 1.0,
-                 velocity_gain: float = 0.5):
-        self.matcher = make_matcher(matcher.model_copy(update={"prior_weight_xy": 0.0, "prior_weight_theta": 0.0}),
-                                    map_config)
+                 velocity_gain: float = 0.5, trim_fraction: float = 0.0):
+        self.matcher = make_matcher(matcher.model_copy(update={"prior_weight_xy": 0.0, "prior_weight_theta": 0.0,
+                                                               "trim_fraction": float(trim_fraction)}), map_config)
         self.velocity_gain = float(velocity_gain)
         self.retry_headings = tuple(float(sgn * a) for a in (0.15, 0.3, 0.45, 0.6) for sgn in (1, -1))
         self.velocity_window = float(velocity_window)
