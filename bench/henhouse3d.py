@@ -77,19 +77,23 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--points", type=int, default=20000, help="points per 3D frame (default 20000)")
     ap.add_argument("--particles", type=int, default=30)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--export-resolution", type=float, default=None,
+                    help="cell size of the measured map, m (default: the hen-house setting, sim.params.MAP_RESOLUTION)")
     ap.add_argument("--no-write", action="store_true", help="print only, leave docs/RESULTS.md alone")
     args = ap.parse_args(argv)
 
     from coopslam.config import preset
     from coopslam.sim.bag3d import simulate_henhouse_3d
     from coopslam.sim.mid360 import Mid360Params
-    from coopslam.sim.params import SimulationParams
+    from coopslam.sim.params import MAP_RESOLUTION, SimulationParams
     from coopslam.sim.run import simulate_henhouse
 
     base = SimulationParams.preset(args.size).model_dump()
     base["sensor"]["rate_hz"] = args.rate
     params = SimulationParams.model_validate(base)
-    cfg = preset("improved").updated({"filter": {"particles": args.particles, "seed": args.seed}})
+    export = MAP_RESOLUTION if args.export_resolution is None else args.export_resolution
+    cfg = preset("improved").updated({"filter": {"particles": args.particles, "seed": args.seed},
+                                      "map": {"export_resolution": export}})
     with tempfile.TemporaryDirectory(prefix="bench-henhouse3d-") as tmp:
         tmp = Path(tmp)
         t0 = time.perf_counter()
@@ -108,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
     lines = [
         f"House `{args.size}`, seed {args.seed}, {r2.n_scans} scans / {r3.n_frames} frames at {args.rate:g} Hz, "
         f"{r3.n_points / r3.n_frames:.0f} points per 3D frame (of {args.points}), improved preset, "
-        f"{args.particles} particles. Simulation: 2D {t1 - t0:.1f} s, 3D {t2 - t1:.1f} s "
+        f"{args.particles} particles, map measured at {export:g} m cells. Simulation: 2D {t1 - t0:.1f} s, 3D {t2 - t1:.1f} s "
         f"({(t2 - t1) / r3.n_frames * 1e3:.0f} ms per frame incl. writing).",
         "",
         "RMSE (max |error|) of each length over its measuring lines, cm; ratio = RMSE / RMSE of the 2D log "
