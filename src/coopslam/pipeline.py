@@ -204,7 +204,9 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
     t_proc = t_track = 0.0
     n_tracked = 0
     render = renders_export(config.map)
-    kept: dict[int, tuple] = {}  # processed scans (float32 endpoints) for render_map, when it is needed
+    # the processed scans (float32 endpoints) for render_map, when it is needed: they grow with the
+    # processed scans, like the trajectory (the paper hen house: 396 scans of 720 beams, 2.6 MB)
+    kept: dict[int, tuple] = {}
     bar = _progress(progress)
     t_start = time.perf_counter()
     for i, scan in enumerate(dataset):
