@@ -26,6 +26,20 @@ def test_map_smoke(tmp_path, capsys):
     assert (out / "trajectory.tum").read_bytes() == (tmp_path / "again" / "trajectory.tum").read_bytes()
 
 
+def test_export_resolution_sets_the_written_map(tmp_path):
+    out = tmp_path / "fine"
+    rc = main(["map", str(pipeline.example_log()), "--out", str(out), "--particles", "4", "-q",
+               "--export-resolution", "0.025"])
+    assert rc == 0
+    from coopslam.mapping.io import read_map
+
+    assert read_map(out / "map.yaml").resolution == pytest.approx(0.025)
+    report = json.loads((out / "report.json").read_text())
+    assert report["map_drawn_from_trajectory"] and report["map_resolution"] == pytest.approx(0.025)
+    assert "export_resolution: 0.025" in (out / "config.yaml").read_text()
+    assert main(["map", str(pipeline.example_log()), "--out", str(tmp_path / "o"), "--export-resolution", "0"]) == 2
+
+
 def test_map_default_input_and_bag_out(tmp_path):
     out = tmp_path / "o"
     rc = main(["map", "--out", str(out), "--particles", "4", "-q", "--bag-out", str(tmp_path / "run.mcap")])
