@@ -75,6 +75,11 @@ class MapConfig(_Section):
     export_resolution: float | None = Field(None, gt=0.0, le=1.0)
     export_free_margin: float = Field(0.03, ge=0.0, le=1.0)
 
+    @property
+    def export_cell_size(self) -> float:
+        """The exported map's cell size: ``export_resolution``, or the filter's ``resolution``."""
+        return self.resolution if self.export_resolution is None else self.export_resolution
+
     @model_validator(mode="after")
     def _check(self) -> "MapConfig":
         if self.tile_size & (self.tile_size - 1):

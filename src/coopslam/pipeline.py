@@ -156,8 +156,7 @@ def map_image(maps: MapSet, k: int) -> MapImage:
 
 def renders_export(mc: MapConfig) -> bool:
     """Whether the exported map differs from the filter's own (and is drawn again by :func:`render_map`)."""
-    res = mc.export_resolution if mc.export_resolution is not None else mc.resolution
-    return res != mc.resolution or mc.export_free_margin != mc.free_margin
+    return mc.export_cell_size != mc.resolution or mc.export_free_margin != mc.free_margin
 
 
 def render_map(scans, poses: np.ndarray, mc: MapConfig) -> MapImage:
@@ -168,8 +167,7 @@ def render_map(scans, poses: np.ndarray, mc: MapConfig) -> MapImage:
     What a person measures is different: beams that graze a wire-mesh face on their way down an aisle
     clear the face's cells, and a margin that grows at grazing incidence keeps them (``bench/gtposes.py``).
     GMapping's ROS node draws its published map the same way, from the best particle's trajectory."""
-    res = mc.export_resolution if mc.export_resolution is not None else mc.resolution
-    maps = MapSet(1, res, mc.tile_size)
+    maps = MapSet(1, mc.export_cell_size, mc.tile_size)
     for (sensor, pts, hit), pose in zip(scans, np.asarray(poses, dtype=np.float64)):
         pts = np.ascontiguousarray(pts, dtype=np.float64)
         maps.prepare(pose[None, :], sensor, pts)
@@ -317,7 +315,7 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
     tiles_peak, tile_bytes = f.maps.peak_tiles, f.maps.tile_bytes
     t0 = time.perf_counter()
     if render:
-        f.maps = MapSet(1, config.map.resolution)  # the particles' maps are done with: free them first
+        f.release_maps()  # the particles' maps are done with: free them before drawing the export
         m = render_map([kept[int(k)] for k in idx], best, config.map)
     else:
         m = map_image(f.maps, f.best)

@@ -171,6 +171,10 @@ class RBPF:
         self._since = np.zeros(3)
         self.stats.updates += 1
 
+    def release_maps(self) -> None:
+        """Free the particles' maps (an empty map set takes their place): for after the last scan."""
+        self.maps = MapSet(self.n, self.config.map.resolution, self.config.map.tile_size)
+
     def _replace(self, parents: np.ndarray) -> None:
         """Particle k becomes a copy of particle ``parents[k]``: pose, trajectory node and map (shared tiles)."""
         self.poses = self.poses[parents]

@@ -103,8 +103,9 @@ def insert_scan(table, data, stamp, refcount, free_ids, n_free, geom, pose, sens
     saturated free space in a tile shared with other maps does not copy that tile: in mapped areas most
     of a scan's free footprint is saturated, and copies stay with the cells a scan really changes.
     margin (m): a hit beam's free ray stops margin * (1 / sin(incidence) - 1) short of its endpoint (the
-    cell of that stop point cleared, unless it is the endpoint's), the incidence from the neighbouring endpoints (see :func:`_incidence_sine`):
-    nothing at normal incidence, about margin / sin(incidence) at grazing incidence. A beam that grazes a
+    cell of that stop point cleared, unless it is the endpoint's), the incidence from the neighbouring
+    endpoints (see :func:`_incidence_sine`): nothing at normal incidence, about margin / sin(incidence)
+    at grazing incidence. A beam that grazes a
     surface runs through the cells of that surface for a long way before it ends on it, and would clear
     them; square to a surface, stopping short would only move the surface towards the sensor (an earlier
     margin / sin rule did: house lengths read short, row lengths long). Clipped beams clear to their end.
