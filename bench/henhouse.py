@@ -79,6 +79,10 @@ def main() -> int:
     ap.add_argument("--resolution", type=float, default=0.05, help="the filter's cells")
     ap.add_argument("--export-resolution", type=float, default=MAP_RESOLUTION, help="the written (measured) map's cells")
     ap.add_argument("--no-second", action="store_true", help="skip the second house")
+    ap.add_argument("--start-jitter", type=float, default=None,
+                    help="the simulator's path placement jitter (m; default: the simulator's, 0.05; 0: every wall "
+                         "at a fixed phase of the grid, the setting of the tables before 2026-12-14's sixth session)")
+    ap.add_argument("--section", default="henhouse", help="docs/RESULTS.md section to write")
     args = ap.parse_args()
     t0 = time.time()
     text = []
@@ -92,20 +96,27 @@ def main() -> int:
             results: dict[str, list[dict]] = {"gmapping": [], "improved": []}
             for seed in seeds:
                 sim = tmp / f"sim-{len(extra)}-{seed}"
-                cli("simulate", "henhouse", "--out", str(sim), "--seed", str(seed), "--quiet", *extra)
+                jitter = [] if args.start_jitter is None else ["--start-jitter", str(args.start_jitter)]
+                cli("simulate", "henhouse", "--out", str(sim), "--seed", str(seed), "--quiet", *extra, *jitter)
                 for preset in results:
                     r = one(sim, tmp / f"map-{len(extra)}-{seed}-{preset}", preset, args.resolution, args.export_resolution)
                     results[preset].append(r)
                     print(title[:12], seed, preset, {k: round(v["max_abs_error"], 3) for k, v in r["q"].items()},
                           "ATE", round(r["ate"], 3), flush=True)
+            placed = ("path placed at a random sub-cell offset per seed" if args.start_jitter is None
+                      else f"start jitter {args.start_jitter:g} m" if args.start_jitter > 0
+                      else "no start jitter: walls at a fixed grid phase")
             text.append(f"### {title}, seeds {' '.join(map(str, seeds))}, filter {args.resolution} m cells, "
-                        f"map {args.export_resolution} m cells\n")
+                        f"map {args.export_resolution} m cells, {placed}\n")
             text += table(results, with_paper=not extra)
             text.append("")
     text.append("Max error: median over the seeds (per seed in brackets); MSE: median over the seeds. "
                 f"Total {time.time() - t0:.0f} s.")
     cmd = "python bench/henhouse.py" + (" --seeds " + " ".join(map(str, args.seeds)) if args.seeds != [0, 1, 2] else "")
-    write_section("henhouse", "\n".join(text) + stamp(cmd + (" --no-second" if args.no_second else "")))
+    cmd += " --no-second" if args.no_second else ""
+    cmd += "" if args.start_jitter is None else f" --start-jitter {args.start_jitter:g}"
+    cmd += "" if args.section == "henhouse" else f" --section {args.section}"
+    write_section(args.section, "\n".join(text) + stamp(cmd))
     return 0
 
 

@@ -4,7 +4,7 @@ import pytest
 from coopslam.datasets.carmen import CarmenLog
 from coopslam.evaluation.trajectory import read_tum
 from coopslam.sim.params import SimulationParams
-from coopslam.sim.run import simulate_henhouse
+from coopslam.sim.run import path_offset, simulate_henhouse
 from coopslam.sim.truth import read_truth, write_truth
 
 
@@ -79,7 +79,7 @@ def test_truth_lines_are_in_the_ground_truth_frame(tiny):
     truth = read_truth(res.truth)
     near = truth.lengths["near_cross_aisle"]
     start_x = truth.start_in_house[0]
-    assert start_x == pytest.approx(near / 2)
+    assert start_x == pytest.approx(near / 2)  # the tiny preset does not jitter the path
     # The end walls in the outline sit at x = -start_x and x = house_length - start_x.
     walls = truth.outline_segments[[k == "end_wall" for k in truth.outline_segment_kinds]]
     np.testing.assert_allclose(sorted(walls[:, 0]), [-start_x, 10.0 - start_x], atol=1e-6)
@@ -102,3 +102,29 @@ def test_truth_lines_carry_their_true_edges(tiny):
     # Aisle widths end at the cage faces: either side of the aisle centre line.
     ln = truth.quantity("aisle_width").lines[0]
     assert ln.edge_from[1] > ln.p_to[1] > ln.p_from[1] > ln.edge_to[1]
+
+
+def _jittered(jitter: float = 0.05) -> SimulationParams:
+    p = SimulationParams.preset("tiny")
+    return p.model_copy(update={"path": p.path.model_copy(update={"start_jitter": jitter})})
+
+
+def test_path_offset_is_seeded_and_bounded():
+    params = _jittered()
+    a = [path_offset(params, np.random.default_rng(s)) for s in range(50)]
+    assert all(0.0 <= v < params.path.start_jitter for o in a for v in o)
+    assert np.ptp([o[0] for o in a]) > 0.5 * params.path.start_jitter  # the phase varies with the seed
+    np.testing.assert_array_equal(a[3], path_offset(params, np.random.default_rng(3)))
+    np.testing.assert_array_equal(path_offset(_jittered(0.0), np.random.default_rng(0)), [0.0, 0.0])
+
+
+def test_start_jitter_shifts_the_path_not_the_house(tmp_path):
+    """With the jitter off the start sits at the cross aisle's centre; the jittered run starts within
+    the jitter of it, and the house (its true lengths) is the same."""
+    params = _jittered()
+    a = read_truth(simulate_henhouse(_jittered(0.0), tmp_path / "a", 0).truth)
+    b = read_truth(simulate_henhouse(params, tmp_path / "b", 0).truth)
+    assert a.start_in_house[0] == pytest.approx(a.lengths["near_cross_aisle"] / 2)
+    d = np.subtract(b.start_in_house[:2], a.start_in_house[:2])
+    assert np.all((d >= 0) & (d < params.path.start_jitter)) and np.hypot(*d) > 0
+    assert a.lengths == b.lengths

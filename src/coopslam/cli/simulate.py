@@ -21,6 +21,8 @@ OVERRIDES = [
     ("--scale-error", "odometry", "scale_error", float, "F", "odometry distance scale error (0.005 = 0.5%%)"),
     ("--heading-drift-deg-per-m", "odometry", "heading_drift_deg_per_m", float, "DEG", "odometry heading drift per m"),
     ("--speed", "path", "speed", float, "M/S", "robot speed"),
+    ("--start-jitter", "path", "start_jitter", float, "M",
+     "the path is shifted by a seeded offset below this in x and y: walls at a random phase of the map grid"),
 ]
 
 

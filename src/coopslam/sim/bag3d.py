@@ -1,8 +1,8 @@
 """Simulate a hen-house run in 3D and write it as a ROS 2 bag, as a Livox Mid-360 robot records it.
 
 Same house, route, movers and wheel odometry as :func:`~coopslam.sim.run.simulate_henhouse` with the
-same parameters and seed (the same three random streams, spawned in the same order: movers, sensor,
-odometry); the sensor is the 3D lidar of :mod:`coopslam.sim.mid360` in the extruded house of
+same parameters and seed (the same four random streams, spawned in the same order: movers, sensor,
+odometry, path placement); the sensor is the 3D lidar of :mod:`coopslam.sim.mid360` in the extruded house of
 :mod:`coopslam.sim.world3d`. Outputs in ``out_dir``:
 
 * ``henhouse3d/``: a ROS 2 bag (``storage`` ``"mcap"`` or ``"sqlite3"``) with
@@ -35,7 +35,7 @@ from .henhouse import Henhouse
 from .mid360 import Frame, Mid360Params, extrinsic_matrix, pattern, scan_frame
 from .odometry import simulate_odometry
 from .params import SimulationParams
-from .run import henhouse_truth, plan_route, prepare_run
+from .run import henhouse_truth, path_offset, plan_route, prepare_run
 from .truth import write_truth
 from .world3d import House3DParams, extrude_henhouse
 
@@ -207,12 +207,14 @@ def simulate_henhouse_3d(
     period = 1.0 / sensor.rate_hz
     if lidar.frame_time > period + 1e-12:
         raise ConfigError(f"a frame of {lidar.frame_time} s does not fit the frame period {period} s (rate_hz)")
-    seed, (rng_world, rng_sensor, rng_odom), out = prepare_run(rng, out_dir)
+    seed, (rng_world, rng_sensor, rng_odom, rng_place), out = prepare_run(rng, out_dir)
 
     house = Henhouse(params.layout)
-    route, gap = plan_route(house, params)
+    offset = path_offset(params, rng_place)
+    route, gap = plan_route(house, params, offset)
     speed = params.path.speed
     true_house = route.sample(speed, sensor.rate_hz)
+    true_house[:, :2] += offset
     world = extrude_henhouse(house, house3d, rng_world)
     start = true_house[0]
     truth_poses = relative(start, true_house)

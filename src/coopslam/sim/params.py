@@ -140,6 +140,12 @@ class PathParams(_Section):
     robot_length: float = Field(0.49, gt=0)
     robot_width: float = Field(0.50, gt=0)
     min_clearance: float = Field(0.10, ge=0, description="robot outline to any obstacle")
+    start_jitter: float = Field(
+        0.05, ge=0, le=0.1,
+        description="m: the whole path is shifted by a seeded offset, uniform in [0, start_jitter) in x and y, "
+        "so the walls fall at a random phase of the map's grid, as for a robot put down by hand (0: the path "
+        "runs through the aisle centres and every wall is at a fixed phase)",
+    )
 
 
 class SimulationParams(_Section):
@@ -156,8 +162,9 @@ class SimulationParams(_Section):
         return cls.model_validate(SIZES[size])
 
 
-# Sections that differ from the defaults, per size. The defaults put no wall or face exactly on a
-# multiple of 5 cm in the start frame: a face on a cell boundary is a degenerate case for measuring.
+# Sections that differ from the defaults, per size. With path.start_jitter 0 every wall and face of
+# the defaults lies at an odd multiple of 2.5 cm in the start frame: in mid-cell of a 5 cm map, on a cell
+# boundary of a 2.5 cm map (the worst case for measuring); the default jitter draws the phase per seed.
 SIZES: dict[str, dict] = {
     # The house of the paper: 98.00 m long, cage rows of 91.30 m, 0.82 m between cage rows.
     "paper": {},
@@ -167,6 +174,8 @@ SIZES: dict[str, dict] = {
     "tiny": {
         "layout": {"house_length": 10.0, "row_length": 6.3, "rows": 2, "fan_openings": 1, "divider_spacing": 1.05},
         "sensor": {"rate_hz": 2.0, "angular_resolution_deg": 1.0},
-        "path": {"speed": 0.5},
+        # no placement jitter: every face in mid-cell of a 5 cm map, where a map from ground-truth poses
+        # measures to within noise (the tests check that)
+        "path": {"speed": 0.5, "start_jitter": 0.0},
     },
 }

@@ -42,15 +42,21 @@ class SimulationResult:
     min_clearance: float  # metres between the robot's outline and the nearest obstacle
 
 
-def plan_route(house: Henhouse, params: SimulationParams) -> tuple[Route, float]:
-    """The smoothed route in the house frame and its smallest clearance; ConfigError when the robot
-    does not fit."""
+def path_offset(params: SimulationParams, rng: np.random.Generator) -> np.ndarray:
+    """The shift (x, y) of the whole path in the house frame: uniform in [0, path.start_jitter)^2."""
+    return rng.uniform(0.0, 1.0, 2) * params.path.start_jitter
+
+
+def plan_route(house: Henhouse, params: SimulationParams, offset=(0.0, 0.0)) -> tuple[Route, float]:
+    """The smoothed route in the house frame and its smallest clearance, for the path shifted by
+    ``offset`` (x, y; see :func:`path_offset`); ConfigError when the robot does not fit."""
     try:
         route = smooth_route(house.route(params.path), params.path.turn_radius)
     except ValueError as err:
         raise ConfigError(str(err)) from err
     n = int(np.ceil(route.length / CLEARANCE_STEP)) + 1
     check = route.poses(np.linspace(0.0, route.length, n))
+    check[:, :2] += np.asarray(offset, dtype=np.float64)
     p = params.path
     gap, at = route_clearance(house.static_world(), check, p.robot_length, p.robot_width)
     if gap < p.min_clearance:
@@ -104,11 +110,11 @@ def henhouse_truth(
 
 
 def prepare_run(rng: np.random.Generator | int, out_dir: str | Path):
-    """The start every simulation shares: the seed (None for a given Generator), the world, sensor and
-    odometry random streams spawned in that order, and the created output folder."""
+    """The start every simulation shares: the seed (None for a given Generator), the world, sensor,
+    odometry and path-placement random streams spawned in that order, and the created output folder."""
     seed = rng if isinstance(rng, (int, np.integer)) else None
     gen = np.random.default_rng(rng) if seed is not None else rng
-    streams = gen.spawn(3)
+    streams = gen.spawn(4)
     out = Path(out_dir)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -127,18 +133,21 @@ def simulate_henhouse(
 ) -> SimulationResult:
     """Simulate the run and write the log, ground truth and truth file into ``out_dir``.
 
-    rng: a generator, or an int seed (recorded in the truth file). Three independent streams are
-    spawned from it: movers, sensor, odometry. log_name: ending in ``.gz`` writes a gzipped log.
+    rng: a generator, or an int seed (recorded in the truth file). Four independent streams are
+    spawned from it: movers, sensor, odometry and the path's placement (:func:`path_offset`).
+    log_name: ending in ``.gz`` writes a gzipped log.
     progress: called as ``progress(scans_done, scans_total)`` while the log is written."""
     from ..datasets.carmen_writer import CarmenWriter, format_robotlaser1
     from ..evaluation.trajectory import Trajectory, write_tum
 
-    seed, (rng_world, rng_sensor, rng_odom), out = prepare_run(rng, out_dir)
+    seed, (rng_world, rng_sensor, rng_odom, rng_place), out = prepare_run(rng, out_dir)
 
     house = Henhouse(params.layout)
-    route, gap = plan_route(house, params)
+    offset = path_offset(params, rng_place)
+    route, gap = plan_route(house, params, offset)
     sensor = params.sensor
     true_house = route.sample(params.path.speed, sensor.rate_hz)
+    true_house[:, :2] += offset
     world = house.world(rng_world)
     start = true_house[0]
     truth_poses = relative(start, true_house)
