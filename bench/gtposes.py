@@ -4,6 +4,8 @@ itself does to the measured lengths, without any pose error.
     python bench/gtposes.py                                  # paper house, seed 0, the default variants
     python bench/gtposes.py --variants export_resolution=0.025 export_free_margin=0.05
                                                              # map settings to compare (key=value,...)
+    python bench/gtposes.py --start-jitter 0 --shifts 0,0 0.0125,0.0125 --section gtposes-phase
+                                                             # the same house under shifted grids
 
 The scans at the processed-scan rate of a run (after 1 m or 0.5 rad of true motion) are drawn as a run
 draws its exported map (``coopslam.pipeline.render_map``), with the improved preset's map settings and ``--no-return-free`` as ``bench/henhouse.py`` uses it,
@@ -72,6 +74,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--variants", nargs="+", default=DEFAULT_VARIANTS,
                     help="map settings per row, key=value pairs joined by commas (improved preset otherwise)")
+    ap.add_argument("--start-jitter", type=float, default=None,
+                    help="the simulator's path placement jitter (m; default: the simulator's)")
+    ap.add_argument("--shifts", nargs="+", default=["0,0"],
+                    help="move the map grid under the house by dx,dy (m) per row: the grid phase of the walls")
+    ap.add_argument("--section", default="gtposes", help="docs/RESULTS.md section to write")
     ap.add_argument("--no-write", action="store_true")
     args = ap.parse_args(argv)
 
@@ -82,27 +89,40 @@ def main(argv: list[str] | None = None) -> int:
     from coopslam.sim.run import simulate_henhouse
     from coopslam.sim.truth import read_truth
 
-    rows = ["| map settings | house length: max, mean error (cm) | aisle width | cage-row length |",
-            "| --- | --- | --- | --- |"]
+    from coopslam.evaluation.trajectory import Trajectory
+
+    rows = ["| map settings | grid shift (cm) | house length: max, mean error (cm) | aisle width | cage-row length |",
+            "| --- | --- | --- | --- | --- |"]
+    params = SimulationParams.preset("paper")
+    if args.start_jitter is not None:
+        params = params.model_copy(update={"path": params.path.model_copy(update={"start_jitter": args.start_jitter})})
     with tempfile.TemporaryDirectory(prefix="bench-gtposes-") as tmp:
-        sim = simulate_henhouse(SimulationParams.preset("paper"), Path(tmp), args.seed)
+        sim = simulate_henhouse(params, Path(tmp), args.seed)
         gt = read_tum(sim.groundtruth)
         truth = read_truth(sim.truth)
         for variant in args.variants:
             cfg = preset("improved").updated({"map": parse_variant(variant)})
-            m = as_written(gt_map(sim.log, gt, cfg, NO_RETURN_FREE), Path(tmp))
-            ev = evaluate_henhouse(truth, m, gt, gt)
-            cells = []
-            for q in ev.quantities:
-                e = np.array([ln.error for ln in q.lines], dtype=float)
-                cells.append(f"{q.max_abs_error * 100:.1f}, {np.nanmean(e) * 100:+.1f} ({q.n_measured}/{len(q.lines)} lines)")
-            rows.append(f"| {variant.replace(',', ', ')} | " + " | ".join(cells) + " |")
-            print(rows[-1], flush=True)
-    text = (f"Paper house, seed {args.seed}, ground-truth poses, one map, measured as written (trinary map.pgm); "
-            "map settings of the improved preset except those listed.\n\n" + "\n".join(rows)
-            + stamp("python bench/gtposes.py"))
+            for shift in args.shifts:
+                dx, dy = (float(v) for v in shift.split(","))
+                # the poses moved by (dx, dy): the map's grid moves by -(dx, dy) under the house; the
+                # truth follows through the alignment of the moved trajectory to the ground truth
+                moved = Trajectory(gt.stamps, gt.poses + np.array([dx, dy, 0.0]))
+                m = as_written(gt_map(sim.log, moved, cfg, NO_RETURN_FREE), Path(tmp))
+                ev = evaluate_henhouse(truth, m, moved, gt)
+                cells = []
+                for q in ev.quantities:
+                    e = np.array([ln.error for ln in q.lines], dtype=float)
+                    cells.append(f"{q.max_abs_error * 100:.1f}, {np.nanmean(e) * 100:+.1f} ({q.n_measured}/{len(q.lines)} lines)")
+                rows.append(f"| {variant.replace(',', ', ')} | {100 * dx:.2f}, {100 * dy:.2f} | " + " | ".join(cells) + " |")
+                print(rows[-1], flush=True)
+    jitter = params.path.start_jitter
+    placed = f"path placed with start jitter {jitter:g} m" if jitter > 0 else "no start jitter (walls at a fixed grid phase)"
+    given = sys.argv[1:] if argv is None else argv
+    cmd = "python bench/gtposes.py" + " ".join([""] + [a for a in given if a != "--no-write"])
+    text = (f"Paper house, seed {args.seed}, {placed}, ground-truth poses, one map, measured as written (trinary "
+            "map.pgm); map settings of the improved preset except those listed.\n\n" + "\n".join(rows) + stamp(cmd))
     if not args.no_write:
-        write_section("gtposes", text)
+        write_section(args.section, text)
     else:
         print(text)
     return 0
