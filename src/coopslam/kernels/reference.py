@@ -10,7 +10,8 @@ import numpy as np
 
 from .correspond import ELONGATION
 
-__all__ = ["bresenham", "insert_scan_dense", "score_scan_dense", "correspondences_dense", "plicp_match_dense"]
+__all__ = ["bresenham", "insert_scan_dense", "score_scan_dense", "correspondences_dense", "plicp_match_dense",
+           "likelihood_grid_dense", "correlative_scores_dense"]
 
 
 def bresenham(x0: int, y0: int, x1: int, y1: int) -> list[tuple[int, int]]:
@@ -242,3 +243,38 @@ def plicp_match_dense(grid, origin, res, pose0, pts, occ, max_iterations, r0, r1
         if step < 0.5 * res:
             radius = r1
     return pose, it, conv, n_used
+
+
+def likelihood_grid_dense(occupied: np.ndarray, radius: int, sigma: float) -> np.ndarray:
+    """Twin of :func:`coopslam.kernels.correlative.likelihood_grid`: per cell, exp(-d^2 / 2 sigma^2) of
+    the nearest occupied cell (d in cells) among those at most ``radius`` cells away in x and y."""
+    h, w = occupied.shape
+    oy, ox = np.nonzero(occupied)
+    yy, xx = np.mgrid[0:h, 0:w]
+    out = np.zeros((h, w))
+    for y, x in zip(oy, ox):
+        near = (np.abs(yy - y) <= radius) & (np.abs(xx - x) <= radius)
+        v = np.exp(-((yy - y) ** 2 + (xx - x) ** 2) / (2.0 * sigma * sigma))
+        out = np.where(near, np.maximum(out, v), out)
+    return out
+
+
+def correlative_scores_dense(grid: np.ndarray, origin, res: float, pts: np.ndarray, center, half_xy: int,
+                             thetas: np.ndarray) -> np.ndarray:
+    """Twin of :func:`coopslam.kernels.correlative.correlative_scores`: scores (n_theta, 2 half + 1,
+    2 half + 1), rows = y offsets, columns = x offsets, by whole-cell shifts of the rotated scan."""
+    h, w = grid.shape
+    offs = np.arange(-half_xy, half_xy + 1)
+    out = np.zeros((len(thetas), len(offs), len(offs)))
+    if len(pts) == 0:
+        return out
+    for t, dth in enumerate(thetas):
+        wpts = _world(np.array([center[0], center[1], center[2] + dth]), pts)
+        cells = np.floor((wpts - np.asarray(origin, float)) / res).astype(int)
+        cx = cells[:, 0][None, None, :] + offs[None, :, None]  # (1, nx, m)
+        cy = cells[:, 1][None, None, :] + offs[:, None, None]  # (ny, 1, m)
+        cx, cy = np.broadcast_arrays(cx, cy)
+        inside = (cx >= 0) & (cx < w) & (cy >= 0) & (cy < h)
+        vals = np.where(inside, grid[np.clip(cy, 0, h - 1), np.clip(cx, 0, w - 1)], 0.0)
+        out[t] = vals.sum(axis=2) / len(pts)
+    return out
