@@ -46,6 +46,8 @@ def test_unknown_keys_rejected(changes, where):
     {"resampler": {"neff_threshold": 0.0}},
     {"filter": {"particles": 0}},
     {"filter": {"particles": "many"}},
+    {"filter": {"laser_window_xy": -0.1}},
+    {"filter": {"laser_window_theta": 4.0}},
     {"motion": {"trans_from_trans": -0.1}},
     {"input": {"odometry": "gps"}},
 ])

@@ -188,6 +188,9 @@ class FilterConfig(_Section):
     track_gate_xy: float = Field(0.15, gt=0)  # m
     track_gate_theta: float = Field(0.1, gt=0)  # rad
     laser_search_radius: float = Field(0.6, gt=0)  # m: laser odometry's gate: a match farther from its guess is rejected
+    # laser odometry's correlative window search before PL-ICP, half widths around its guess (both 0: none)
+    laser_window_xy: float = Field(0.2, ge=0, le=2.0)  # m
+    laser_window_theta: float = Field(0.4, ge=0, le=3.14)  # rad
 
 
 class InputConfig(_Section):

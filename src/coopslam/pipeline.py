@@ -127,7 +127,9 @@ def _spread_gaps(poses: np.ndarray, owner: np.ndarray, rels: np.ndarray, pose_of
 
 def _laser_odometry(config: Config) -> LaserOdometry:
     """The laser-odometry front end of ``--odometry laser``: the filter's matcher settings on a local map."""
-    return LaserOdometry(config.matcher, config.map, gate_xy=config.filter.laser_search_radius)
+    fc = config.filter
+    return LaserOdometry(config.matcher, config.map, gate_xy=fc.laser_search_radius, search_xy=fc.laser_window_xy,
+                         search_theta=fc.laser_window_theta)
 
 
 def _progress(enabled: bool):

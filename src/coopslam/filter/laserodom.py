@@ -7,12 +7,22 @@ forgets what lies behind and the odometry drifts smoothly instead of jumping whe
 to a place it saw long ago (that is the filter's job). The poses it returns (an odometry frame that
 starts at the first scan) feed the particle filter like wheel odometry, through the same motion model.
 
-Each match starts from a damped constant-velocity guess: ``velocity_gain`` times the mean velocity of
-the last ``velocity_window`` seconds, over the time since the last scan. Along a corridor a scan pins
-down little of the motion along it, so the match stays near its start; an undamped guess then keeps a
-wrong velocity for good (on Intel the robot "drove" backwards, or at 1 m/s where it crept at 0.1 m/s),
-a damped one lets it die out. If the match from the guess fails, it is retried from headings up to
-±0.6 rad around it (a turn on the spot that the guess missed) and the likeliest result is kept.
+Each match starts from a damped constant-velocity guess: ``velocity_gain`` times the mean motion per
+scan over the last ``guess_scans`` scans (with ``guess_scans`` 0: the mean velocity of the last
+``velocity_window`` seconds, over the time since the last scan). Along a corridor a scan pins down little
+of the motion along it, so the match stays near its start; an undamped guess then keeps a wrong velocity
+for good (on Intel the robot "drove" backwards, or at 1 m/s where it crept at 0.1 m/s), a damped one
+lets it die out. Per scan rather than per second because Intel's stamps do not follow the scans: runs
+of scans share one stamp, and gaps of 2-3 s between stamps hold one scan's motion.
+
+Before PL-ICP, a correlative window search (:mod:`coopslam.kernels.correlative`) moves the guess to the
+best pose of a window of ±``search_xy`` m and ±``search_theta`` rad on a likelihood grid of the local
+map: it catches what PL-ICP's capture range misses, chiefly turns on the spot that the guess got wrong.
+Where even that best pose scores poorly (below ``wide_ratio`` times the median of the last 50 scans'
+scores) the search is repeated over a wide window (±``wide_xy`` m, ±``wide_theta`` rad) and its
+result kept if it scores ``wide_gain`` times better: Intel's log has scans out of step with their
+neighbours, tens of degrees or up to 0.7 m along a corridor off. If the match fails, it is retried from
+headings up to ±0.6 rad around the start and the likeliest result is kept.
 """
 
 from __future__ import annotations
@@ -23,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import MapConfig, MatcherConfig
+from ..kernels.correlative import correlative_search, likelihood_grid
 from ..mapping.grid import MapSet
 from ..matching.base import make_matcher
 from ..se2 import compose, relative
@@ -37,6 +48,7 @@ class LaserOdometryStats:
     keyframes: int = 0
     rejected: int = 0  # scans whose match failed or left the gate: the constant-velocity guess was kept
     retried: int = 0  # scans matched only from a heading other than the guess's
+    widened: int = 0  # scans whose start came from the wide correlative search
 
 
 class LaserOdometry:
@@ -49,17 +61,38 @@ class LaserOdometry:
     map_config: cell size and log-odds of the local map.
     gate_xy, gate_theta: a match farther than this from where it started is rejected; if every start
     fails, the guess is kept (counted in ``stats.rejected``).
+    search_xy, search_theta: half widths of the correlative window around the guess (m, rad; both 0: no
+    search, PL-ICP starts at the guess), in whole cells of the local map and steps of
+    ``search_step_theta``; ``search_sigma``: the likelihood grid's blur (m).
+    wide_ratio, wide_xy, wide_theta, wide_gain: the wide search for poorly scoring scans (0: none).
     """
 
     def __init__(self, matcher: MatcherConfig, map_config: MapConfig, window: int = 20, key_distance: float = 0.3,
                  key_angle: float = 0.15, gate_xy: float = 0.6, gate_theta: float = 0.35, velocity_window: float = 1.0,
-                 velocity_gain: float = 0.5, trim_fraction: float = 0.0):
+                 velocity_gain: float = 0.8, trim_fraction: float = 0.0, guess_scans: int = 5,
+                 search_xy: float = 0.2, search_theta: float = 0.4, search_step_theta: float = 0.01,
+                 search_sigma: float = 0.1, wide_ratio: float = 0.8, wide_xy: float = 0.8, wide_theta: float = 0.9,
+                 wide_gain: float = 1.1):
         self.matcher = make_matcher(matcher.model_copy(update={"prior_weight_xy": 0.0, "prior_weight_theta": 0.0,
                                                                "trim_fraction": float(trim_fraction)}), map_config)
         self.velocity_gain = float(velocity_gain)
         self.retry_headings = tuple(float(sgn * a) for a in (0.15, 0.3, 0.45, 0.6) for sgn in (1, -1))
         self.velocity_window = float(velocity_window)
         self.history: deque[tuple[float, np.ndarray]] = deque()
+        self.guess_scans = int(guess_scans)
+        self.recent: deque[np.ndarray] = deque(maxlen=self.guess_scans + 1)  # poses of the last scans
+        res = map_config.resolution
+        self.search_half = int(round(float(search_xy) / res))
+        n_th = int(round(float(search_theta) / float(search_step_theta)))
+        self.search_thetas = np.arange(-n_th, n_th + 1) * float(search_step_theta)
+        self.search = self.search_half > 0 or n_th > 0
+        self.search_sigma = float(search_sigma)
+        self.wide_ratio, self.wide_gain = float(wide_ratio), float(wide_gain)
+        self.wide_half = int(round(float(wide_xy) / res))
+        n_wide = int(round(float(wide_theta) / (2 * float(search_step_theta))))  # twice the step
+        self.wide_thetas = np.arange(-n_wide, n_wide + 1) * (2 * float(search_step_theta))
+        self.scores: deque[float] = deque(maxlen=50)  # best window scores of the last scans
+        self.grid: tuple[np.ndarray, np.ndarray] | None = None  # likelihood grid of the local map, origin
         self.map_config = map_config
         self.voxel = matcher.voxel
         self.keys: deque[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = deque(maxlen=int(window))
@@ -70,9 +103,15 @@ class LaserOdometry:
         self.stats = LaserOdometryStats()
 
     def _guess(self, stamp: float) -> np.ndarray:
-        """Damped constant velocity: ``velocity_gain`` times the mean velocity over the last
-        ``velocity_window`` seconds, carried over the time since the last scan (one stamp: no motion)."""
+        """Damped constant velocity: ``velocity_gain`` times the mean motion per scan of the last
+        ``guess_scans`` scans; with ``guess_scans`` 0, the mean velocity over the last ``velocity_window``
+        seconds, carried over the time since the last scan (one stamp: no motion)."""
         t_now, p_now = self.history[-1]
+        if self.guess_scans > 0:
+            k = len(self.recent) - 1
+            if k <= 0:
+                return p_now.copy()
+            return compose(p_now, relative(self.recent[0], p_now) * (self.velocity_gain / k))
         t_old, p_old = self.history[0]
         if t_now - t_old <= 1e-6:
             return p_now.copy()
@@ -86,11 +125,14 @@ class LaserOdometry:
         if self.maps is None:
             self._add_key(pts, hit, sensor)
             self.history.append((float(stamp), self.pose.copy()))
+            self.recent.append(self.pose.copy())
             return self.pose.copy()
         guess = self._guess(float(stamp))
         new = guess
         match_pts = voxel_subsample(pts[hit], self.voxel)
         found = None
+        if match_pts.shape[0] >= 3 and self.search:
+            guess = self._search(guess, match_pts)
         if match_pts.shape[0] >= 3:
             # from the guess first; if that fails, from headings around it (a turn on the spot that the
             # constant-velocity guess missed), keeping the likeliest match that stays inside the gate
@@ -111,6 +153,7 @@ class LaserOdometry:
             new = found.pose
         self.pose = new
         self.history.append((float(stamp), new.copy()))
+        self.recent.append(new.copy())
         while len(self.history) > 2 and self.history[-1][0] - self.history[1][0] >= self.velocity_window:
             self.history.popleft()
         last = self.keys[-1][0]
@@ -118,6 +161,25 @@ class LaserOdometry:
         if np.hypot(d[0], d[1]) >= self.key_distance or abs(d[2]) >= self.key_angle:
             self._add_key(pts, hit, sensor)
         return self.pose.copy()
+
+    def _search(self, guess: np.ndarray, pts: np.ndarray) -> np.ndarray:
+        """The correlative window search around ``guess`` (then the wide one if it scores poorly)."""
+        grid, origin = self.grid
+        res = self.map_config.resolution
+        start, score, _ = correlative_search(grid, origin, res, pts, guess, self.search_half, self.search_thetas,
+                                             0.0, 0.0)
+        if (self.wide_ratio > 0 and len(self.scores) >= 10 and self.wide_half + self.wide_thetas.size > 1
+                and score < self.wide_ratio * np.median(self.scores)):
+            wide, wide_score, _ = correlative_search(grid, origin, res, pts, guess, self.wide_half, self.wide_thetas,
+                                                     0.0, 0.0)
+            if wide_score > self.wide_gain * score:
+                # the wide search's steps are coarse in heading: a small fine search around its best
+                start, score, _ = correlative_search(grid, origin, res, pts, wide, 2, self.search_thetas[
+                    np.abs(self.search_thetas) <= 3.5 * abs(self.search_thetas[1] - self.search_thetas[0])], 0.0, 0.0)
+                self.stats.widened += 1
+        self.scores.append(float(score))
+        start[2] = (start[2] + np.pi) % (2 * np.pi) - np.pi
+        return start
 
     def _add_key(self, pts, hit, sensor) -> None:
         self.keys.append((self.pose.copy(), np.ascontiguousarray(pts), np.ascontiguousarray(hit),
@@ -130,3 +192,8 @@ class LaserOdometry:
         for pose, p, h, s in self.keys:
             maps.insert(0, pose, s, p, h, mc.l_occ, mc.l_free, mc.l_min, mc.l_max, mc.free_margin)
         self.maps = maps
+        if self.search:
+            lo, origin = maps.dense(0, 0)
+            sig = self.search_sigma / mc.resolution
+            self.grid = (likelihood_grid(lo > mc.occupied_logodds, int(np.ceil(3 * sig)), sig),
+                         np.array(origin, dtype=np.float64))
