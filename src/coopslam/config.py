@@ -49,7 +49,10 @@ class MotionConfig(_Section):
     rot_from_rot: float = Field(0.2, ge=0)  # rad of heading noise per rad turned
     lateral_factor: float = Field(0.3, ge=0)  # GMapping's sxy = 0.3 * srr (cross-coupling)
     matched_scale: float = Field(0.25, ge=0)  # noise of scan-matched increments, as a fraction of the above
-    laser_scale: float = Field(1.0, ge=0)  # noise of laser-odometry increments (--odometry laser), fraction
+    # noise of laser-odometry increments (--odometry laser), as a fraction of the above. The laser
+    # odometry's errors are small but heavy-tailed (a slip along a corridor); on Intel 2 mapped best of
+    # 0.5 / 1 / 2 / 3 / 4 (docs/RESULTS.md, "Laser odometry")
+    laser_scale: float = Field(2.0, ge=0)
     # "scan": one draw per odometry reading, noise adding up step by step (GMapping); "update": one draw of
     # the whole motion between processed scans (a wider spread)
     draw: Literal["scan", "update"] = "scan"
