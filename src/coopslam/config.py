@@ -49,7 +49,10 @@ class MotionConfig(_Section):
     rot_from_rot: float = Field(0.2, ge=0)  # rad of heading noise per rad turned
     lateral_factor: float = Field(0.3, ge=0)  # GMapping's sxy = 0.3 * srr (cross-coupling)
     matched_scale: float = Field(0.25, ge=0)  # noise of scan-matched increments, as a fraction of the above
-    laser_scale: float = Field(1.0, ge=0)  # noise of laser-odometry increments (--odometry laser), fraction
+    # noise of laser-odometry increments (--odometry laser), as a fraction of the above. The laser
+    # odometry's errors are small but heavy-tailed (a slip along a corridor); on Intel 2 mapped best of
+    # 0.5 / 1 / 2 / 3 / 4 (docs/RESULTS.md, "Laser odometry")
+    laser_scale: float = Field(2.0, ge=0)
     # "scan": one draw per odometry reading, noise adding up step by step (GMapping); "update": one draw of
     # the whole motion between processed scans (a wider spread)
     draw: Literal["scan", "update"] = "scan"
@@ -188,6 +191,9 @@ class FilterConfig(_Section):
     track_gate_xy: float = Field(0.15, gt=0)  # m
     track_gate_theta: float = Field(0.1, gt=0)  # rad
     laser_search_radius: float = Field(0.6, gt=0)  # m: laser odometry's gate: a match farther from its guess is rejected
+    # laser odometry's correlative window search before PL-ICP, half widths around its guess (both 0: none)
+    laser_window_xy: float = Field(0.2, ge=0, le=2.0)  # m
+    laser_window_theta: float = Field(0.4, ge=0, le=3.14)  # rad
 
 
 class InputConfig(_Section):
