@@ -141,6 +141,9 @@ class MatcherConfig(_Section):
     # line to that many nearest means (a surface two cells thick, like a wire-mesh face, then gives a
     # line along it, where the two nearest may lie across it and pull the scan along the aisle)
     line_points: int = Field(2, ge=2, le=8)
+    # plicp, with line_points > 2: the line is instead fitted to every occupied cell mean within this many
+    # cells of the nearest one, each weighted by its hits (0: the line_points nearest, unweighted)
+    line_window: int = Field(0, ge=0, le=4)
     # pull towards the noise-free odometry prediction, in units of one correspondence's information; holds
     # the directions a scan does not constrain (a featureless aisle) at the odometry
     prior_weight_xy: float = Field(0.0, ge=0)
@@ -237,11 +240,12 @@ PRESETS: dict[str, dict] = {
         "resampler": {"kind": "systematic"},
     },
     # Ours: point-to-line ICP matching and classified resampling. PL-ICP matches a voxel-thinned scan
-    # (5 cm) against lines fitted to the 5 nearest cell means (docs/RESULTS.md, hen-house section).
+    # (5 cm) against lines fitted to the hit-weighted cell means within 2 cells of the nearest one
+    # (docs/RESULTS.md, hen-house sections: a face on a cell boundary fills two rows of cells).
     "improved": {
         "preset": "improved",
         "matcher": {"kind": "plicp", "coarse_refinements": 3, "prior_weight_xy": 3.0, "prior_weight_theta": 1.0,
-                    "voxel": 0.05, "line_points": 5},
+                    "voxel": 0.05, "line_points": 5, "line_window": 2},
         "resampler": {"kind": "classified"},
         "filter": {"fill": "matched", "fill_smoothing": True},
     },

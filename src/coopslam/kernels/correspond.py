@@ -73,8 +73,21 @@ def nearest_two(table, data, geom, wx, wy, radius, occ):
     return count, ax, ay, d2a, bx, by, d2b
 
 
+@njit(cache=True, inline="always")
+def _hit_count(table, data, shift, msk, xx, yy, occ):
+    """Hits of cell (xx, yy) if its log-odds exceed ``occ``, else 0."""
+    t = tile_id(table, shift, xx, yy)
+    if t < 0:
+        return 0.0
+    cy = yy & msk
+    cx = xx & msk
+    if data[t, cy, cx, 0] <= occ:
+        return 0.0
+    return data[t, cy, cx, 3]
+
+
 @njit(cache=True)
-def nearest_line(table, data, geom, wx, wy, radius, occ, k):
+def nearest_line(table, data, geom, wx, wy, radius, occ, k, window=0):
     """The line through the ``k`` occupied cell means nearest to (wx, wy) (window as in
     :func:`nearest_two`), as the segment a-b that spans their projections onto it: the total-least-squares
     line, so that on a surface two cells thick (a wire-mesh face hit at two depths) the line runs along
@@ -85,6 +98,8 @@ def nearest_line(table, data, geom, wx, wy, radius, occ, k):
     if k <= 2:
         return nearest_two(table, data, geom, wx, wy, radius, occ)
     ox, oy, res, shift, msk, ix, iy = _window_centre(geom, wx, wy)
+    nix = ix
+    niy = iy
     bd = np.full(k, np.inf)
     bxs = np.zeros(k)
     bys = np.zeros(k)
@@ -104,6 +119,11 @@ def nearest_line(table, data, geom, wx, wy, radius, occ, k):
             bd[j] = d2
             bxs[j] = mx
             bys[j] = my
+            if j == 0:
+                nix = xx
+                niy = yy
+    if window > 0 and bd[0] < np.inf:
+        return _window_line(table, data, geom, nix, niy, window, occ, bxs[0], bys[0], bd[0], bxs, bys, bd)
     n = 0
     for j in range(k):
         if bd[j] < np.inf:
@@ -146,6 +166,78 @@ def nearest_line(table, data, geom, wx, wy, radius, occ, k):
         lo = min(lo, t)
         hi = max(hi, t)
     return n, cxm + lo * ux, cym + lo * uy, bd[0], cxm + hi * ux, cym + hi * uy, bd[1]
+
+
+@njit(cache=True)
+def _window_line(table, data, geom, nix, niy, window, occ, ax0, ay0, d2a, bxs, bys, bd):
+    """The total-least-squares line through the occupied cell means within ``window`` cells of cell
+    (nix, niy), each weighted by its hits: on a surface that straddles two rows of cells, both rows
+    count in proportion to the hits they took, so the line runs along the surface (k nearest means may
+    take three of one row and two of the other and tilt). Falls back to the two nearest (bxs, bys, bd)
+    where the means do not lie along a line."""
+    ox, oy, res, shift = geom[0], geom[1], geom[2], int(geom[3])
+    msk = (1 << shift) - 1
+    sw = 0.0
+    sx = 0.0
+    sy = 0.0
+    sxx = 0.0
+    sxy = 0.0
+    syy = 0.0
+    for yy in range(niy - window, niy + window + 1):
+        for xx in range(nix - window, nix + window + 1):
+            w = _hit_count(table, data, shift, msk, xx, yy, occ)
+            if w <= 0.0:
+                continue
+            x, y = cell_mean_xy(table, data, ox, oy, res, shift, msk, xx, yy)
+            sw += w
+            sx += w * x
+            sy += w * y
+    if sw <= 0.0:
+        return 1, ax0, ay0, d2a, np.nan, np.nan, np.inf
+    cxm = sx / sw
+    cym = sy / sw
+    cnt = 0
+    for yy in range(niy - window, niy + window + 1):
+        for xx in range(nix - window, nix + window + 1):
+            w = _hit_count(table, data, shift, msk, xx, yy, occ)
+            if w <= 0.0:
+                continue
+            x, y = cell_mean_xy(table, data, ox, oy, res, shift, msk, xx, yy)
+            dx = x - cxm
+            dy = y - cym
+            sxx += w * dx * dx
+            sxy += w * dx * dy
+            syy += w * dy * dy
+            cnt += 1
+    two = 2 if bd[1] < np.inf else 1
+    if cnt < 3:
+        return two, bxs[0], bys[0], bd[0], bxs[1], bys[1], bd[1]
+    half = 0.5 * (sxx - syy)
+    root = np.sqrt(half * half + sxy * sxy)
+    lam1 = 0.5 * (sxx + syy) + root
+    lam2 = 0.5 * (sxx + syy) - root
+    if lam1 <= 0.0 or lam2 > ELONGATION * lam1:
+        return two, bxs[0], bys[0], bd[0], bxs[1], bys[1], bd[1]
+    phi = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
+    ux = np.cos(phi)
+    uy = np.sin(phi)
+    lo = np.inf
+    hi = -np.inf
+    for yy in range(niy - window, niy + window + 1):
+        for xx in range(nix - window, nix + window + 1):
+            if _hit_count(table, data, shift, msk, xx, yy, occ) <= 0.0:
+                continue
+            x, y = cell_mean_xy(table, data, ox, oy, res, shift, msk, xx, yy)
+            t = (x - cxm) * ux + (y - cym) * uy
+            lo = min(lo, t)
+            hi = max(hi, t)
+    return cnt, cxm + lo * ux, cym + lo * uy, d2a, cxm + hi * ux, cym + hi * uy, bd[1]
+
+
+@njit(cache=True, inline="always")
+def cell_mean_xy(table, data, ox, oy, res, shift, msk, xx, yy):
+    t = tile_id(table, shift, xx, yy)
+    return ox + (xx + 0.5) * res + data[t, yy & msk, xx & msk, 1], oy + (yy + 0.5) * res + data[t, yy & msk, xx & msk, 2]
 
 
 @njit(cache=True)

@@ -23,11 +23,11 @@ PARAMS = (
     "epsilon_xy", "epsilon_theta", "min_correspondences", "prior_xy", "prior_theta",
     "kernel", "score_sigma", "likelihood_sigma", "null_likelihood", "step",
     "linear_step", "angular_step", "refinements", "minimum_score", "coarse_refinements", "coarse_heading_only", "coarse_max_shift",
-    "visibility_probe", "line_extension", "skip_unknown", "coarse_compete", "coarse_max_along", "line_points",
+    "visibility_probe", "line_extension", "skip_unknown", "coarse_compete", "coarse_max_along", "line_points", "line_window",
 )
 P = {name: i for i, name in enumerate(PARAMS)}
 _OCC, _MAXIT, _R0, _R1, _MAXD, _TRIM, _EXY, _ET, _MINC, _PXY, _PT = range(11)
-_KER, _SS, _LS, _NL, _STEP, _LSTEP, _ASTEP, _REF, _MINS, _COARSE, _CHEAD, _CMAX, _VIS, _EXT, _UNK, _CCOMP, _CALONG, _LPTS = range(11, 29)
+_KER, _SS, _LS, _NL, _STEP, _LSTEP, _ASTEP, _REF, _MINS, _COARSE, _CHEAD, _CMAX, _VIS, _EXT, _UNK, _CCOMP, _CALONG, _LPTS, _LWIN = range(11, 30)
 
 
 @njit(cache=True)
@@ -97,6 +97,7 @@ def plicp_match_from(table, data, geom, start, pose0, sensor, pts, prm):
     probe = prm[_VIS]
     ext = prm[_EXT] * res
     npts = int(prm[_LPTS])
+    lwin = int(prm[_LWIN])
     for it in range(1, int(prm[_MAXIT]) + 1):
         c, s = np.cos(pose[2]), np.sin(pose[2])
         lx = pose[0] + c * sensor[0] - s * sensor[1]
@@ -107,7 +108,7 @@ def plicp_match_from(table, data, geom, start, pose0, sensor, pts, prm):
             py = pts[i, 1]
             wx = pose[0] + c * px - s * py
             wy = pose[1] + s * px + c * py
-            cnt, ax, ay, d2a, bx, by, d2b = nearest_line(table, data, geom, wx, wy, radius, occ, npts)
+            cnt, ax, ay, d2a, bx, by, d2b = nearest_line(table, data, geom, wx, wy, radius, occ, npts, lwin)
             if cnt < 2 or d2a > maxd * maxd * 4.0:
                 continue
             ux = bx - ax
