@@ -240,12 +240,13 @@ PRESETS: dict[str, dict] = {
         "resampler": {"kind": "systematic"},
     },
     # Ours: point-to-line ICP matching and classified resampling. PL-ICP matches a voxel-thinned scan
-    # (5 cm) against lines fitted to the hit-weighted cell means within 2 cells of the nearest one
-    # (docs/RESULTS.md, hen-house sections: a face on a cell boundary fills two rows of cells).
+    # (5 cm) against lines fitted to the 5 nearest cell means (docs/RESULTS.md, hen-house section).
+    # matcher.line_window 2 maps the randomly placed hen house more robustly but made the ACES median
+    # worse than the gmapping preset's, so it is opt-in (docs/RESULTS.md, "The house placed at random").
     "improved": {
         "preset": "improved",
         "matcher": {"kind": "plicp", "coarse_refinements": 3, "prior_weight_xy": 3.0, "prior_weight_theta": 1.0,
-                    "voxel": 0.05, "line_points": 5, "line_window": 2},
+                    "voxel": 0.05, "line_points": 5},
         "resampler": {"kind": "classified"},
         "filter": {"fill": "matched", "fill_smoothing": True},
     },

@@ -127,6 +127,25 @@ def test_correspondences_match_dense_twin(random_map, radius, k):
     assert (count == min(k, (2 * radius + 1) ** 2)).sum() > 50 and (count == 0).sum() > 50
 
 
+@pytest.mark.parametrize("radius,k,window", [(2, 5, 1), (2, 5, 2), (4, 8, 3)])
+def test_window_lines_match_dense_twin(random_map, radius, k, window):
+    maps = random_map
+    grid = full_dense(maps, 0)
+    rng = np.random.default_rng(10 + window)
+    pose = free_poses(rng, 1)[0]
+    near = transform_points(pose, scan_at(pose, n_beams=120, max_range=4.0)[0])
+    near = near + rng.normal(0.0, 0.05, near.shape)
+    far = rng.uniform((-12.0, -12.0), (12.0, 12.0), (200, 2))
+    pts = np.ascontiguousarray(np.vstack((near, far)))
+    count, a, b = correspondences(maps.tables[0], maps.data, maps.geom, pts, radius, 0.0, k, window)
+    count_t, a_t, b_t = correspondences_dense(grid, maps.geom[:2], maps.resolution, pts, radius, 0.0, k,
+                                              window=window)
+    np.testing.assert_array_equal(count, count_t)
+    np.testing.assert_allclose(a, a_t, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(b, b_t, rtol=0, atol=1e-9)
+    assert (count > k).sum() > 20 and (count == 0).sum() > 50  # window fits of more than k cells, and misses
+
+
 def _plicp_twin(maps, grid, pose0, pts, prm):
     """plicp_match_dense with the kernel's parameter vector unpacked."""
     return plicp_match_dense(
@@ -134,17 +153,18 @@ def _plicp_twin(maps, grid, pose0, pts, prm):
         int(prm[P["search_radius_cells"]]), int(prm[P["final_radius_cells"]]), prm[P["max_distance"]],
         prm[P["trim_fraction"]], prm[P["epsilon_xy"]], prm[P["epsilon_theta"]], prm[P["min_correspondences"]],
         prm[P["prior_xy"]], prm[P["prior_theta"]], SENSOR, prm[P["visibility_probe"]], prm[P["line_extension"]],
-        int(prm[P["line_points"]]))
+        int(prm[P["line_points"]]), int(prm[P["line_window"]]))
 
 
-@pytest.mark.parametrize("trim,prior,probe,extension,points", [
-    (0.1, 1.0, 0.0, 1000.0, 2), (0.0, 0.0, 0.0, 1000.0, 2), (0.3, 50.0, 0.0, 1000.0, 2), (0.0, 1.0, 1.5, 1.0, 2),
-    (0.1, 1.0, 0.0, 1000.0, 5), (0.0, 1.0, 1.5, 1.0, 4)])
-def test_plicp_match_matches_dense_twin(random_map, trim, prior, probe, extension, points):
+@pytest.mark.parametrize("trim,prior,probe,extension,points,window", [
+    (0.1, 1.0, 0.0, 1000.0, 2, 0), (0.0, 0.0, 0.0, 1000.0, 2, 0), (0.3, 50.0, 0.0, 1000.0, 2, 0),
+    (0.0, 1.0, 1.5, 1.0, 2, 0), (0.1, 1.0, 0.0, 1000.0, 5, 0), (0.0, 1.0, 1.5, 1.0, 4, 0),
+    (0.1, 1.0, 0.0, 1000.0, 5, 2), (0.0, 1.0, 1.5, 1.0, 5, 1)])
+def test_plicp_match_matches_dense_twin(random_map, trim, prior, probe, extension, points, window):
     maps = random_map
     grid = full_dense(maps, 0)
     cfg = MatcherConfig(kind="plicp", trim_fraction=trim, prior_weight_xy=prior, prior_weight_theta=prior,
-                        visibility_probe=probe, line_extension=extension, line_points=points)
+                        visibility_probe=probe, line_extension=extension, line_points=points, line_window=window)
     prm = ScanMatcher(cfg, MAP).params
     rng = np.random.default_rng(int(trim * 10 + prior))
     cases = 0

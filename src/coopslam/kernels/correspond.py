@@ -94,7 +94,9 @@ def nearest_line(table, data, geom, wx, wy, radius, occ, k, window=0):
     the surface, where the two nearest means alone may lie across it. ``k`` <= 2 is :func:`nearest_two`.
     Returns (count, ax, ay, d2a, bx, by, d2b) like :func:`nearest_two`, d2a the squared distance to the
     nearest mean. Where the k means do not lie along a line (across-variance above ELONGATION times the
-    along-variance: a corner, a blob) it returns the two nearest, count 2, as :func:`nearest_two` does."""
+    along-variance: a corner, a blob) it returns the two nearest, count 2, as :func:`nearest_two` does.
+    With ``window`` > 0 the line is fitted instead to every occupied mean within ``window`` cells of the
+    nearest one, weighted by its hits (:func:`_window_line`)."""
     if k <= 2:
         return nearest_two(table, data, geom, wx, wy, radius, occ)
     ox, oy, res, shift, msk, ix, iy = _window_centre(geom, wx, wy)
@@ -241,15 +243,15 @@ def cell_mean_xy(table, data, ox, oy, res, shift, msk, xx, yy):
 
 
 @njit(cache=True)
-def correspondences(table, data, geom, world_pts, radius, occ, k=2):
-    """``nearest_line`` (``k`` = 2: ``nearest_two``) for every point of float64 (m, 2). Returns count
-    int64 (m,), a float64 (m, 2), b float64 (m, 2) (NaN where missing)."""
+def correspondences(table, data, geom, world_pts, radius, occ, k=2, window=0):
+    """``nearest_line`` (``k`` = 2: ``nearest_two``; ``window`` as there) for every point of float64
+    (m, 2). Returns count int64 (m,), a float64 (m, 2), b float64 (m, 2) (NaN where missing)."""
     m = world_pts.shape[0]
     count = np.zeros(m, np.int64)
     a = np.full((m, 2), np.nan)
     b = np.full((m, 2), np.nan)
     for i in range(m):
-        k_, ax, ay, _, bx, by, _ = nearest_line(table, data, geom, world_pts[i, 0], world_pts[i, 1], radius, occ, k)
+        k_, ax, ay, _, bx, by, _ = nearest_line(table, data, geom, world_pts[i, 0], world_pts[i, 1], radius, occ, k, window)
         count[i] = k_
         a[i, 0] = ax
         a[i, 1] = ay

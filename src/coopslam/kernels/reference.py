@@ -132,14 +132,16 @@ def score_scan_dense(grid, origin, res, pose, sensor, pts, kernel, occ, score_si
     return score, loglik, int(found.sum())
 
 
-def correspondences_dense(grid, origin, res, world_pts, radius, occ, k=2, nearest_d2=False):
+def correspondences_dense(grid, origin, res, world_pts, radius, occ, k=2, nearest_d2=False, window=0):
     """Twin of :func:`coopslam.kernels.correspond.correspondences` (ties broken in the same scan order;
-    ``k`` > 2: the fitted line of :func:`~coopslam.kernels.correspond.nearest_line`). With
+    ``k`` > 2: the fitted line of :func:`~coopslam.kernels.correspond.nearest_line`, with ``window`` > 0
+    the hit-weighted line through the means within ``window`` cells of the nearest). With
     ``nearest_d2`` also the squared distance to the nearest mean (inf where none)."""
     cell = np.floor((world_pts - origin) / res).astype(int)
-    cand_d2, cand_x, cand_y = [], [], []
+    cand_d2, cand_x, cand_y, offs = [], [], [], []
     for yy in range(-radius, radius + 1):
         for xx in range(-radius, radius + 1):
+            offs.append((xx, yy))
             lo, mx, my = _cell_means(grid, origin, res, cell[:, 0] + xx, cell[:, 1] + yy)
             d2 = (mx - world_pts[:, 0]) ** 2 + (my - world_pts[:, 1]) ** 2
             cand_d2.append(np.where(lo > occ, d2, np.inf))
@@ -155,11 +157,56 @@ def correspondences_dense(grid, origin, res, world_pts, radius, occ, k=2, neares
     count = np.isfinite(dd).sum(axis=1)
     a = np.column_stack((qx[:, 0], qy[:, 0]))
     b = np.column_stack((qx[:, 1], qy[:, 1]))
-    if k > 2:
+    if k > 2 and window > 0:
+        nearest = cell + np.array(offs)[order[:, 0]]
+        a, b, count = _window_segments(grid, origin, res, nearest, np.isfinite(dd[:, 0]), window, occ, count, a, b)
+    elif k > 2:
         a, b, count = _fitted_segments(qx, qy, np.isfinite(dd), count, a, b)
     a[count < 1] = np.nan
     b[count < 2] = np.nan
     return (count, a, b, dd[:, 0]) if nearest_d2 else (count, a, b)
+
+
+def _window_segments(grid, origin, res, nearest, found, window, occ, count, a, b):
+    """Twin of :func:`coopslam.kernels.correspond._window_line`: per row, the hit-weighted total-least-
+    squares segment through the occupied means within ``window`` cells of cell ``nearest``; a-b (the two
+    nearest) where fewer than 3 cells take part or they do not lie along a line."""
+    h, wd = grid["logodds"].shape
+    xs, ys, ws = [], [], []
+    for yy in range(-window, window + 1):
+        for xx in range(-window, window + 1):
+            ix, iy = nearest[:, 0] + xx, nearest[:, 1] + yy
+            lo, mx, my = _cell_means(grid, origin, res, ix, iy)
+            inside = (ix >= 0) & (iy >= 0) & (ix < wd) & (iy < h)
+            hits = np.where(inside, grid["hits"][np.clip(iy, 0, h - 1), np.clip(ix, 0, wd - 1)], 0.0)
+            xs.append(mx)
+            ys.append(my)
+            ws.append(np.where((lo > occ) & found, hits, 0.0))
+    x, y, w = np.stack(xs, axis=1), np.stack(ys, axis=1), np.stack(ws, axis=1).astype(float)
+    use = w > 0
+    sw = w.sum(axis=1)
+    cells = use.sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cx = (w * x).sum(axis=1) / sw
+        cy = (w * y).sum(axis=1) / sw
+    dx = np.where(use, x - cx[:, None], 0.0)
+    dy = np.where(use, y - cy[:, None], 0.0)
+    sxx, sxy, syy = (w * dx * dx).sum(axis=1), (w * dx * dy).sum(axis=1), (w * dy * dy).sum(axis=1)
+    half = 0.5 * (sxx - syy)
+    root = np.sqrt(half * half + sxy * sxy)
+    lam1 = 0.5 * (sxx + syy) + root
+    lam2 = 0.5 * (sxx + syy) - root
+    phi = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
+    ux, uy = np.cos(phi), np.sin(phi)
+    t = dx * ux[:, None] + dy * uy[:, None]
+    lo_t = np.where(cells > 0, np.where(use, t, np.inf).min(axis=1), 0.0)
+    hi_t = np.where(cells > 0, np.where(use, t, -np.inf).max(axis=1), 0.0)
+    fit = found & (cells >= 3) & ~((lam1 <= 0.0) | (lam2 > ELONGATION * lam1))
+    a, b, count = a.copy(), b.copy(), np.minimum(count, 2)
+    a[fit] = np.column_stack((cx + lo_t * ux, cy + lo_t * uy))[fit]
+    b[fit] = np.column_stack((cx + hi_t * ux, cy + hi_t * uy))[fit]
+    count[fit] = cells[fit]
+    return a, b, count
 
 
 def _fitted_segments(qx, qy, valid, count, a, b):
@@ -193,7 +240,7 @@ def _fitted_segments(qx, qy, valid, count, a, b):
 
 def plicp_match_dense(grid, origin, res, pose0, pts, occ, max_iterations, r0, r1, max_distance, trim, eps_xy,
                       eps_theta, min_corr, prior_xy, prior_theta, sensor=(0.0, 0.0), probe=0.0, extension=1000.0,
-                      line_points=2):
+                      line_points=2, line_window=0):
     """Twin of :func:`coopslam.kernels.icp.plicp_match`: the same algorithm, vectorized over points."""
     pose = np.array(pose0, dtype=float)
     radius = r0
@@ -202,7 +249,8 @@ def plicp_match_dense(grid, origin, res, pose0, pts, occ, max_iterations, r0, r1
         c, s = np.cos(pose[2]), np.sin(pose[2])
         w = _world(pose, pts)
         laser = _world(pose, np.asarray(sensor, float).reshape(1, 2))[0]
-        count, a, b, d2a = correspondences_dense(grid, origin, res, w, radius, occ, line_points, nearest_d2=True)
+        count, a, b, d2a = correspondences_dense(grid, origin, res, w, radius, occ, line_points, nearest_d2=True,
+                                                  window=line_window)
         u = b - a
         un = np.hypot(u[:, 0], u[:, 1])
         with np.errstate(invalid="ignore", divide="ignore"):
