@@ -73,19 +73,6 @@ def nearest_two(table, data, geom, wx, wy, radius, occ):
     return count, ax, ay, d2a, bx, by, d2b
 
 
-@njit(cache=True, inline="always")
-def _hit_count(table, data, shift, msk, xx, yy, occ):
-    """Hits of cell (xx, yy) if its log-odds exceed ``occ``, else 0."""
-    t = tile_id(table, shift, xx, yy)
-    if t < 0:
-        return 0.0
-    cy = yy & msk
-    cx = xx & msk
-    if data[t, cy, cx, 0] <= occ:
-        return 0.0
-    return data[t, cy, cx, 3]
-
-
 @njit(cache=True)
 def nearest_line(table, data, geom, wx, wy, radius, occ, k, window=0):
     """The line through the ``k`` occupied cell means nearest to (wx, wy) (window as in
@@ -125,7 +112,7 @@ def nearest_line(table, data, geom, wx, wy, radius, occ, k, window=0):
                 nix = xx
                 niy = yy
     if window > 0 and bd[0] < np.inf:
-        return _window_line(table, data, geom, nix, niy, window, occ, bxs[0], bys[0], bd[0], bxs, bys, bd)
+        return _window_line(table, data, geom, nix, niy, window, occ, bd[0], bxs, bys, bd)
     n = 0
     for j in range(k):
         if bd[j] < np.inf:
@@ -136,111 +123,84 @@ def nearest_line(table, data, geom, wx, wy, radius, occ, k, window=0):
         return 1, bxs[0], bys[0], bd[0], np.nan, np.nan, np.inf
     if n == 2:
         return 2, bxs[0], bys[0], bd[0], bxs[1], bys[1], bd[1]
-    cxm = 0.0
-    cym = 0.0
-    for j in range(n):
-        cxm += bxs[j]
-        cym += bys[j]
-    cxm /= n
-    cym /= n
-    sxx = 0.0
-    sxy = 0.0
-    syy = 0.0
-    for j in range(n):
-        dx = bxs[j] - cxm
-        dy = bys[j] - cym
-        sxx += dx * dx
-        sxy += dx * dy
-        syy += dy * dy
-    half = 0.5 * (sxx - syy)
-    root = np.sqrt(half * half + sxy * sxy)
-    lam1 = 0.5 * (sxx + syy) + root
-    lam2 = 0.5 * (sxx + syy) - root
-    if lam1 <= 0.0 or lam2 > ELONGATION * lam1:  # a corner or a blob: the two nearest, as Censi's
+    ok, ax, ay, bx, by = _tls_segment(bxs, bys, bd, n, False)
+    if not ok:  # a corner or a blob: the two nearest, as Censi's
         return 2, bxs[0], bys[0], bd[0], bxs[1], bys[1], bd[1]
-    phi = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
-    ux = np.cos(phi)
-    uy = np.sin(phi)
-    lo = np.inf
-    hi = -np.inf
-    for j in range(n):
-        t = (bxs[j] - cxm) * ux + (bys[j] - cym) * uy
-        lo = min(lo, t)
-        hi = max(hi, t)
-    return n, cxm + lo * ux, cym + lo * uy, bd[0], cxm + hi * ux, cym + hi * uy, bd[1]
+    return n, ax, ay, bd[0], bx, by, bd[1]
 
 
 @njit(cache=True)
-def _window_line(table, data, geom, nix, niy, window, occ, ax0, ay0, d2a, bxs, bys, bd):
-    """The total-least-squares line through the occupied cell means within ``window`` cells of cell
-    (nix, niy), each weighted by its hits: on a surface that straddles two rows of cells, both rows
-    count in proportion to the hits they took, so the line runs along the surface (k nearest means may
-    take three of one row and two of the other and tilt). Falls back to the two nearest (bxs, bys, bd)
-    where the means do not lie along a line."""
-    ox, oy, res, shift = geom[0], geom[1], geom[2], int(geom[3])
-    msk = (1 << shift) - 1
+def _tls_segment(xs, ys, ws, n, weighted):
+    """The total-least-squares line through the first ``n`` points (weighted by ``ws`` if ``weighted``),
+    as the segment spanning their projections: (True, ax, ay, bx, by); (False, ...) where the points do
+    not lie along a line (across-variance above ELONGATION times the along-variance: a corner, a blob)."""
     sw = 0.0
-    sx = 0.0
-    sy = 0.0
+    cxm = 0.0
+    cym = 0.0
+    for j in range(n):
+        w = ws[j] if weighted else 1.0
+        sw += w
+        cxm += w * xs[j]
+        cym += w * ys[j]
+    cxm /= sw
+    cym /= sw
     sxx = 0.0
     sxy = 0.0
     syy = 0.0
-    for yy in range(niy - window, niy + window + 1):
-        for xx in range(nix - window, nix + window + 1):
-            w = _hit_count(table, data, shift, msk, xx, yy, occ)
-            if w <= 0.0:
-                continue
-            x, y = cell_mean_xy(table, data, ox, oy, res, shift, msk, xx, yy)
-            sw += w
-            sx += w * x
-            sy += w * y
-    if sw <= 0.0:
-        return 1, ax0, ay0, d2a, np.nan, np.nan, np.inf
-    cxm = sx / sw
-    cym = sy / sw
-    cnt = 0
-    for yy in range(niy - window, niy + window + 1):
-        for xx in range(nix - window, nix + window + 1):
-            w = _hit_count(table, data, shift, msk, xx, yy, occ)
-            if w <= 0.0:
-                continue
-            x, y = cell_mean_xy(table, data, ox, oy, res, shift, msk, xx, yy)
-            dx = x - cxm
-            dy = y - cym
-            sxx += w * dx * dx
-            sxy += w * dx * dy
-            syy += w * dy * dy
-            cnt += 1
-    two = 2 if bd[1] < np.inf else 1
-    if cnt < 3:
-        return two, bxs[0], bys[0], bd[0], bxs[1], bys[1], bd[1]
+    for j in range(n):
+        w = ws[j] if weighted else 1.0
+        dx = xs[j] - cxm
+        dy = ys[j] - cym
+        sxx += w * dx * dx
+        sxy += w * dx * dy
+        syy += w * dy * dy
     half = 0.5 * (sxx - syy)
     root = np.sqrt(half * half + sxy * sxy)
     lam1 = 0.5 * (sxx + syy) + root
     lam2 = 0.5 * (sxx + syy) - root
     if lam1 <= 0.0 or lam2 > ELONGATION * lam1:
-        return two, bxs[0], bys[0], bd[0], bxs[1], bys[1], bd[1]
+        return False, 0.0, 0.0, 0.0, 0.0
     phi = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
     ux = np.cos(phi)
     uy = np.sin(phi)
     lo = np.inf
     hi = -np.inf
+    for j in range(n):
+        t = (xs[j] - cxm) * ux + (ys[j] - cym) * uy
+        lo = min(lo, t)
+        hi = max(hi, t)
+    return True, cxm + lo * ux, cym + lo * uy, cxm + hi * ux, cym + hi * uy
+
+@njit(cache=True)
+def _window_line(table, data, geom, nix, niy, window, occ, d2a, bxs, bys, bd):
+    """The total-least-squares line through the occupied cell means within ``window`` cells of cell
+    (nix, niy), each weighted by its hits: on a noisy surface spread over two or three rows of cells
+    every row counts in proportion to the hits it took, so the line runs along the surface (the k
+    nearest means may take three of one row and two of another and tilt). Falls back to the two
+    nearest (bxs, bys, bd) where fewer than 3 cells take part or they do not lie along a line."""
+    ox, oy, res, shift = geom[0], geom[1], geom[2], int(geom[3])
+    msk = (1 << shift) - 1
+    side = 2 * window + 1
+    xs = np.empty(side * side)
+    ys = np.empty(side * side)
+    ws = np.empty(side * side)
+    cnt = 0
     for yy in range(niy - window, niy + window + 1):
         for xx in range(nix - window, nix + window + 1):
-            if _hit_count(table, data, shift, msk, xx, yy, occ) <= 0.0:
+            found, mx, my, _ = _occupied_mean(table, data, ox, oy, res, shift, msk, xx, yy, occ, 0.0, 0.0)
+            if not found:
                 continue
-            x, y = cell_mean_xy(table, data, ox, oy, res, shift, msk, xx, yy)
-            t = (x - cxm) * ux + (y - cym) * uy
-            lo = min(lo, t)
-            hi = max(hi, t)
-    return cnt, cxm + lo * ux, cym + lo * uy, d2a, cxm + hi * ux, cym + hi * uy, bd[1]
-
-
-@njit(cache=True, inline="always")
-def cell_mean_xy(table, data, ox, oy, res, shift, msk, xx, yy):
-    t = tile_id(table, shift, xx, yy)
-    return ox + (xx + 0.5) * res + data[t, yy & msk, xx & msk, 1], oy + (yy + 0.5) * res + data[t, yy & msk, xx & msk, 2]
-
+            xs[cnt] = mx
+            ys[cnt] = my
+            ws[cnt] = data[tile_id(table, shift, xx, yy), yy & msk, xx & msk, 3]  # its hits
+            cnt += 1
+    two = 2 if bd[1] < np.inf else 1
+    if cnt < 3:
+        return two, bxs[0], bys[0], bd[0], bxs[1], bys[1], bd[1]
+    ok, ax, ay, bx, by = _tls_segment(xs, ys, ws, cnt, True)
+    if not ok:
+        return two, bxs[0], bys[0], bd[0], bxs[1], bys[1], bd[1]
+    return cnt, ax, ay, d2a, bx, by, bd[1]
 
 @njit(cache=True)
 def correspondences(table, data, geom, world_pts, radius, occ, k=2, window=0):

@@ -167,6 +167,15 @@ def correspondences_dense(grid, origin, res, world_pts, radius, occ, k=2, neares
     return (count, a, b, dd[:, 0]) if nearest_d2 else (count, a, b)
 
 
+def _principal(sxx, sxy, syy):
+    """Eigenvalues (larger, smaller) of the scatter matrix [[sxx, sxy], [sxy, syy]] (arrays) and the
+    unit direction (ux, uy) of the larger, as :func:`coopslam.kernels.correspond._tls_segment` has them."""
+    half = 0.5 * (sxx - syy)
+    root = np.sqrt(half * half + sxy * sxy)
+    phi = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
+    return 0.5 * (sxx + syy) + root, 0.5 * (sxx + syy) - root, np.cos(phi), np.sin(phi)
+
+
 def _window_segments(grid, origin, res, nearest, found, window, occ, count, a, b):
     """Twin of :func:`coopslam.kernels.correspond._window_line`: per row, the hit-weighted total-least-
     squares segment through the occupied means within ``window`` cells of cell ``nearest``; a-b (the two
@@ -192,12 +201,7 @@ def _window_segments(grid, origin, res, nearest, found, window, occ, count, a, b
     dx = np.where(use, x - cx[:, None], 0.0)
     dy = np.where(use, y - cy[:, None], 0.0)
     sxx, sxy, syy = (w * dx * dx).sum(axis=1), (w * dx * dy).sum(axis=1), (w * dy * dy).sum(axis=1)
-    half = 0.5 * (sxx - syy)
-    root = np.sqrt(half * half + sxy * sxy)
-    lam1 = 0.5 * (sxx + syy) + root
-    lam2 = 0.5 * (sxx + syy) - root
-    phi = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
-    ux, uy = np.cos(phi), np.sin(phi)
+    lam1, lam2, ux, uy = _principal(sxx, sxy, syy)
     t = dx * ux[:, None] + dy * uy[:, None]
     lo_t = np.where(cells > 0, np.where(use, t, np.inf).min(axis=1), 0.0)
     hi_t = np.where(cells > 0, np.where(use, t, -np.inf).max(axis=1), 0.0)
@@ -222,12 +226,7 @@ def _fitted_segments(qx, qy, valid, count, a, b):
     dx = np.where(w, qx - cx[:, None], 0.0)
     dy = np.where(w, qy - cy[:, None], 0.0)
     sxx, sxy, syy = (dx * dx).sum(axis=1), (dx * dy).sum(axis=1), (dy * dy).sum(axis=1)
-    half = 0.5 * (sxx - syy)
-    root = np.sqrt(half * half + sxy * sxy)
-    lam1 = 0.5 * (sxx + syy) + root
-    lam2 = 0.5 * (sxx + syy) - root
-    phi = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
-    ux, uy = np.cos(phi), np.sin(phi)
+    lam1, lam2, ux, uy = _principal(sxx, sxy, syy)
     t = dx * ux[:, None] + dy * uy[:, None]
     lo = np.where(many, np.where(w, t, np.inf).min(axis=1), 0.0)
     hi = np.where(many, np.where(w, t, -np.inf).max(axis=1), 0.0)
