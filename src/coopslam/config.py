@@ -142,7 +142,8 @@ class MatcherConfig(_Section):
     # line along it, where the two nearest may lie across it and pull the scan along the aisle)
     line_points: int = Field(2, ge=2, le=8)
     # plicp, with line_points > 2: the line is instead fitted to every occupied cell mean within this many
-    # cells of the nearest one, each weighted by its hits (0: the line_points nearest, unweighted)
+    # cells of the nearest one, each weighted by its hits, where those lie along a line (elsewhere, and
+    # with 0, the line_points nearest, unweighted)
     line_window: int = Field(0, ge=0, le=4)
     # pull towards the noise-free odometry prediction, in units of one correspondence's information; holds
     # the directions a scan does not constrain (a featureless aisle) at the odometry
@@ -241,8 +242,9 @@ PRESETS: dict[str, dict] = {
     },
     # Ours: point-to-line ICP matching and classified resampling. PL-ICP matches a voxel-thinned scan
     # (5 cm) against lines fitted to the 5 nearest cell means (docs/RESULTS.md, hen-house section).
-    # matcher.line_window 2 maps the randomly placed hen house more robustly but made the ACES median
-    # worse than the gmapping preset's, so it is opt-in (docs/RESULTS.md, "The house placed at random").
+    # matcher.line_window 2 maps the randomly placed hen house more robustly; its first version made the
+    # ACES median worse than the gmapping preset's, and the current one is not benched yet, so it is
+    # opt-in (docs/RESULTS.md, "The house placed at random on the grid").
     "improved": {
         "preset": "improved",
         "matcher": {"kind": "plicp", "coarse_refinements": 3, "prior_weight_xy": 3.0, "prior_weight_theta": 1.0,

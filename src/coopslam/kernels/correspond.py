@@ -83,7 +83,8 @@ def nearest_line(table, data, geom, wx, wy, radius, occ, k, window=0):
     nearest mean. Where the k means do not lie along a line (across-variance above ELONGATION times the
     along-variance: a corner, a blob) it returns the two nearest, count 2, as :func:`nearest_two` does.
     With ``window`` > 0 the line is fitted instead to every occupied mean within ``window`` cells of the
-    nearest one, weighted by its hits (:func:`_window_line`)."""
+    nearest one, weighted by its hits (:func:`_window_line`), where those lie along a line; elsewhere
+    (a corner, a post) the k nearest as without a window."""
     if k <= 2:
         return nearest_two(table, data, geom, wx, wy, radius, occ)
     ox, oy, res, shift, msk, ix, iy = _window_centre(geom, wx, wy)
@@ -112,7 +113,9 @@ def nearest_line(table, data, geom, wx, wy, radius, occ, k, window=0):
                 nix = xx
                 niy = yy
     if window > 0 and bd[0] < np.inf:
-        return _window_line(table, data, geom, nix, niy, window, occ, bd[0], bxs, bys, bd)
+        r = _window_line(table, data, geom, nix, niy, window, occ, bd[0], bxs, bys, bd)
+        if r[0] > 2:
+            return r
     n = 0
     for j in range(k):
         if bd[j] < np.inf:
@@ -177,7 +180,8 @@ def _window_line(table, data, geom, nix, niy, window, occ, d2a, bxs, bys, bd):
     (nix, niy), each weighted by its hits: on a noisy surface spread over two or three rows of cells
     every row counts in proportion to the hits it took, so the line runs along the surface (the k
     nearest means may take three of one row and two of another and tilt). Falls back to the two
-    nearest (bxs, bys, bd) where fewer than 3 cells take part or they do not lie along a line."""
+    nearest (bxs, bys, bd) where fewer than 3 cells take part or they do not lie along a line (its
+    caller, :func:`nearest_line`, then fits the k nearest instead)."""
     ox, oy, res, shift = geom[0], geom[1], geom[2], int(geom[3])
     msk = (1 << shift) - 1
     side = 2 * window + 1

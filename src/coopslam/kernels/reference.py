@@ -157,11 +157,11 @@ def correspondences_dense(grid, origin, res, world_pts, radius, occ, k=2, neares
     count = np.isfinite(dd).sum(axis=1)
     a = np.column_stack((qx[:, 0], qy[:, 0]))
     b = np.column_stack((qx[:, 1], qy[:, 1]))
-    if k > 2 and window > 0:
-        nearest = cell + np.array(offs)[order[:, 0]]
-        a, b, count = _window_segments(grid, origin, res, nearest, np.isfinite(dd[:, 0]), window, occ, count, a, b)
-    elif k > 2:
+    if k > 2:
         a, b, count = _fitted_segments(qx, qy, np.isfinite(dd), count, a, b)
+        if window > 0:  # the window's line where it is one, else the k nearest's
+            nearest = cell + np.array(offs)[order[:, 0]]
+            a, b, count = _window_segments(grid, origin, res, nearest, np.isfinite(dd[:, 0]), window, occ, count, a, b)
     a[count < 1] = np.nan
     b[count < 2] = np.nan
     return (count, a, b, dd[:, 0]) if nearest_d2 else (count, a, b)
@@ -178,8 +178,8 @@ def _principal(sxx, sxy, syy):
 
 def _window_segments(grid, origin, res, nearest, found, window, occ, count, a, b):
     """Twin of :func:`coopslam.kernels.correspond._window_line`: per row, the hit-weighted total-least-
-    squares segment through the occupied means within ``window`` cells of cell ``nearest``; a-b (the two
-    nearest) where fewer than 3 cells take part or they do not lie along a line."""
+    squares segment through the occupied means within ``window`` cells of cell ``nearest``; the given
+    a-b and count (the k nearest's fit) where fewer than 3 cells take part or they do not lie along a line."""
     h, wd = grid["logodds"].shape
     xs, ys, ws = [], [], []
     for yy in range(-window, window + 1):
@@ -206,7 +206,7 @@ def _window_segments(grid, origin, res, nearest, found, window, occ, count, a, b
     lo_t = np.where(cells > 0, np.where(use, t, np.inf).min(axis=1), 0.0)
     hi_t = np.where(cells > 0, np.where(use, t, -np.inf).max(axis=1), 0.0)
     fit = found & (cells >= 3) & ~((lam1 <= 0.0) | (lam2 > ELONGATION * lam1))
-    a, b, count = a.copy(), b.copy(), np.minimum(count, 2)
+    a, b, count = a.copy(), b.copy(), count.copy()
     a[fit] = np.column_stack((cx + lo_t * ux, cy + lo_t * uy))[fit]
     b[fit] = np.column_stack((cx + hi_t * ux, cy + hi_t * uy))[fit]
     count[fit] = cells[fit]
