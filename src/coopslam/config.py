@@ -241,13 +241,14 @@ PRESETS: dict[str, dict] = {
         "resampler": {"kind": "systematic"},
     },
     # Ours: point-to-line ICP matching and classified resampling. PL-ICP matches a voxel-thinned scan
-    # (5 cm) against lines fitted to the hit-weighted cell means within 2 cells of the nearest one, or
-    # to the 5 nearest means where those are no line (docs/RESULTS.md, "The house placed at random on
-    # the grid": the 5 nearest means of a noisy face tilt the line).
+    # (5 cm) against lines fitted to the 5 nearest cell means (docs/RESULTS.md, hen-house section).
+    # matcher.line_window 2 maps the randomly placed hen house more robustly; its first version made the
+    # ACES median worse than the gmapping preset's, and the current one is not benched yet, so it is
+    # opt-in (docs/RESULTS.md, "The house placed at random on the grid").
     "improved": {
         "preset": "improved",
         "matcher": {"kind": "plicp", "coarse_refinements": 3, "prior_weight_xy": 3.0, "prior_weight_theta": 1.0,
-                    "voxel": 0.05, "line_points": 5, "line_window": 2},
+                    "voxel": 0.05, "line_points": 5},
         "resampler": {"kind": "classified"},
         "filter": {"fill": "matched", "fill_smoothing": True},
     },
