@@ -85,6 +85,8 @@ class LaserOdometry:
         self.search_half = int(round(float(search_xy) / res))
         n_th = int(round(float(search_theta) / float(search_step_theta)))
         self.search_thetas = np.arange(-n_th, n_th + 1) * float(search_step_theta)
+        # headings of the fine search around a wide search's best: ±3 steps (the wide one steps by two)
+        self.fine_thetas = self.search_thetas[np.abs(self.search_thetas) <= 3.5 * float(search_step_theta)]
         self.search = self.search_half > 0 or n_th > 0
         self.search_sigma = float(search_sigma)
         self.wide_ratio, self.wide_gain = float(wide_ratio), float(wide_gain)
@@ -174,8 +176,7 @@ class LaserOdometry:
                                                      0.0, 0.0)
             if wide_score > self.wide_gain * score:
                 # the wide search's steps are coarse in heading: a small fine search around its best
-                start, score, _ = correlative_search(grid, origin, res, pts, wide, 2, self.search_thetas[
-                    np.abs(self.search_thetas) <= 3.5 * abs(self.search_thetas[1] - self.search_thetas[0])], 0.0, 0.0)
+                start, score, _ = correlative_search(grid, origin, res, pts, wide, 2, self.fine_thetas, 0.0, 0.0)
                 self.stats.widened += 1
         self.scores.append(float(score))
         start[2] = (start[2] + np.pi) % (2 * np.pi) - np.pi

@@ -113,9 +113,9 @@ def nearest_line(table, data, geom, wx, wy, radius, occ, k, window=0):
                 nix = xx
                 niy = yy
     if window > 0 and bd[0] < np.inf:
-        r = _window_line(table, data, geom, nix, niy, window, occ, bd[0], bxs, bys, bd)
-        if r[0] > 2:
-            return r
+        cnt, ax, ay, bx, by = _window_line(table, data, geom, nix, niy, window, occ)
+        if cnt > 0:
+            return cnt, ax, ay, bd[0], bx, by, bd[1]
     n = 0
     for j in range(k):
         if bd[j] < np.inf:
@@ -174,14 +174,15 @@ def _tls_segment(xs, ys, ws, n, weighted):
         hi = max(hi, t)
     return True, cxm + lo * ux, cym + lo * uy, cxm + hi * ux, cym + hi * uy
 
+
 @njit(cache=True)
-def _window_line(table, data, geom, nix, niy, window, occ, d2a, bxs, bys, bd):
+def _window_line(table, data, geom, nix, niy, window, occ):
     """The total-least-squares line through the occupied cell means within ``window`` cells of cell
     (nix, niy), each weighted by its hits: on a noisy surface spread over two or three rows of cells
     every row counts in proportion to the hits it took, so the line runs along the surface (the k
-    nearest means may take three of one row and two of another and tilt). Falls back to the two
-    nearest (bxs, bys, bd) where fewer than 3 cells take part or they do not lie along a line (its
-    caller, :func:`nearest_line`, then fits the k nearest instead)."""
+    nearest means may take three of one row and two of another and tilt). Returns (cells used, ax, ay,
+    bx, by); 0 cells where fewer than 3 take part or they do not lie along a line (its caller,
+    :func:`nearest_line`, then fits the k nearest instead)."""
     ox, oy, res, shift = geom[0], geom[1], geom[2], int(geom[3])
     msk = (1 << shift) - 1
     side = 2 * window + 1
@@ -198,13 +199,13 @@ def _window_line(table, data, geom, nix, niy, window, occ, d2a, bxs, bys, bd):
             ys[cnt] = my
             ws[cnt] = data[tile_id(table, shift, xx, yy), yy & msk, xx & msk, 3]  # its hits
             cnt += 1
-    two = 2 if bd[1] < np.inf else 1
     if cnt < 3:
-        return two, bxs[0], bys[0], bd[0], bxs[1], bys[1], bd[1]
+        return 0, 0.0, 0.0, 0.0, 0.0
     ok, ax, ay, bx, by = _tls_segment(xs, ys, ws, cnt, True)
     if not ok:
-        return two, bxs[0], bys[0], bd[0], bxs[1], bys[1], bd[1]
-    return cnt, ax, ay, d2a, bx, by, bd[1]
+        return 0, 0.0, 0.0, 0.0, 0.0
+    return cnt, ax, ay, bx, by
+
 
 @njit(cache=True)
 def correspondences(table, data, geom, world_pts, radius, occ, k=2, window=0):
