@@ -147,3 +147,20 @@ def test_options_are_checked(tmp_path):
         simulate_henhouse_3d(TINY, tmp_path, 0, fmt="ply", frames=1)
     with pytest.raises(ConfigError, match="does not fit"):
         simulate_henhouse_3d(TINY, tmp_path, 0, frames=1, lidar=Mid360Params(frame_time=1.0))
+
+
+def test_3d_bag_is_taken_from_the_placed_path(tmp_path):
+    # With the path placed off the grid (path.start_jitter), the clouds are taken from the same placed
+    # poses as the truth file's: the first scan sees the near end wall and the side wall at the start's
+    # true distances from them (house frame: end wall at x = 0, side wall at y = 0).
+    data = TINY.model_dump()
+    data["path"]["start_jitter"] = 0.05
+    params = SimulationParams.model_validate(data)
+    res = simulate_henhouse_3d(params, tmp_path, 1, frames=2, lidar=Mid360Params(points_per_frame=20000))
+    x0, y0 = read_truth(res.truth).start_in_house[:2]
+    scan = next(iter(RosbagDataset(res.bag, DatasetOptions(deskew=True))))
+    n = scan.ranges.shape[0]
+    back, right = scan.ranges[0], scan.ranges[n // 4]  # bearings -pi and -pi/2
+    assert abs(y0 - TINY.layout.side_aisle_width / 2) > 0.03  # this seed's placement moved the start off the aisle's middle
+    assert back == pytest.approx(x0, abs=0.02)
+    assert right == pytest.approx(y0, abs=0.02)

@@ -256,6 +256,7 @@ def simulate_henhouse_3d(
                 put(c_tf, t_ns, m.tf(base), "tf2_msgs/msg/TFMessage")
                 dirs, offs, line = pattern(lidar, k, period)
                 poses = route.poses(speed * (k * period + offs))
+                poses[:, :2] += offset  # the path's placement, as true_house has it
                 fr = scan_frame(world, poses, dirs, offs, line, ex, sensor, k * period + lidar.frame_time / 2,
                                 rng_sensor)
                 total += len(fr)
