@@ -78,7 +78,7 @@ class LaserOdometry:
         self.velocity_gain = float(velocity_gain)
         self.retry_headings = tuple(float(sgn * a) for a in (0.15, 0.3, 0.45, 0.6) for sgn in (1, -1))
         self.velocity_window = float(velocity_window)
-        self.history: deque[tuple[float, np.ndarray]] = deque()
+        self.history: deque[tuple[float, np.ndarray]] = deque()  # (stamp, pose), read with guess_scans 0 only
         self.guess_scans = int(guess_scans)
         self.recent: deque[np.ndarray] = deque(maxlen=self.guess_scans + 1)  # poses of the last scans
         res = map_config.resolution
@@ -108,12 +108,13 @@ class LaserOdometry:
         """Damped constant velocity: ``velocity_gain`` times the mean motion per scan of the last
         ``guess_scans`` scans; with ``guess_scans`` 0, the mean velocity over the last ``velocity_window``
         seconds, carried over the time since the last scan (one stamp: no motion)."""
-        t_now, p_now = self.history[-1]
         if self.guess_scans > 0:
+            p_now = self.recent[-1]
             k = len(self.recent) - 1
             if k <= 0:
                 return p_now.copy()
             return compose(p_now, relative(self.recent[0], p_now) * (self.velocity_gain / k))
+        t_now, p_now = self.history[-1]
         t_old, p_old = self.history[0]
         if t_now - t_old <= 1e-6:
             return p_now.copy()
@@ -126,8 +127,7 @@ class LaserOdometry:
         self.stats.scans += 1
         if self.maps is None:
             self._add_key(pts, hit, sensor)
-            self.history.append((float(stamp), self.pose.copy()))
-            self.recent.append(self.pose.copy())
+            self._remember(stamp, self.pose)
             return self.pose.copy()
         guess = self._guess(float(stamp))
         new = guess
@@ -154,15 +154,22 @@ class LaserOdometry:
         else:
             new = found.pose
         self.pose = new
-        self.history.append((float(stamp), new.copy()))
-        self.recent.append(new.copy())
-        while len(self.history) > 2 and self.history[-1][0] - self.history[1][0] >= self.velocity_window:
-            self.history.popleft()
+        self._remember(stamp, new)
         last = self.keys[-1][0]
         d = relative(last, self.pose)
         if np.hypot(d[0], d[1]) >= self.key_distance or abs(d[2]) >= self.key_angle:
             self._add_key(pts, hit, sensor)
         return self.pose.copy()
+
+    def _remember(self, stamp: float, pose: np.ndarray) -> None:
+        """Keep the pose for the next guess: the last scans' poses, or (``guess_scans`` 0) the stamped
+        poses of the last ``velocity_window`` seconds."""
+        self.recent.append(pose.copy())
+        if self.guess_scans > 0:
+            return
+        self.history.append((float(stamp), pose.copy()))
+        while len(self.history) > 2 and self.history[-1][0] - self.history[1][0] >= self.velocity_window:
+            self.history.popleft()
 
     def _search(self, guess: np.ndarray, pts: np.ndarray) -> np.ndarray:
         """The correlative window search around ``guess`` (then the wide one if it scores poorly)."""
