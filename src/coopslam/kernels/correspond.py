@@ -192,12 +192,16 @@ def _window_line(table, data, geom, nix, niy, window, occ):
     cnt = 0
     for yy in range(niy - window, niy + window + 1):
         for xx in range(nix - window, nix + window + 1):
-            found, mx, my, _ = _occupied_mean(table, data, ox, oy, res, shift, msk, xx, yy, occ, 0.0, 0.0)
-            if not found:
+            t = tile_id(table, shift, xx, yy)
+            if t < 0:
                 continue
-            xs[cnt] = mx
-            ys[cnt] = my
-            ws[cnt] = data[tile_id(table, shift, xx, yy), yy & msk, xx & msk, 3]  # its hits
+            cy = yy & msk
+            cx = xx & msk
+            if data[t, cy, cx, 0] <= occ:
+                continue
+            xs[cnt] = ox + (xx + 0.5) * res + data[t, cy, cx, 1]  # the cell's mean hit, as _occupied_mean
+            ys[cnt] = oy + (yy + 0.5) * res + data[t, cy, cx, 2]
+            ws[cnt] = data[t, cy, cx, 3]  # its hits
             cnt += 1
     if cnt < 3:
         return 0, 0.0, 0.0, 0.0, 0.0
