@@ -22,6 +22,8 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
+import numpy as np
+
 
 ROOT = Path(__file__).resolve().parents[1]
 QUANTITIES = ("house_length", "aisle_width", "row_length")
@@ -70,13 +72,29 @@ def measure(log: Path, truth: Path, gt: Path, cfg, deskew: bool | None, window: 
     return out
 
 
+def combine(results: list[dict]) -> dict:
+    """One row from the runs of several filter seeds: per length the median RMSE, with every run's RMSE
+    (one run: its max error instead); the median ATE and map time."""
+    out = {"wall": float(np.median([r["wall"] for r in results])),
+           "ate": float(np.median([r["ate"] for r in results]))}
+    for q in QUANTITIES:
+        rmse = [r[q][0] for r in results]
+        k = min(r[q][2] for r in results)
+        n = results[0][q][3]
+        detail = results[0][q][1] if len(results) == 1 else rmse
+        out[q] = (float(np.median(rmse)), detail, k, n)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--size", choices=["tiny", "small", "paper"], default="small")
     ap.add_argument("--rate", type=float, default=2.0, help="scans / frames per second, both runs (default 2)")
     ap.add_argument("--points", type=int, default=20000, help="points per 3D frame (default 20000)")
     ap.add_argument("--particles", type=int, default=30)
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=0, help="simulation seed (default 0)")
+    ap.add_argument("--filter-seeds", type=int, nargs="+", default=None, metavar="S",
+                    help="map each input with these filter seeds and report medians (default: the simulation seed)")
     ap.add_argument("--export-resolution", type=float, default=None,
                     help="cell size of the measured map, m (default: the hen-house setting, sim.params.MAP_RESOLUTION)")
     ap.add_argument("--no-write", action="store_true", help="print only, leave docs/RESULTS.md alone")
@@ -92,8 +110,9 @@ def main(argv: list[str] | None = None) -> int:
     base["sensor"]["rate_hz"] = args.rate
     params = SimulationParams.model_validate(base)
     export = MAP_RESOLUTION if args.export_resolution is None else args.export_resolution
-    cfg = preset("improved").updated({"filter": {"particles": args.particles, "seed": args.seed},
-                                      "map": {"export_resolution": export}})
+    seeds = args.filter_seeds or [args.seed]
+    cfgs = [preset("improved").updated({"filter": {"particles": args.particles, "seed": s},
+                                        "map": {"export_resolution": export}}) for s in seeds]
     with tempfile.TemporaryDirectory(prefix="bench-henhouse3d-") as tmp:
         tmp = Path(tmp)
         t0 = time.perf_counter()
@@ -101,13 +120,15 @@ def main(argv: list[str] | None = None) -> int:
         t1 = time.perf_counter()
         r3 = simulate_henhouse_3d(params, tmp / "3d", args.seed, lidar=Mid360Params(points_per_frame=args.points))
         t2 = time.perf_counter()
-        rows = [
-            ("2D log (CARMEN)", measure(r2.log, r2.truth, r2.groundtruth, cfg, None)),
-            ("3D bag, --deskew", measure(r3.bag, r3.truth, r3.groundtruth, cfg, True)),
-            ("3D bag, no de-skew", measure(r3.bag, r3.truth, r3.groundtruth, cfg, False)),
-            ("3D bag, --deskew, nearest return per bin (window 0)", measure(r3.bag, r3.truth, r3.groundtruth, cfg, True, 0.0)),
-            ("3D bag, --deskew, window 8 cm", measure(r3.bag, r3.truth, r3.groundtruth, cfg, True, 0.08)),
+        runs = [
+            ("2D log (CARMEN)", lambda c: measure(r2.log, r2.truth, r2.groundtruth, c, None)),
+            ("3D bag, --deskew", lambda c: measure(r3.bag, r3.truth, r3.groundtruth, c, True)),
+            ("3D bag, no de-skew", lambda c: measure(r3.bag, r3.truth, r3.groundtruth, c, False)),
+            ("3D bag, --deskew, nearest return per bin (window 0)",
+             lambda c: measure(r3.bag, r3.truth, r3.groundtruth, c, True, 0.0)),
+            ("3D bag, --deskew, window 8 cm", lambda c: measure(r3.bag, r3.truth, r3.groundtruth, c, True, 0.08)),
         ]
+        rows = [(name, combine([run(c) for c in cfgs])) for name, run in runs]
     ref = rows[0][1]
     lines = [
         f"House `{args.size}`, seed {args.seed}, {r2.n_scans} scans / {r3.n_frames} frames at {args.rate:g} Hz, "
@@ -115,8 +136,10 @@ def main(argv: list[str] | None = None) -> int:
         f"{args.particles} particles, map measured at {export:g} m cells. Simulation: 2D {t1 - t0:.1f} s, 3D {t2 - t1:.1f} s "
         f"({(t2 - t1) / r3.n_frames * 1e3:.0f} ms per frame incl. writing).",
         "",
-        "RMSE (max |error|) of each length over its measuring lines, cm; ratio = RMSE / RMSE of the 2D log "
-        "(within 20%: ratio ≤ 1.20).",
+        ("RMSE (max |error|) of each length over its measuring lines, cm" if len(seeds) == 1 else
+         f"Median over filter seeds {', '.join(map(str, seeds))} of each length's RMSE over its measuring lines, cm "
+         "(each seed's RMSE in brackets); ATE and map time: medians") +
+        "; ratio = RMSE / RMSE of the 2D log (within 20%: ratio ≤ 1.20).",
         "",
         "| input | house length | ratio | aisle width | ratio | row length | ratio | ATE RMSE (cm) | map (s) |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
@@ -124,8 +147,9 @@ def main(argv: list[str] | None = None) -> int:
     for name, r in rows:
         cells = []
         for q in QUANTITIES:
-            rmse, mx, k, n = r[q]
-            cells.append(f"{rmse * 100:.1f} ({mx * 100:.1f})" + ("" if k == n else f" {k}/{n} lines"))
+            rmse, detail, k, n = r[q]
+            detail = ", ".join(f"{v * 100:.1f}" for v in np.atleast_1d(detail))
+            cells.append(f"{rmse * 100:.1f} ({detail})" + ("" if k == n else f" {k}/{n} lines"))
             ratio = rmse / ref[q][0] if ref[q][0] > 0 else float("nan")
             cells.append("–" if r is ref else f"{ratio:.2f}" + (" ✓" if ratio <= 1.2 else " ✗"))
         lines.append(f"| {name} | " + " | ".join(cells) + f" | {r['ate'] * 100:.1f} | {r['wall']:.1f} |")
