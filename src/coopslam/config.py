@@ -141,9 +141,10 @@ class MatcherConfig(_Section):
     # line to that many nearest means (a surface two cells thick, like a wire-mesh face, then gives a
     # line along it, where the two nearest may lie across it and pull the scan along the aisle)
     line_points: int = Field(2, ge=2, le=8)
-    # plicp, with line_points > 2: the line is instead fitted to every occupied cell mean within this many
-    # cells of the nearest one, each weighted by its hits, where those lie along a line (elsewhere, and
-    # with 0, the line_points nearest, unweighted)
+    # plicp, with line_points > 2: once the match is close (the search radius down to final_radius), the
+    # line is instead fitted to every occupied cell mean within this many cells of the nearest one, each
+    # weighted by its hits, where those lie along a line (elsewhere, before, and with 0, the line_points
+    # nearest, unweighted)
     line_window: int = Field(0, ge=0, le=4)
     # pull towards the noise-free odometry prediction, in units of one correspondence's information; holds
     # the directions a scan does not constrain (a featureless aisle) at the odometry

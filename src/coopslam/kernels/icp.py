@@ -73,7 +73,9 @@ def plicp_match_from(table, data, geom, start, pose0, sensor, pts, prm):
     Each endpoint is paired with the two nearest occupied cell means (with line_points > 2: the line
     fitted to that many nearest, :func:`~coopslam.kernels.correspond.nearest_line`); the squared
     distance to the line through them is minimized; residuals above max_distance are outliers and the worst trim_fraction of
-    the rest is dropped each iteration. A weak prior (prior_xy, prior_theta) holds directions the scan
+    the rest is dropped each iteration; with line_window > 0, once the search radius is down to
+    final_radius_cells, the window's line of :func:`~coopslam.kernels.correspond.nearest_line` (the
+    k nearest's lines capture, the window's refine). A weak prior (prior_xy, prior_theta) holds directions the scan
     does not constrain (a featureless corridor) at the predicted pose. The search radius shrinks from
     search_radius_cells to final_radius_cells once a step moves less than half a cell. A point must
     project onto the segment a-b or at most line_extension cells beyond its ends; with
@@ -97,7 +99,8 @@ def plicp_match_from(table, data, geom, start, pose0, sensor, pts, prm):
     probe = prm[_VIS]
     ext = prm[_EXT] * res
     npts = int(prm[_LPTS])
-    lwin = int(prm[_LWIN])
+    lwin = int(prm[_LWIN])  # window lines once close (the final radius): the k nearest's capture first
+    r_final = int(prm[_R1])
     for it in range(1, int(prm[_MAXIT]) + 1):
         c, s = np.cos(pose[2]), np.sin(pose[2])
         lx = pose[0] + c * sensor[0] - s * sensor[1]
@@ -108,7 +111,8 @@ def plicp_match_from(table, data, geom, start, pose0, sensor, pts, prm):
             py = pts[i, 1]
             wx = pose[0] + c * px - s * py
             wy = pose[1] + s * px + c * py
-            cnt, ax, ay, d2a, bx, by, d2b = nearest_line(table, data, geom, wx, wy, radius, occ, npts, lwin)
+            cnt, ax, ay, d2a, bx, by, d2b = nearest_line(table, data, geom, wx, wy, radius, occ, npts,
+                                                         lwin if radius == r_final else 0)
             if cnt < 2 or d2a > maxd * maxd * 4.0:
                 continue
             ux = bx - ax

@@ -249,7 +249,7 @@ def plicp_match_dense(grid, origin, res, pose0, pts, occ, max_iterations, r0, r1
         w = _world(pose, pts)
         laser = _world(pose, np.asarray(sensor, float).reshape(1, 2))[0]
         count, a, b, d2a = correspondences_dense(grid, origin, res, w, radius, occ, line_points, nearest_d2=True,
-                                                  window=line_window)
+                                                  window=line_window if radius == r1 else 0)
         u = b - a
         un = np.hypot(u[:, 0], u[:, 1])
         with np.errstate(invalid="ignore", divide="ignore"):
