@@ -242,14 +242,12 @@ PRESETS: dict[str, dict] = {
         "resampler": {"kind": "systematic"},
     },
     # Ours: point-to-line ICP matching and classified resampling. PL-ICP matches a voxel-thinned scan
-    # (5 cm) against lines fitted to the 5 nearest cell means (docs/RESULTS.md, hen-house section).
-    # matcher.line_window 2 maps the randomly placed hen house more robustly, but its first version made
-    # the ACES median worse than the gmapping preset's and the current one broke Intel seed 2 (0.94 m),
-    # so it is opt-in (docs/RESULTS.md, "The house placed at random on the grid").
+    # (5 cm) against lines fitted to the 5 nearest cell means, and once close to the hit-weighted means
+    # within 2 cells (line_window; docs/RESULTS.md, hen-house sections and "Seventh session").
     "improved": {
         "preset": "improved",
         "matcher": {"kind": "plicp", "coarse_refinements": 3, "prior_weight_xy": 3.0, "prior_weight_theta": 1.0,
-                    "voxel": 0.05, "line_points": 5},
+                    "voxel": 0.05, "line_points": 5, "line_window": 2},
         "resampler": {"kind": "classified"},
         "filter": {"fill": "matched", "fill_smoothing": True},
     },
