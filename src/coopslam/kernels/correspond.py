@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .grid import tile_id
+from .grid import occupied_tile
 
 __all__ = ["nearest_two", "nearest_line", "correspondences", "ELONGATION"]
 
@@ -25,15 +25,11 @@ def _window_centre(geom, wx, wy):
 def _occupied_mean(table, data, ox, oy, res, shift, msk, xx, yy, occ, wx, wy):
     """(True, mean x, mean y, squared distance to (wx, wy)) of cell (xx, yy) if its log-odds exceed
     ``occ``; (False, 0, 0, inf) otherwise."""
-    t = tile_id(table, shift, xx, yy)
+    t = occupied_tile(table, data, shift, msk, xx, yy, occ)
     if t < 0:
         return False, 0.0, 0.0, np.inf
-    cy = yy & msk
-    cx = xx & msk
-    if data[t, cy, cx, 0] <= occ:
-        return False, 0.0, 0.0, np.inf
-    mx = ox + (xx + 0.5) * res + data[t, cy, cx, 1]
-    my = oy + (yy + 0.5) * res + data[t, cy, cx, 2]
+    mx = ox + (xx + 0.5) * res + data[t, yy & msk, xx & msk, 1]
+    my = oy + (yy + 0.5) * res + data[t, yy & msk, xx & msk, 2]
     return True, mx, my, (mx - wx) * (mx - wx) + (my - wy) * (my - wy)
 
 
@@ -192,13 +188,11 @@ def _window_line(table, data, geom, nix, niy, window, occ):
     cnt = 0
     for yy in range(niy - window, niy + window + 1):
         for xx in range(nix - window, nix + window + 1):
-            t = tile_id(table, shift, xx, yy)
+            t = occupied_tile(table, data, shift, msk, xx, yy, occ)
             if t < 0:
                 continue
             cy = yy & msk
             cx = xx & msk
-            if data[t, cy, cx, 0] <= occ:
-                continue
             xs[cnt] = ox + (xx + 0.5) * res + data[t, cy, cx, 1]  # the cell's mean hit, as _occupied_mean
             ys[cnt] = oy + (yy + 0.5) * res + data[t, cy, cx, 2]
             ws[cnt] = data[t, cy, cx, 3]  # its hits

@@ -20,6 +20,16 @@ def tile_id(table, shift, ix, iy):
     return table[ty, tx]
 
 
+@njit(cache=True, inline="always")
+def occupied_tile(table, data, shift, msk, ix, iy, occ):
+    """Tile id of global cell (ix, iy) where the cell's log-odds exceed ``occ``; -1 elsewhere (no tile,
+    or not occupied). ``msk``: (1 << shift) - 1."""
+    t = tile_id(table, shift, ix, iy)
+    if t >= 0 and data[t, iy & msk, ix & msk, 0] <= occ:
+        return -1
+    return t
+
+
 @njit(cache=True)
 def cell_logodds(table, data, shift, ix, iy):
     """Log-odds of cell (ix, iy); 0.0 (unknown) where nothing was written."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .grid import tile_id
+from .grid import occupied_tile, tile_id
 
 __all__ = ["score_scan"]
 
@@ -51,13 +51,11 @@ def score_scan(table, data, geom, pose, sensor, pts, kernel, occ, score_sigma, l
         best = np.inf
         for yy in range(iy - kernel, iy + kernel + 1):
             for xx in range(ix - kernel, ix + kernel + 1):
-                t = tile_id(table, shift, xx, yy)
+                t = occupied_tile(table, data, shift, msk, xx, yy, occ)
                 if t < 0:
                     continue
                 cy = yy & msk
                 cx = xx & msk
-                if data[t, cy, cx, 0] <= occ:
-                    continue
                 tf = tile_id(table, shift, xx + fx, yy + fy)
                 if tf >= 0 and data[tf, (yy + fy) & msk, (xx + fx) & msk, 0] > occ:
                     continue
