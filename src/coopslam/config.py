@@ -242,12 +242,14 @@ PRESETS: dict[str, dict] = {
         "resampler": {"kind": "systematic"},
     },
     # Ours: point-to-line ICP matching and classified resampling. PL-ICP matches a voxel-thinned scan
-    # (5 cm) against lines fitted to the 5 nearest cell means, and once close to the hit-weighted means
-    # within 2 cells (line_window; docs/RESULTS.md, hen-house sections and "Seventh session").
+    # (5 cm) against lines fitted to the 5 nearest cell means (docs/RESULTS.md, hen-house section).
+    # matcher.line_window 2 maps the randomly placed hen house more robustly (5 of 6 seeds against 2), and
+    # applied once close it no longer breaks Intel (median 0.0254 m), but it put the ACES median (0.1377
+    # m) above the gmapping preset's (0.1140 m), so it is opt-in (docs/RESULTS.md, "Seventh session").
     "improved": {
         "preset": "improved",
         "matcher": {"kind": "plicp", "coarse_refinements": 3, "prior_weight_xy": 3.0, "prior_weight_theta": 1.0,
-                    "voxel": 0.05, "line_points": 5, "line_window": 2},
+                    "voxel": 0.05, "line_points": 5},
         "resampler": {"kind": "classified"},
         "filter": {"fill": "matched", "fill_smoothing": True},
     },
