@@ -214,7 +214,6 @@ def simulate_henhouse_3d(
     route, gap = plan_route(house, params, offset)
     speed = params.path.speed
     true_house = route.sample(speed, sensor.rate_hz)
-    true_house[:, :2] += offset
     world = extrude_henhouse(house, house3d, rng_world)
     start = true_house[0]
     truth_poses = relative(start, true_house)
@@ -256,7 +255,6 @@ def simulate_henhouse_3d(
                 put(c_tf, t_ns, m.tf(base), "tf2_msgs/msg/TFMessage")
                 dirs, offs, line = pattern(lidar, k, period)
                 poses = route.poses(speed * (k * period + offs))
-                poses[:, :2] += offset  # the path's placement, as true_house has it
                 fr = scan_frame(world, poses, dirs, offs, line, ex, sensor, k * period + lidar.frame_time / 2,
                                 rng_sensor)
                 total += len(fr)

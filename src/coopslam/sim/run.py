@@ -48,15 +48,16 @@ def path_offset(params: SimulationParams, rng: np.random.Generator) -> np.ndarra
 
 
 def plan_route(house: Henhouse, params: SimulationParams, offset=(0.0, 0.0)) -> tuple[Route, float]:
-    """The smoothed route in the house frame and its smallest clearance, for the path shifted by
-    ``offset`` (x, y; see :func:`path_offset`); ConfigError when the robot does not fit."""
+    """The smoothed route in the house frame, placed: its corner points shifted by ``offset`` (x, y; see
+    :func:`path_offset`), so that every pose taken from it is placed; and its smallest clearance.
+    ConfigError when the robot does not fit."""
     try:
-        route = smooth_route(house.route(params.path), params.path.turn_radius)
+        corners = house.route(params.path) + np.asarray(offset, dtype=np.float64)
+        route = smooth_route(corners, params.path.turn_radius)
     except ValueError as err:
         raise ConfigError(str(err)) from err
     n = int(np.ceil(route.length / CLEARANCE_STEP)) + 1
     check = route.poses(np.linspace(0.0, route.length, n))
-    check[:, :2] += np.asarray(offset, dtype=np.float64)
     p = params.path
     gap, at = route_clearance(house.static_world(), check, p.robot_length, p.robot_width)
     if gap < p.min_clearance:
@@ -147,7 +148,6 @@ def simulate_henhouse(
     route, gap = plan_route(house, params, offset)
     sensor = params.sensor
     true_house = route.sample(params.path.speed, sensor.rate_hz)
-    true_house[:, :2] += offset
     world = house.world(rng_world)
     start = true_house[0]
     truth_poses = relative(start, true_house)
