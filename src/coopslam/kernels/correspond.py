@@ -23,14 +23,14 @@ def _window_centre(geom, wx, wy):
 
 @njit(cache=True, inline="always")
 def _occupied_mean(table, data, ox, oy, res, shift, msk, xx, yy, occ, wx, wy):
-    """(True, mean x, mean y, squared distance to (wx, wy)) of cell (xx, yy) if its log-odds exceed
-    ``occ``; (False, 0, 0, inf) otherwise."""
+    """(tile id, mean x, mean y, squared distance to (wx, wy)) of cell (xx, yy) if its log-odds exceed
+    ``occ``; (-1, 0, 0, inf) otherwise."""
     t = occupied_tile(table, data, shift, msk, xx, yy, occ)
     if t < 0:
-        return False, 0.0, 0.0, np.inf
+        return -1, 0.0, 0.0, np.inf
     mx = ox + (xx + 0.5) * res + data[t, yy & msk, xx & msk, 1]
     my = oy + (yy + 0.5) * res + data[t, yy & msk, xx & msk, 2]
-    return True, mx, my, (mx - wx) * (mx - wx) + (my - wy) * (my - wy)
+    return t, mx, my, (mx - wx) * (mx - wx) + (my - wy) * (my - wy)
 
 
 @njit(cache=True)
@@ -47,8 +47,8 @@ def nearest_two(table, data, geom, wx, wy, radius, occ):
     by = np.nan
     for yy in range(iy - radius, iy + radius + 1):
         for xx in range(ix - radius, ix + radius + 1):
-            found, mx, my, d2 = _occupied_mean(table, data, ox, oy, res, shift, msk, xx, yy, occ, wx, wy)
-            if not found:
+            t, mx, my, d2 = _occupied_mean(table, data, ox, oy, res, shift, msk, xx, yy, occ, wx, wy)
+            if t < 0:
                 continue
             if d2 < d2a:
                 d2b = d2a
@@ -91,8 +91,8 @@ def nearest_line(table, data, geom, wx, wy, radius, occ, k, window=0):
     bys = np.zeros(k)
     for yy in range(iy - radius, iy + radius + 1):
         for xx in range(ix - radius, ix + radius + 1):
-            found, mx, my, d2 = _occupied_mean(table, data, ox, oy, res, shift, msk, xx, yy, occ, wx, wy)
-            if not found:
+            t, mx, my, d2 = _occupied_mean(table, data, ox, oy, res, shift, msk, xx, yy, occ, wx, wy)
+            if t < 0:
                 continue
             if d2 >= bd[k - 1]:
                 continue
@@ -188,14 +188,12 @@ def _window_line(table, data, geom, nix, niy, window, occ):
     cnt = 0
     for yy in range(niy - window, niy + window + 1):
         for xx in range(nix - window, nix + window + 1):
-            t = occupied_tile(table, data, shift, msk, xx, yy, occ)
+            t, mx, my, _ = _occupied_mean(table, data, ox, oy, res, shift, msk, xx, yy, occ, 0.0, 0.0)
             if t < 0:
                 continue
-            cy = yy & msk
-            cx = xx & msk
-            xs[cnt] = ox + (xx + 0.5) * res + data[t, cy, cx, 1]  # the cell's mean hit, as _occupied_mean
-            ys[cnt] = oy + (yy + 0.5) * res + data[t, cy, cx, 2]
-            ws[cnt] = data[t, cy, cx, 3]  # its hits
+            xs[cnt] = mx
+            ys[cnt] = my
+            ws[cnt] = data[t, yy & msk, xx & msk, 3]  # its hits
             cnt += 1
     if cnt < 3:
         return 0, 0.0, 0.0, 0.0, 0.0

@@ -169,11 +169,11 @@ def plicp_match_from(table, data, geom, start, pose0, sensor, pts, prm):
         pose[2] = _wrap(pose[2] + delta[2])
         step = np.sqrt(delta[0] * delta[0] + delta[1] * delta[1])
         if step < prm[_EXY] and abs(delta[2]) < prm[_ET]:
-            if radius == int(prm[_R1]):
+            if radius == r_final:
                 conv = True
                 break
         if step < 0.5 * res:
-            radius = int(prm[_R1])
+            radius = r_final
     return pose, it, conv, n_used, rms
 
 
