@@ -242,14 +242,15 @@ PRESETS: dict[str, dict] = {
         "resampler": {"kind": "systematic"},
     },
     # Ours: point-to-line ICP matching and classified resampling. PL-ICP matches a voxel-thinned scan
-    # (5 cm) against lines fitted to the 5 nearest cell means (docs/RESULTS.md, hen-house section).
-    # matcher.line_window 2 maps the randomly placed hen house more robustly (5 of 6 seeds against 2), and
-    # applied once close it no longer breaks Intel (median 0.0254 m), but it put the ACES median (0.1377
-    # m) above the gmapping preset's (0.1140 m), so it is opt-in (docs/RESULTS.md, "Seventh session").
+    # (5 cm) against lines fitted to the 5 nearest cell means, and once close to the hit-weighted line
+    # of a 5 x 5 window of cells (line_window 2); a point must project onto the mapped part of its line,
+    # at most one cell past its ends (line_extension 1): past the end of a mapped surface the line is a
+    # guess, and matching to it bent the randomly placed hen house's aisles and ACES's corridors
+    # (docs/RESULTS.md, "Eighth session").
     "improved": {
         "preset": "improved",
         "matcher": {"kind": "plicp", "coarse_refinements": 3, "prior_weight_xy": 3.0, "prior_weight_theta": 1.0,
-                    "voxel": 0.05, "line_points": 5},
+                    "voxel": 0.05, "line_points": 5, "line_window": 2, "line_extension": 1.0},
         "resampler": {"kind": "classified"},
         "filter": {"fill": "matched", "fill_smoothing": True},
     },

@@ -183,3 +183,31 @@ def test_plicp_with_fitted_lines_finds_the_aisle_position_from_dividers():
     for off in (0.08, -0.08):
         got, *_ = plicp_match(maps.tables[0], maps.data, maps.geom, truth + [off, 0.02, 0.01], SENSOR, pts, prm)
         np.testing.assert_allclose(got, truth, atol=0.002)
+
+
+
+
+
+def test_line_extension_leaves_out_points_past_the_end_of_a_mapped_surface():
+    # an L of walls mapped from inside, the upper wall only up to x = 0. Points on its line just past
+    # that end (PL-ICP's final search radius reaches about a cell past the last cell mean) are matched to
+    # the line carried on past the end with no limit, and left out with line_extension 0.5 (the line
+    # there is a guess: the surface may turn, or end)
+    mapped = np.array([(-2.0, 1.0, 0.0, 1.0), (-2.0, -1.0, -2.0, 1.0)])
+    maps = _map([np.array([-1.0, 0.0, 0.0]), np.array([-0.8, 0.1, 0.0])], mapped, max_range=5.0)
+    on_walls = [(x, 1.0) for x in np.linspace(-1.8, -0.2, 30)] + [(-2.0, y) for y in np.linspace(-0.8, 0.8, 30)]
+    past_end = [(0.01, 1.0), (0.03, 1.0)]
+    pose = np.zeros(3)
+
+    def used(extension, extra):
+        pts = np.ascontiguousarray(np.array(on_walls + extra))
+        cfg = MatcherConfig(kind="plicp", trim_fraction=0.0, prior_weight_xy=0.0, prior_weight_theta=0.0,
+                            line_extension=extension, min_correspondences=10)
+        got, _, _, n_used, _ = plicp_match(maps.tables[0], maps.data, maps.geom, pose, SENSOR, pts,
+                                           ScanMatcher(cfg, MAP).params)
+        np.testing.assert_allclose(got, pose, atol=1e-3)
+        return n_used
+
+    assert used(1000.0, []) == used(0.5, []) == len(on_walls)
+    assert used(1000.0, past_end) == len(on_walls) + 2
+    assert used(0.5, past_end) == len(on_walls)
