@@ -52,11 +52,12 @@ def gt_map(log: Path, gt, cfg, no_return_free: float):
     return pipeline.render_map(scans, np.array(poses), cfg.map)
 
 
-def as_written(m, tmp: Path):
-    """The map as map_server (and ``coopslam eval henhouse``) reads it back from map.pgm + map.yaml."""
+def as_written(m, tmp: Path, mc):
+    """The map as map_server (and ``coopslam eval henhouse``) reads it back from map.pgm + map.yaml,
+    written with the thresholds of map settings ``mc`` as a run writes it."""
     from coopslam.mapping.io import read_map, write_map
 
-    write_map(tmp / "gtmap", m)
+    write_map(tmp / "gtmap", m, mc.export_occupied, mc.export_free)
     return read_map(tmp / "gtmap.yaml")
 
 
@@ -107,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
                 # the poses moved by (dx, dy): the map's grid moves by -(dx, dy) under the house; the
                 # truth follows through the alignment of the moved trajectory to the ground truth
                 moved = Trajectory(gt.stamps, gt.poses + np.array([dx, dy, 0.0]))
-                m = as_written(gt_map(sim.log, moved, cfg, NO_RETURN_FREE), Path(tmp))
+                m = as_written(gt_map(sim.log, moved, cfg, NO_RETURN_FREE), Path(tmp), cfg.map)
                 ev = evaluate_henhouse(truth, m, moved, gt)
                 cells = []
                 for q in ev.quantities:

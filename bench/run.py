@@ -167,23 +167,36 @@ def determinism(args, tmp: Path) -> None:
 
 
 def inputs(args, tmp: Path) -> None:
-    """The same Intel run read from the ROS 1 bag and from the CARMEN log, and mapped from the laser alone."""
+    """The same Intel run read from the ROS 1 bag and from the CARMEN log, and mapped from the laser alone,
+    on each of ``--seeds``: the median, with each seed's error in brackets (one seed's particle filter
+    can part from another's on a small difference in the input, as the bag's float32 ranges are)."""
+    import statistics
+
     rows = ["| input | odometry | trans. error (m) | rot. error (deg) | matched | wall (s) | scans |",
             "| --- | --- | --- | --- | --- | --- | --- |"]
     rel = DATA / "intel.relations"
     for name, log, opts in (("intel.clf.gz", DATA / "intel.clf.gz", ()), ("intel.bag", DATA / "intel.bag", ()),
                             ("intel.clf.gz", DATA / "intel.clf.gz", ("--odometry", "laser"))):
-        out = tmp / f"in-{name}-{len(opts)}"
-        p = coopslam("map", str(log), "--out", str(out), "--quiet", *opts)
-        if p.returncode != 0:
-            raise RuntimeError(p.stderr)
-        r = json.loads((out / "report.json").read_text())
-        e = json.loads(coopslam("eval", "relations", str(out / "trajectory.tum"), str(rel), "--json").stdout)
-        rows.append(f"| {name} | {r['odometry']} | {e['trans_mean']:.4f} ± {e['trans_std']:.4f} | "
-                    f"{e['rot_mean_deg']:.2f} ± {e['rot_std_deg']:.2f} | {e['matched']}/{e['total']} | "
-                    f"{r['wall_seconds']:.1f} | {r['scans_read']} |")
+        runs = []
+        for seed in args.seeds:
+            out = tmp / f"in-{name}-{len(opts)}-{seed}"
+            p = coopslam("map", str(log), "--out", str(out), "--quiet", "--seed", str(seed), *opts)
+            if p.returncode != 0:
+                raise RuntimeError(p.stderr)
+            r = json.loads((out / "report.json").read_text())
+            e = json.loads(coopslam("eval", "relations", str(out / "trajectory.tum"), str(rel), "--json").stdout)
+            runs.append((r, e))
+        med = lambda key: statistics.median(e[key] for _, e in runs)  # noqa: E731
+        per_seed = ", ".join(f"{e['trans_mean']:.4f}" for _, e in runs)
+        r, e = runs[0]
+        rows.append(f"| {name} | {r['odometry']} | {med('trans_mean'):.4f} ± {med('trans_std'):.4f} ({per_seed}) | "
+                    f"{med('rot_mean_deg'):.2f} ± {med('rot_std_deg'):.2f} | {e['matched']}/{e['total']} | "
+                    f"{statistics.median(r['wall_seconds'] for r, _ in runs):.1f} | {r['scans_read']} |")
         print(rows[-1], flush=True)
-    write_section("inputs", "\n".join(rows) + stamp("python bench/run.py inputs"))
+    seeds = " ".join(str(s) for s in args.seeds)
+    write_section("inputs", "\n".join(rows) + stamp(f"python bench/run.py inputs --seeds {seeds}")
+                  + f"\nSeeds {seeds}: median over the seeds of the mean relations error (per seed in brackets) "
+                  "± the median of the standard deviations; wall: median.")
 
 
 def odometry(args, tmp: Path) -> None:
