@@ -134,8 +134,9 @@ class MatcherConfig(_Section):
     # plicp: a line must have been seen from the laser's side: the cell this many cells off it towards the
     # laser must be free (0: no check). Stops far-side points of small objects pulling onto the near side
     visibility_probe: float = Field(0.0, ge=0.0, le=10.0)
-    # plicp: a point must project onto the segment between its two map points or at most this many cells
-    # beyond its ends (past the end of a mapped surface the line is a guess)
+    # plicp: a point must project onto the segment between its two map points (the span of the means a
+    # fitted line runs through) or at most this many cells beyond its ends (past the end of a mapped
+    # surface the line is a guess); in every iteration
     line_extension: float = Field(1000.0, ge=0.0)
     # plicp: the line of a correspondence: 2 is Censi's, through the two nearest cell means; more fits the
     # line to that many nearest means (a surface two cells thick, like a wire-mesh face, then gives a
@@ -245,8 +246,9 @@ PRESETS: dict[str, dict] = {
     # (5 cm) against lines fitted to the 5 nearest cell means, and once close to the hit-weighted line
     # of a 5 x 5 window of cells (line_window 2); a point must project onto the mapped part of its line,
     # at most one cell past its ends (line_extension 1): past the end of a mapped surface the line is a
-    # guess, and matching to it bent the randomly placed hen house's aisles and ACES's corridors
-    # (docs/RESULTS.md, "Eighth session").
+    # guess: matching to it bent an aisle of the randomly placed hen house (seed 2). With it all of seeds
+    # 0-5 of that house map (the window alone: 5), and ACES's median is 0.086 m (the window alone: 0.138
+    # m). It costs the 2 Hz 3D bench bag its filter seed 2 (docs/RESULTS.md, "Eighth session").
     "improved": {
         "preset": "improved",
         "matcher": {"kind": "plicp", "coarse_refinements": 3, "prior_weight_xy": 3.0, "prior_weight_theta": 1.0,
