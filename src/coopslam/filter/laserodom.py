@@ -54,8 +54,10 @@ class LaserOdometryStats:
 class LaserOdometry:
     """Incremental laser odometry (see the module docstring).
 
-    matcher: the scan matcher's settings (its prior weights are ignored: the guess is only a start), with
-    ``trim_fraction`` instead of its own: trimming the worst residuals drops the few points that fix the
+    matcher: the scan matcher's settings (its prior weights are ignored: the guess is only a start; and
+    its ``line_extension``: the ends of the local map's surfaces are mostly where its few key scans
+    stopped seeing them, and with the improved preset's 1 cell Intel broke on seed 2, 0.90 m, against
+    0.022 m without), with ``trim_fraction`` instead of its own: trimming the worst residuals drops the few points that fix the
     motion along a corridor, so a match from a guess off by the whole motion (the robot starting to move)
     keeps the guess (Intel at 28 s: 0.6 m driven in 2 s, -0.04 m tracked with 10 % trimming, 0.51 m without).
     map_config: cell size and log-odds of the local map.
@@ -73,8 +75,10 @@ class LaserOdometry:
                  search_xy: float = 0.2, search_theta: float = 0.4, search_step_theta: float = 0.01,
                  search_sigma: float = 0.1, wide_ratio: float = 0.8, wide_xy: float = 0.8, wide_theta: float = 0.9,
                  wide_gain: float = 1.1):
+        no_limit = MatcherConfig.model_fields["line_extension"].default
         self.matcher = make_matcher(matcher.model_copy(update={"prior_weight_xy": 0.0, "prior_weight_theta": 0.0,
-                                                               "trim_fraction": float(trim_fraction)}), map_config)
+                                                               "trim_fraction": float(trim_fraction),
+                                                               "line_extension": no_limit}), map_config)
         self.velocity_gain = float(velocity_gain)
         self.retry_headings = tuple(float(sgn * a) for a in (0.15, 0.3, 0.45, 0.6) for sgn in (1, -1))
         self.velocity_window = float(velocity_window)
