@@ -94,3 +94,16 @@ def test_the_guess_follows_the_stamps():
     np.testing.assert_array_equal(lo._guess(1.2), p1)  # a repeated stamp: no motion
     g = lo._guess(1.4)  # 0.2 s later: velocity_gain (0.5) times the motion of the last 0.2 s
     np.testing.assert_allclose(relative(p1, g), 0.5 * p1, atol=1e-12)
+
+
+def test_laser_odometry_does_not_limit_lines_to_the_mapped_part():
+    # its local map's surfaces end where its few key scans stopped seeing them, not where the surfaces
+    # end: the filter's line_extension (1 cell in the improved preset) is not applied to it
+    from coopslam.config import MatcherConfig
+    from coopslam.kernels.icp import P
+
+    cfg = preset("improved")
+    assert cfg.matcher.line_extension == 1.0
+    odo = LaserOdometry(cfg.matcher, cfg.map)
+    assert odo.matcher.params[P["line_extension"]] == MatcherConfig().line_extension
+    assert odo.matcher.params[P["line_window"]] == cfg.matcher.line_window  # the rest as configured
