@@ -7,8 +7,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from coopslam.config import preset
+from coopslam.config import MatcherConfig, preset
 from coopslam.filter.laserodom import LaserOdometry
+from coopslam.kernels.icp import P
 from coopslam.se2 import compose, relative, wrap_angle
 from tests.synthetic import SENSOR, scan_at
 
@@ -99,9 +100,6 @@ def test_the_guess_follows_the_stamps():
 def test_laser_odometry_does_not_limit_lines_to_the_mapped_part():
     # its local map's surfaces end where its few key scans stopped seeing them, not where the surfaces
     # end: the filter's line_extension (1 cell in the improved preset) is not applied to it
-    from coopslam.config import MatcherConfig
-    from coopslam.kernels.icp import P
-
     cfg = preset("improved")
     assert cfg.matcher.line_extension == 1.0
     odo = LaserOdometry(cfg.matcher, cfg.map)

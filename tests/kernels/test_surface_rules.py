@@ -185,9 +185,6 @@ def test_plicp_with_fitted_lines_finds_the_aisle_position_from_dividers():
         np.testing.assert_allclose(got, truth, atol=0.002)
 
 
-
-
-
 def test_line_extension_leaves_out_points_past_the_end_of_a_mapped_surface():
     # an L of walls mapped from inside, the upper wall only up to x = 0. Points on its line just past
     # that end (PL-ICP's final search radius reaches about a cell past the last cell mean) are matched to

@@ -57,9 +57,10 @@ class LaserOdometry:
     matcher: the scan matcher's settings (its prior weights are ignored: the guess is only a start; and
     its ``line_extension``: the ends of the local map's surfaces are mostly where its few key scans
     stopped seeing them, and with the improved preset's 1 cell Intel broke on seed 2, 0.90 m, against
-    0.022 m without), with ``trim_fraction`` instead of its own: trimming the worst residuals drops the few points that fix the
-    motion along a corridor, so a match from a guess off by the whole motion (the robot starting to move)
-    keeps the guess (Intel at 28 s: 0.6 m driven in 2 s, -0.04 m tracked with 10 % trimming, 0.51 m without).
+    0.022 m without), with ``trim_fraction`` instead of its own: trimming the worst residuals drops the
+    few points that fix the motion along a corridor, so a match from a guess off by the whole motion (the
+    robot starting to move) keeps the guess (Intel at 28 s: 0.6 m driven in 2 s, -0.04 m tracked with 10 %
+    trimming, 0.51 m without).
     map_config: cell size and log-odds of the local map.
     gate_xy, gate_theta: a match farther than this from where it started is rejected; if every start
     fails, the guess is kept (counted in ``stats.rejected``).

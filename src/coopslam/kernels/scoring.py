@@ -56,8 +56,7 @@ def score_scan(table, data, geom, pose, sensor, pts, kernel, occ, score_sigma, l
                     continue
                 cy = yy & msk
                 cx = xx & msk
-                tf = tile_id(table, shift, xx + fx, yy + fy)
-                if tf >= 0 and data[tf, (yy + fy) & msk, (xx + fx) & msk, 0] > occ:
+                if occupied_tile(table, data, shift, msk, xx + fx, yy + fy, occ) >= 0:
                     continue
                 mx = ox + (xx + 0.5) * res + data[t, cy, cx, 1] - wx
                 my = oy + (yy + 0.5) * res + data[t, cy, cx, 2] - wy
