@@ -3,6 +3,10 @@
     python bench/run.py                     # everything (about 30-40 min on 2 cores)
     python bench/run.py accuracy            # one section: accuracy | cost | memory | determinism | inputs | odometry
     python bench/run.py accuracy --datasets intel --seeds 0 1 2
+    python bench/run.py inputs --seeds 0 1 2 3 4 5 6 7 8 9 --jobs 2   # two runs at a time
+
+With ``--jobs`` above 1 (accuracy and inputs) that many runs go at once: faster through many seeds, but
+each run's wall time is then measured beside the others (the tables say so).
 
 Every run is a separate ``coopslam map`` process (so peak RSS is that run's own), reading
 ``../shared/data/freiburg``; the tables go into docs/RESULTS.md between ``<!-- bench:NAME -->`` markers
@@ -46,6 +50,20 @@ def map_run(log: Path, out: Path, *opts: str) -> dict:
     return report
 
 
+def pmap(fn, items, jobs: int) -> list:
+    """``[fn(x) for x in items]``, ``jobs`` at a time (each call runs a coopslam process)."""
+    if jobs <= 1:
+        return [fn(x) for x in items]
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        return list(pool.map(fn, items))
+
+
+def jobs_note(args) -> str:
+    return f" Runs went {args.jobs} at a time: wall times are each run's beside the others'.\n" if args.jobs > 1 else ""
+
+
 def median(values):
     values = [v for v in values if v is not None]
     return statistics.median(values) if values else float("nan")
@@ -75,8 +93,8 @@ def accuracy(args, tmp: Path) -> None:
     for ds in args.datasets:
         log = DATA / f"{ds}.clf.gz"
         for preset in args.presets:
-            reps = [map_run(log, tmp / f"{ds}-{preset}-{s}", "--preset", preset, "--seed", str(s), "--particles",
-                            str(args.particles)) for s in args.seeds]
+            reps = pmap(lambda s: map_run(log, tmp / f"{ds}-{preset}-{s}", "--preset", preset, "--seed", str(s),
+                                          "--particles", str(args.particles)), args.seeds, args.jobs)
             rel = [r["relations"] for r in reps]
             t = median([r["trans_mean"] for r in rel])
             ts = median([r["trans_std"] for r in rel])
@@ -90,10 +108,11 @@ def accuracy(args, tmp: Path) -> None:
                 f"| {median([r['peak_rss_mb'] for r in reps]):.0f} | {median([r['compile_seconds'] for r in reps]):.1f} |")
             print(rows[-1], flush=True)
     seeds = " ".join(map(str, args.seeds))
-    text = "\n".join(rows) + stamp(f"python bench/run.py accuracy --datasets {' '.join(args.datasets)} --seeds {seeds}")
+    text = "\n".join(rows) + stamp(f"python bench/run.py accuracy --datasets {' '.join(args.datasets)} --seeds {seeds}"
+                                 + (f" --jobs {args.jobs}" if args.jobs > 1 else ""))
     text += ("Translation error: median over the seeds of the mean relations error (per-seed means in brackets) "
              "± the median of the standard deviations. Wall time includes reading the log; numba compile/cache "
-             "load is reported apart (compile) and not included.\n")
+             "load is reported apart (compile) and not included.\n") + jobs_note(args)
     write_section("accuracy", text)
 
 
@@ -177,15 +196,16 @@ def inputs(args, tmp: Path) -> None:
     rel = DATA / "intel.relations"
     for name, log, opts in (("intel.clf.gz", DATA / "intel.clf.gz", ()), ("intel.bag", DATA / "intel.bag", ()),
                             ("intel.clf.gz", DATA / "intel.clf.gz", ("--odometry", "laser"))):
-        runs = []
-        for seed in args.seeds:
+        def one(seed, name=name, log=log, opts=opts):
             out = tmp / f"in-{name}-{len(opts)}-{seed}"
             p = coopslam("map", str(log), "--out", str(out), "--quiet", "--seed", str(seed), *opts)
             if p.returncode != 0:
                 raise RuntimeError(p.stderr)
             r = json.loads((out / "report.json").read_text())
             e = json.loads(coopslam("eval", "relations", str(out / "trajectory.tum"), str(rel), "--json").stdout)
-            runs.append((r, e))
+            return r, e
+
+        runs = pmap(one, args.seeds, args.jobs)
         med = lambda key: statistics.median(e[key] for _, e in runs)  # noqa: E731
         per_seed = ", ".join(f"{e['trans_mean']:.4f}" for _, e in runs)
         r, e = runs[0]
@@ -194,9 +214,10 @@ def inputs(args, tmp: Path) -> None:
                     f"{statistics.median(r['wall_seconds'] for r, _ in runs):.1f} | {r['scans_read']} |")
         print(rows[-1], flush=True)
     seeds = " ".join(str(s) for s in args.seeds)
-    write_section("inputs", "\n".join(rows) + stamp(f"python bench/run.py inputs --seeds {seeds}")
+    jobs = f" --jobs {args.jobs}" if args.jobs > 1 else ""
+    write_section("inputs", "\n".join(rows) + stamp(f"python bench/run.py inputs --seeds {seeds}{jobs}")
                   + f"\nSeeds {seeds}: median over the seeds of the mean relations error (per seed in brackets) "
-                  "± the median of the standard deviations; wall: median.")
+                  "± the median of the standard deviations; wall: median.\n" + jobs_note(args))
 
 
 def odometry(args, tmp: Path) -> None:
@@ -251,6 +272,7 @@ def main() -> int:
     ap.add_argument("--presets", nargs="+", default=["gmapping", "improved"])
     ap.add_argument("--seeds", nargs="+", type=int, default=[0])
     ap.add_argument("--particles", type=int, default=30)
+    ap.add_argument("--jobs", type=int, default=1, help="accuracy, inputs: runs at a time (default 1)")
     args = ap.parse_args()
     if not DATA.exists():
         print(f"bench: {DATA} not found (the benchmark needs ../shared/data)", file=sys.stderr)

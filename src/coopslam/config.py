@@ -193,6 +193,12 @@ class FilterConfig(_Section):
     # motion input of the filter: "odometry" (GMapping) or "matched": the increment found by scan-matching
     # every scan against the best particle's map, starting from the odometry (wheel or laser) increment
     proposal: Literal["odometry", "matched"] = "odometry"
+    # draw each particle's pose from its match's Gaussian, Grisetti et al.'s improved proposal: mean the
+    # PL-ICP result, covariance proposal_sigma^2 (J^T J + prior)^-1 of its last iteration (m: one point's
+    # residual). Matching every particle to the same optimum takes away the spread in directions the scan
+    # hardly constrains (along a featureless aisle), so a later loop closure has nothing to choose from;
+    # this keeps that spread there and adds next to nothing where the scan holds (0: off; plicp only)
+    proposal_sigma: float = Field(0.0, ge=0.0, le=1.0)
     # a tracked scan's match is rejected (the prediction kept) if it moves the pose farther than this
     track_gate_xy: float = Field(0.15, gt=0)  # m
     track_gate_theta: float = Field(0.1, gt=0)  # rad

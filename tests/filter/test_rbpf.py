@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from coopslam.config import preset
-from coopslam.filter.rbpf import RBPF
+from coopslam.filter.rbpf import RBPF, sample_proposal
 from coopslam.filter.tree import chain
 from coopslam.se2 import compose, relative, wrap_angle
 from tests.synthetic import SENSOR, scan_at
@@ -156,3 +156,36 @@ def test_a_lost_particle_is_culled_between_resamplings(cull, far):
     assert siblings  # the culled particle now continues another particle's history
     np.testing.assert_array_equal(pf.nodes[k0].pose, pf.poses[k0])
     assert all(pf.nodes[k0] is not pf.nodes[k] for k in siblings)
+
+
+def test_sample_proposal_draws_from_the_match_covariance():
+    # information of a corridor along x: weak along it (3 = the prior), strong across it and in heading
+    info = np.diag([3.0, 400.0, 900.0])
+    n = 4000
+    poses = np.tile([1.0, 2.0, 3.1], (n, 1))  # near +pi: drawn headings wrap
+    ok = np.ones(n, bool)
+    ok[:10] = False
+    drawn, spread = sample_proposal(poses, np.broadcast_to(info, (n, 3, 3)), ok, 0.05, np.random.default_rng(0))
+    np.testing.assert_array_equal(drawn[:10], poses[:10])  # a failed match stays where it is
+    assert np.all(spread[:10] == 0.0)
+    d = drawn[10:] - poses[10:]
+    d[:, 2] = wrap_angle(d[:, 2])
+    want = 0.05 / np.sqrt(np.diag(info))
+    np.testing.assert_allclose(d.std(axis=0), want, rtol=0.05)
+    assert abs(np.corrcoef(d[:, 0], d[:, 1])[0, 1]) < 0.05
+    np.testing.assert_allclose(spread[10:], want[0])
+    assert np.all(np.abs(drawn[:, 2]) <= np.pi)
+    again, _ = sample_proposal(poses, np.broadcast_to(info, (n, 3, 3)), ok, 0.05, np.random.default_rng(0))
+    np.testing.assert_array_equal(again, drawn)  # seeded
+
+
+def test_proposal_sigma_spreads_the_particles_and_stays_seeded():
+    off = run_filter("improved")
+    on = run_filter("improved", filter={"particles": 12, "proposal_sigma": 0.02})
+    assert len(on.stats.proposal_spread) == on.stats.updates - 1 and not off.stats.proposal_spread
+    assert all(0.0 < s < 0.05 for s in on.stats.proposal_spread)  # a room holds the pose: a small spread
+    assert not np.array_equal(on.poses, off.poses)
+    dist = np.hypot(*(on.poses[on.best, :2] - TRUTH[-1, :2]))
+    assert dist < 0.05
+    again = run_filter("improved", filter={"particles": 12, "proposal_sigma": 0.02})
+    np.testing.assert_array_equal(again.poses, on.poses)

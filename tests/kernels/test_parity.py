@@ -7,10 +7,11 @@ import pytest
 
 from coopslam.config import MatcherConfig
 from coopslam.kernels.correspond import correspondences
-from coopslam.kernels.icp import P, plicp_match
+from coopslam.kernels.icp import P, plicp_information, plicp_match
 from coopslam.kernels.reference import (
     correspondences_dense,
     insert_scan_dense,
+    plicp_information_dense,
     plicp_match_dense,
     score_scan_dense,
 )
@@ -203,3 +204,55 @@ def test_plicp_parity_in_a_featureless_corridor():
         assert np.all(np.isfinite(got))
         assert abs(got[1] - truth[1]) < 0.005 and abs(got[2] - truth[2]) < 0.002  # y and heading found
         assert abs(got[0] - pose0[0]) < 0.01  # x is not observable: it stays where it started
+
+
+def _information_twin(maps, grid, pose, pts, prm):
+    return plicp_information_dense(
+        grid, maps.geom[:2], maps.resolution, pose, pts, prm[P["occ"]], int(prm[P["final_radius_cells"]]),
+        prm[P["max_distance"]], prm[P["trim_fraction"]], prm[P["min_correspondences"]], prm[P["prior_xy"]],
+        prm[P["prior_theta"]], SENSOR, prm[P["visibility_probe"]], prm[P["line_extension"]],
+        int(prm[P["line_points"]]), int(prm[P["line_window"]]))
+
+
+@pytest.mark.parametrize("trim,prior,extension,points,window", [
+    (0.1, 3.0, 1.0, 5, 2), (0.0, 0.0, 1000.0, 2, 0), (0.3, 1.0, 1000.0, 5, 0)])
+def test_plicp_information_matches_dense_twin(random_map, trim, prior, extension, points, window):
+    maps = random_map
+    grid = full_dense(maps, 0)
+    cfg = MatcherConfig(kind="plicp", trim_fraction=trim, prior_weight_xy=prior, prior_weight_theta=prior,
+                        line_extension=extension, line_points=points, line_window=window)
+    prm = ScanMatcher(cfg, MAP).params
+    rng = np.random.default_rng(3)
+    for pose in free_poses(rng, 3):
+        pts, _ = scan_at(pose, n_beams=180, max_range=4.0, sigma=0.01, rng=rng)
+        for dp in ([0.0, 0.0, 0.0], [0.03, -0.02, 0.01]):
+            p = compose(pose, dp)
+            got = plicp_information(maps.tables[0], maps.data, maps.geom, p, SENSOR, pts, prm)
+            want = _information_twin(maps, grid, p, pts, prm)
+            np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-9)
+            assert got[0, 0] > 10 * max(prior, 1.0) and got[1, 1] > 10 * max(prior, 1.0)  # a room holds x and y
+
+
+def test_plicp_information_in_a_corridor_is_the_prior_along_it():
+    # two parallel walls along x, their ends out of range: the scan says nothing about x
+    corridor = np.array([(-8.0, -1.0, 8.0, -1.0), (-8.0, 1.0, 8.0, 1.0)])
+    maps = MapSet(1, MAP.resolution, MAP.tile_size)
+    poses = np.array([[-0.5, 0.1, 0.0], [0.5, -0.2, 0.05]])
+    scans = [scan_at(p, n_beams=360, max_range=3.0, usable_range=3.0, segments=corridor) for p in poses]
+    for p, (pts, _) in zip(poses, scans):
+        maps.prepare(p[None, :], SENSOR, pts)
+    for p, (pts, hit) in zip(poses, scans):
+        maps.insert(0, p, SENSOR, pts, hit, *LOGODDS)
+    prm = ScanMatcher(MatcherConfig(kind="plicp", prior_weight_xy=3.0, prior_weight_theta=1.0, line_points=5,
+                                    line_window=2), MAP).params
+    truth = np.array([0.1, 0.0, 0.0])
+    # noisy ranges: with exact ones many residuals tie at the trim threshold, and rounding picks among them
+    pts = np.ascontiguousarray(scan_at(truth, n_beams=360, max_range=3.0, segments=corridor, sigma=0.005,
+                                       rng=np.random.default_rng(5))[0])
+    h = plicp_information(maps.tables[0], maps.data, maps.geom, truth, SENSOR, pts, prm)
+    np.testing.assert_allclose(h, _information_twin(maps, full_dense(maps, 0), truth, pts, prm), rtol=1e-12,
+                               atol=1e-9)
+    assert h[0, 0] == pytest.approx(3.0, abs=0.5)  # along the walls: the prior, and little else
+    assert h[1, 1] > 100.0  # across them: every point
+    cov = np.linalg.inv(h)
+    assert np.sqrt(cov[0, 0]) > 5 * np.sqrt(cov[1, 1])  # the spread a draw keeps lies along the corridor

@@ -19,7 +19,7 @@ from .motion import OdometryMotionModel
 from .resampling import Resampler, make_resampler, neff
 from .tree import TrajectoryNode, chain
 
-__all__ = ["RBPF", "FilterStats", "voxel_subsample"]
+__all__ = ["RBPF", "FilterStats", "voxel_subsample", "sample_proposal"]
 
 
 def voxel_subsample(pts: np.ndarray, voxel: float | None) -> np.ndarray:
@@ -33,6 +33,31 @@ def voxel_subsample(pts: np.ndarray, voxel: float | None) -> np.ndarray:
     return np.ascontiguousarray(pts[np.sort(first)])
 
 
+def sample_proposal(poses: np.ndarray, info: np.ndarray, ok: np.ndarray, sigma: float,
+                    rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Draw each pose from the Gaussian around it with covariance ``sigma``^2 ``info[k]``^-1 (the
+    improved proposal of Grisetti et al. 2007, around a scan match); a pose whose match failed
+    (``ok[k]`` False) stays. Draws 3 N normals whatever ``ok`` is. Returns the poses float64 (N, 3) and
+    each one's largest position standard deviation (m; 0 where it stayed)."""
+    n = poses.shape[0]
+    z = rng.standard_normal((n, 3))
+    out = np.array(poses, dtype=np.float64)
+    spread = np.zeros(n)
+    for k in range(n):
+        if not ok[k]:
+            continue
+        try:
+            cov = sigma * sigma * np.linalg.inv(info[k])
+            cov = 0.5 * (cov + cov.T)
+            chol = np.linalg.cholesky(cov)
+        except np.linalg.LinAlgError:
+            continue  # no prior and a degenerate scan: nothing to draw from
+        out[k] += chol @ z[k]
+        out[k, 2] = (out[k, 2] + np.pi) % (2 * np.pi) - np.pi
+        spread[k] = float(np.sqrt(np.linalg.eigvalsh(cov[:2, :2])[-1]))
+    return out, spread
+
+
 @dataclass
 class FilterStats:
     updates: int = 0
@@ -44,6 +69,7 @@ class FilterStats:
     match_used: list[float] = field(default_factory=list)  # fraction of particles whose match was kept
     track_rejected: int = 0  # tracked scans whose match moved too far from the prediction
     culled: int = 0  # particles replaced between resamplings (filter.cull_weight)
+    proposal_spread: list[float] = field(default_factory=list)  # median largest position sd drawn (m), per update
 
     def summary(self, n_particles: int) -> dict:
         def stats(v):
@@ -63,6 +89,7 @@ class FilterStats:
             "match_converged_fraction": stats(self.match_converged),
             "match_used_fraction": stats(self.match_used),
             "tracked_matches_rejected": self.track_rejected,
+            "proposal_spread_m": stats(self.proposal_spread),
         }
 
 
@@ -140,6 +167,12 @@ class RBPF:
                                            match_pts, expected, weigh)
                 self.poses = r.poses
                 self.logw += r.loglik
+                sigma = self.config.filter.proposal_sigma
+                if sigma > 0.0 and self.matcher.kind == "plicp":
+                    info = self.matcher.information_all(self.maps.tables, self.maps.data, self.maps.geom,
+                                                        self.poses, sensor, match_pts)
+                    self.poses, spread = sample_proposal(self.poses, info, r.used_match, sigma, self.rng)
+                    self.stats.proposal_spread.append(float(np.median(spread)))
                 self.stats.match_iterations.append(float(r.iterations.mean()))
                 self.stats.match_converged.append(float(r.converged.mean()))
                 self.stats.match_used.append(float(r.used_match.mean()))

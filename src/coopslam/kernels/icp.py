@@ -14,7 +14,8 @@ from .correspond import nearest_line, nearest_two
 from .grid import cell_logodds
 from .scoring import score_scan
 
-__all__ = ["plicp_match", "icp_match", "hillclimb_match", "match_all", "PARAMS", "KIND_CODES"]
+__all__ = ["plicp_match", "plicp_information", "icp_match", "hillclimb_match", "match_all", "information_all", "PARAMS",
+           "KIND_CODES"]
 
 KIND_CODES = {"hillclimb": 0, "icp": 1, "plicp": 2}
 # Order of the float64 parameter vector passed to the kernels.
@@ -67,6 +68,104 @@ def _seen_side(table, data, geom, ax, ay, bx, by, nx, ny, lx, ly, probe):
 
 
 @njit(cache=True)
+def _plicp_pairs(table, data, geom, pose, sensor, pts, prm, radius, e, ae, jac):
+    """One correspondence pass of PL-ICP at ``pose`` with search radius ``radius`` (cells; the window's
+    lines at the final radius): each kept point's signed distance to its line into ``e`` (``ae``: its
+    absolute value) and its Jacobian row into ``jac``. Returns how many were kept."""
+    occ = prm[_OCC]
+    maxd = prm[_MAXD]
+    res = geom[2]
+    probe = prm[_VIS]
+    ext = prm[_EXT] * res
+    npts = int(prm[_LPTS])
+    lwin = int(prm[_LWIN]) if radius == int(prm[_R1]) else 0
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    lx = pose[0] + c * sensor[0] - s * sensor[1]
+    ly = pose[1] + s * sensor[0] + c * sensor[1]
+    k = 0
+    for i in range(pts.shape[0]):
+        px = pts[i, 0]
+        py = pts[i, 1]
+        wx = pose[0] + c * px - s * py
+        wy = pose[1] + s * px + c * py
+        cnt, ax, ay, d2a, bx, by, d2b = nearest_line(table, data, geom, wx, wy, radius, occ, npts, lwin)
+        if cnt < 2 or d2a > maxd * maxd * 4.0:
+            continue
+        ux = bx - ax
+        uy = by - ay
+        un = np.sqrt(ux * ux + uy * uy)
+        if un < 0.2 * res:
+            continue
+        nx = -uy / un
+        ny = ux / un
+        r = nx * (wx - ax) + ny * (wy - ay)
+        if abs(r) > maxd:
+            continue
+        if abs(ny * (wx - ax) - nx * (wy - ay) - 0.5 * un) > 0.5 * un + ext:
+            continue  # beyond the end of the mapped surface: the line is extrapolated
+        if probe > 0.0 and not _seen_side(table, data, geom, ax, ay, bx, by, nx, ny, lx, ly, probe):
+            continue
+        e[k] = r
+        ae[k] = abs(r)
+        jac[k, 0] = nx
+        jac[k, 1] = ny
+        jac[k, 2] = nx * (-s * px - c * py) + ny * (c * px - s * py)
+        k += 1
+    return k
+
+
+@njit(cache=True)
+def _normal_equations(e, ae, jac, k, thr):
+    """Gauss-Newton's J^T J and J^T e over the first ``k`` pairs whose |residual| is at most ``thr``;
+    returns (h, g, n_used, sum of squared residuals)."""
+    h = np.zeros((3, 3))
+    g = np.zeros(3)
+    n_used = 0
+    sse = 0.0
+    for i in range(k):
+        if ae[i] > thr:
+            continue
+        n_used += 1
+        sse += e[i] * e[i]
+        for a in range(3):
+            g[a] += jac[i, a] * e[i]
+            for b in range(3):
+                h[a, b] += jac[i, a] * jac[i, b]
+    return h, g, n_used, sse
+
+
+@njit(cache=True)
+def plicp_information(table, data, geom, pose, sensor, pts, prm):
+    """PL-ICP's information about ``pose`` (a match's result): J^T J over the pairs its last iteration
+    uses (final search radius, trimmed) plus the prior's diagonal, in units of one pair's residual
+    variance; float64 (3, 3) over (x, y, theta). Fewer pairs than min_correspondences: the prior alone.
+    sigma^2 times its inverse is the match's covariance for residuals of standard deviation sigma."""
+    m = pts.shape[0]
+    e = np.empty(m)
+    ae = np.empty(m)
+    jac = np.empty((m, 3))
+    k = _plicp_pairs(table, data, geom, pose, sensor, pts, prm, int(prm[_R1]), e, ae, jac)
+    if k >= prm[_MINC]:
+        h, _, _, _ = _normal_equations(e, ae, jac, k, _trim_threshold(ae, k, prm[_TRIM]))
+    else:
+        h = np.zeros((3, 3))
+    h[0, 0] += prm[_PXY]
+    h[1, 1] += prm[_PXY]
+    h[2, 2] += prm[_PT]
+    return h
+
+
+@njit(cache=True, parallel=True)
+def information_all(tables, data, geom, poses, sensor, pts, prm):
+    """:func:`plicp_information` for every particle k at ``poses[k]`` in its map ``tables[k]``; (N, 3, 3)."""
+    n = poses.shape[0]
+    out = np.empty((n, 3, 3))
+    for k in prange(n):
+        out[k] = plicp_information(tables[k], data, geom, poses[k], sensor, pts, prm)
+    return out
+
+
+@njit(cache=True)
 def plicp_match_from(table, data, geom, start, pose0, sensor, pts, prm):
     """Point-to-line ICP (Censi's PL-ICP metric on the map's cell means), Gauss-Newton on SE(2).
 
@@ -83,9 +182,6 @@ def plicp_match_from(table, data, geom, start, pose0, sensor, pts, prm):
     Iterations start at ``start``; the prior holds ``pose0``; ``sensor`` is the laser in the base frame.
     Returns (pose, iterations, converged, n_used, rms residual).
     """
-    occ = prm[_OCC]
-    maxd = prm[_MAXD]
-    res = geom[2]
     m = pts.shape[0]
     pose = start.copy()
     e = np.empty(m)
@@ -96,62 +192,13 @@ def plicp_match_from(table, data, geom, start, pose0, sensor, pts, prm):
     it = 0
     n_used = 0
     rms = np.nan
-    probe = prm[_VIS]
-    ext = prm[_EXT] * res
-    npts = int(prm[_LPTS])
-    lwin = int(prm[_LWIN])  # window lines once close (the final radius): the k nearest's capture first
     r_final = int(prm[_R1])
     for it in range(1, int(prm[_MAXIT]) + 1):
-        c, s = np.cos(pose[2]), np.sin(pose[2])
-        lx = pose[0] + c * sensor[0] - s * sensor[1]
-        ly = pose[1] + s * sensor[0] + c * sensor[1]
-        k = 0
-        for i in range(m):
-            px = pts[i, 0]
-            py = pts[i, 1]
-            wx = pose[0] + c * px - s * py
-            wy = pose[1] + s * px + c * py
-            cnt, ax, ay, d2a, bx, by, d2b = nearest_line(table, data, geom, wx, wy, radius, occ, npts,
-                                                         lwin if radius == r_final else 0)
-            if cnt < 2 or d2a > maxd * maxd * 4.0:
-                continue
-            ux = bx - ax
-            uy = by - ay
-            un = np.sqrt(ux * ux + uy * uy)
-            if un < 0.2 * res:
-                continue
-            nx = -uy / un
-            ny = ux / un
-            r = nx * (wx - ax) + ny * (wy - ay)
-            if abs(r) > maxd:
-                continue
-            if abs(ny * (wx - ax) - nx * (wy - ay) - 0.5 * un) > 0.5 * un + ext:
-                continue  # beyond the end of the mapped surface: the line is extrapolated
-            if probe > 0.0 and not _seen_side(table, data, geom, ax, ay, bx, by, nx, ny, lx, ly, probe):
-                continue
-            e[k] = r
-            ae[k] = abs(r)
-            jac[k, 0] = nx
-            jac[k, 1] = ny
-            jac[k, 2] = nx * (-s * px - c * py) + ny * (c * px - s * py)
-            k += 1
+        k = _plicp_pairs(table, data, geom, pose, sensor, pts, prm, radius, e, ae, jac)
         if k < prm[_MINC]:
             n_used = k
             break
-        thr = _trim_threshold(ae, k, prm[_TRIM])
-        h = np.zeros((3, 3))
-        g = np.zeros(3)
-        n_used = 0
-        sse = 0.0
-        for i in range(k):
-            if ae[i] > thr:
-                continue
-            n_used += 1
-            sse += e[i] * e[i]
-            for a in range(3):
-                g[a] += jac[i, a] * e[i]
-                for b in range(3):
-                    h[a, b] += jac[i, a] * jac[i, b]
+        h, g, n_used, sse = _normal_equations(e, ae, jac, k, _trim_threshold(ae, k, prm[_TRIM]))
         rms = np.sqrt(sse / max(n_used, 1))
         damp = 1e-9 * (h[0, 0] + h[1, 1] + h[2, 2])  # keeps a degenerate (corridor) system solvable
         h[0, 0] += prm[_PXY] + damp
@@ -172,7 +219,7 @@ def plicp_match_from(table, data, geom, start, pose0, sensor, pts, prm):
             if radius == r_final:
                 conv = True
                 break
-        if step < 0.5 * res:
+        if step < 0.5 * geom[2]:
             radius = r_final
     return pose, it, conv, n_used, rms
 

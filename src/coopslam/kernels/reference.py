@@ -237,6 +237,40 @@ def _fitted_segments(qx, qy, valid, count, a, b):
     return a, b, count
 
 
+def _plicp_pairs_dense(grid, origin, res, pose, pts, radius, occ, max_distance, trim, sensor, probe, extension,
+                       line_points, line_window):
+    """One correspondence pass of the twin at ``pose`` (the window's lines when line_window > 0): the
+    trimmed pairs' residuals (k,), Jacobian rows (k, 3), and how many pairs there were before trimming."""
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    w = _world(pose, pts)
+    laser = _world(pose, np.asarray(sensor, float).reshape(1, 2))[0]
+    count, a, b, d2a = correspondences_dense(grid, origin, res, w, radius, occ, line_points, nearest_d2=True,
+                                              window=line_window)
+    u = b - a
+    un = np.hypot(u[:, 0], u[:, 1])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        n = np.column_stack((-u[:, 1], u[:, 0])) / un[:, None]
+        r = np.sum(n * (w - a), axis=1)
+        along = n[:, 1] * (w[:, 0] - a[:, 0]) - n[:, 0] * (w[:, 1] - a[:, 1]) - 0.5 * un
+        ok = (count >= 2) & (d2a <= 4 * max_distance**2) & (un >= 0.2 * res) & (np.abs(r) <= max_distance)
+        ok &= np.abs(along) <= 0.5 * un + extension * res
+    if probe > 0:
+        mid = 0.5 * (a + b)
+        side = np.where(np.sum(n * (laser - mid), axis=1) >= 0.0, 1.0, -1.0)
+        q = np.floor((mid + (side * probe * res)[:, None] * n - origin) / res)
+        q = np.where(np.isfinite(q), q, -1).astype(int)
+        lo_probe, _, _ = _cell_means(grid, origin, res, q[:, 0], q[:, 1])
+        ok &= lo_probe < 0.0
+    k = int(ok.sum())
+    r, n, p = r[ok], n[ok], pts[ok]
+    if trim > 0 and k > 0:
+        thr = np.sort(np.abs(r))[max(1, int(np.ceil((1 - trim) * k))) - 1]
+        keep = np.abs(r) <= thr
+        r, n, p = r[keep], n[keep], p[keep]
+    j = np.column_stack((n[:, 0], n[:, 1], n[:, 0] * (-s * p[:, 0] - c * p[:, 1]) + n[:, 1] * (c * p[:, 0] - s * p[:, 1])))
+    return r, j, k
+
+
 def plicp_match_dense(grid, origin, res, pose0, pts, occ, max_iterations, r0, r1, max_distance, trim, eps_xy,
                       eps_theta, min_corr, prior_xy, prior_theta, sensor=(0.0, 0.0), probe=0.0, extension=1000.0,
                       line_points=2, line_window=0):
@@ -245,37 +279,12 @@ def plicp_match_dense(grid, origin, res, pose0, pts, occ, max_iterations, r0, r1
     radius = r0
     it, conv, n_used = 0, False, 0
     for it in range(1, max_iterations + 1):
-        c, s = np.cos(pose[2]), np.sin(pose[2])
-        w = _world(pose, pts)
-        laser = _world(pose, np.asarray(sensor, float).reshape(1, 2))[0]
-        count, a, b, d2a = correspondences_dense(grid, origin, res, w, radius, occ, line_points, nearest_d2=True,
-                                                  window=line_window if radius == r1 else 0)
-        u = b - a
-        un = np.hypot(u[:, 0], u[:, 1])
-        with np.errstate(invalid="ignore", divide="ignore"):
-            n = np.column_stack((-u[:, 1], u[:, 0])) / un[:, None]
-            r = np.sum(n * (w - a), axis=1)
-            along = n[:, 1] * (w[:, 0] - a[:, 0]) - n[:, 0] * (w[:, 1] - a[:, 1]) - 0.5 * un
-            ok = (count >= 2) & (d2a <= 4 * max_distance**2) & (un >= 0.2 * res) & (np.abs(r) <= max_distance)
-            ok &= np.abs(along) <= 0.5 * un + extension * res
-        if probe > 0:
-            mid = 0.5 * (a + b)
-            side = np.where(np.sum(n * (laser - mid), axis=1) >= 0.0, 1.0, -1.0)
-            q = np.floor((mid + (side * probe * res)[:, None] * n - origin) / res)
-            q = np.where(np.isfinite(q), q, -1).astype(int)
-            lo_probe, _, _ = _cell_means(grid, origin, res, q[:, 0], q[:, 1])
-            ok &= lo_probe < 0.0
-        k = int(ok.sum())
+        r, j, k = _plicp_pairs_dense(grid, origin, res, pose, pts, radius, occ, max_distance, trim, sensor, probe,
+                                     extension, line_points, line_window if radius == r1 else 0)
         if k < min_corr:
             n_used = k
             break
-        r, n, p = r[ok], n[ok], pts[ok]
-        if trim > 0:
-            thr = np.sort(np.abs(r))[max(1, int(np.ceil((1 - trim) * k))) - 1]
-            keep = np.abs(r) <= thr
-            r, n, p = r[keep], n[keep], p[keep]
         n_used = len(r)
-        j = np.column_stack((n[:, 0], n[:, 1], n[:, 0] * (-s * p[:, 0] - c * p[:, 1]) + n[:, 1] * (c * p[:, 0] - s * p[:, 1])))
         h = j.T @ j
         h = h + np.diag([prior_xy, prior_xy, prior_theta]) + 1e-9 * np.trace(h) * np.eye(3)
         dth0 = (pose[2] - pose0[2] + np.pi) % (2 * np.pi) - np.pi
@@ -290,6 +299,16 @@ def plicp_match_dense(grid, origin, res, pose0, pts, occ, max_iterations, r0, r1
         if step < 0.5 * res:
             radius = r1
     return pose, it, conv, n_used
+
+
+def plicp_information_dense(grid, origin, res, pose, pts, occ, r1, max_distance, trim, min_corr, prior_xy,
+                            prior_theta, sensor=(0.0, 0.0), probe=0.0, extension=1000.0, line_points=2,
+                            line_window=0):
+    """Twin of :func:`coopslam.kernels.icp.plicp_information`: J^T J of one final-radius pass plus the prior."""
+    _, j, k = _plicp_pairs_dense(grid, origin, res, np.asarray(pose, float), pts, r1, occ, max_distance, trim,
+                                 sensor, probe, extension, line_points, line_window)
+    h = j.T @ j if k >= min_corr else np.zeros((3, 3))
+    return h + np.diag([prior_xy, prior_xy, prior_theta])
 
 
 def likelihood_grid_dense(occupied: np.ndarray, radius: int, sigma: float) -> np.ndarray:
