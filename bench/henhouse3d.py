@@ -2,7 +2,8 @@
 and odometry), logged once as 2D scans (CARMEN) and once as Mid-360 clouds (ROS 2 bag), both mapped
 with the improved preset and measured with ``evaluate_henhouse``.
 
-    python bench/henhouse3d.py                       # small house, 2 Hz (about 400 frames), 20k points/frame
+    python bench/henhouse3d.py                       # small house, 10 Hz as the Mid-360 (about 2000 frames), 20k points/frame
+    python bench/henhouse3d.py --rate 2              # the same at 2 Hz: a quick check (about 400 frames)
     python bench/henhouse3d.py --size paper --rate 2 # the paper's house (long)
 
 Rows: the 2D log; the 3D bag read with de-skew (per-point times and odometry, ``coopslam map --deskew``)
@@ -89,7 +90,8 @@ def combine(results: list[dict]) -> dict:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--size", choices=["tiny", "small", "paper"], default="small")
-    ap.add_argument("--rate", type=float, default=2.0, help="scans / frames per second, both runs (default 2)")
+    ap.add_argument("--rate", type=float, default=10.0,
+                    help="scans / frames per second, both runs (default 10, the Mid-360's; 2 for a quick check)")
     ap.add_argument("--points", type=int, default=20000, help="points per 3D frame (default 20000)")
     ap.add_argument("--particles", type=int, default=30)
     ap.add_argument("--seed", type=int, default=0, help="simulation seed (default 0)")

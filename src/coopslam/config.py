@@ -199,6 +199,8 @@ class FilterConfig(_Section):
     # hardly constrains (along a featureless aisle), so a later loop closure has nothing to choose from;
     # this keeps that spread there and adds next to nothing where the scan holds (0: off; plicp only)
     proposal_sigma: float = Field(0.0, ge=0.0, le=1.0)
+    # ... and each particle's trajectory records the match (the draw's mean), not the draw
+    proposal_record_mean: bool = True
     # a tracked scan's match is rejected (the prediction kept) if it moves the pose farther than this
     track_gate_xy: float = Field(0.15, gt=0)  # m
     track_gate_theta: float = Field(0.1, gt=0)  # rad

@@ -151,6 +151,7 @@ class RBPF:
         free space is known), laser origin ``sensor`` (2,). First the last motion step is predicted
         (:meth:`predict` with ``odom`` or ``delta``; both None: already predicted)."""
         mc = self.config.map
+        means = None  # with proposal_sigma: the matched poses the draws were made around
         if self.stats.updates == 0:  # first scan: every particle starts at the origin (or a given pose)
             if initial_pose is not None:
                 self.poses[:] = initial_pose
@@ -171,6 +172,7 @@ class RBPF:
                 if sigma > 0.0 and self.matcher.kind == "plicp":
                     info = self.matcher.information_all(self.maps.tables, self.maps.data, self.maps.geom,
                                                         self.poses, sensor, match_pts)
+                    means = self.poses
                     self.poses, spread = sample_proposal(self.poses, info, r.used_match, sigma, self.rng)
                     self.stats.proposal_spread.append(float(np.median(spread)))
                 self.stats.match_iterations.append(float(r.iterations.mean()))
@@ -183,6 +185,7 @@ class RBPF:
                 self.stats.resamplings += 1
                 self.stats.diversity.append(int(np.unique(parents).size))
                 self._replace(parents)
+                means = None if means is None else means[parents]
                 self.logw = np.zeros(self.n)
             elif self.config.filter.cull_weight > 0.0:
                 fc = self.config.filter
@@ -195,11 +198,15 @@ class RBPF:
                     self.stats.culled += int(lost.sum())
                     self._replace(parents)
                     self.logw = self.logw[parents]
+                    means = None if means is None else means[parents]
         self.maps.prepare(self.poses, sensor, pts)
         for k in range(self.n):
             self.maps.insert(k, self.poses[k], sensor, pts, hit, mc.l_occ, mc.l_free, mc.l_min, mc.l_max,
                              mc.free_margin)
-            self.nodes[k] = TrajectoryNode(self.poses[k].copy(), index, self.nodes[k])
+            # the trajectory keeps the match, the draw's mean: the map is inserted at the draw (the
+            # particle's state), but the written trajectory and map should not carry its jitter
+            at = self.poses[k] if means is None or not self.config.filter.proposal_record_mean else means[k]
+            self.nodes[k] = TrajectoryNode(at.copy(), index, self.nodes[k])
         self.anchor = self.poses.copy()
         self._since = np.zeros(3)
         self.stats.updates += 1
