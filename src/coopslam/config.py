@@ -131,6 +131,9 @@ class MatcherConfig(_Section):
     coarse_max_shift: float = Field(0.2, gt=0)  # m: the coarse search moves the pose at most this far
     coarse_max_along: float | None = Field(None, ge=0)  # ... of which at most this along the heading (None: same)
     coarse_compete: bool = False  # ... and PL-ICP from the prediction competes: the likelier result is kept
+    # ... climbing on the endpoints the score matches at the prediction only (all if fewer than half do):
+    # else its score rises by sliding back, the endpoints that saw unmapped ground falling onto mapped cells
+    coarse_fixed_points: bool = False
     # plicp: a line must have been seen from the laser's side: the cell this many cells off it towards the
     # laser must be free (0: no check). Stops far-side points of small objects pulling onto the near side
     visibility_probe: float = Field(0.0, ge=0.0, le=10.0)

@@ -25,10 +25,12 @@ PARAMS = (
     "kernel", "score_sigma", "likelihood_sigma", "null_likelihood", "step",
     "linear_step", "angular_step", "refinements", "minimum_score", "coarse_refinements", "coarse_heading_only", "coarse_max_shift",
     "visibility_probe", "line_extension", "skip_unknown", "coarse_compete", "coarse_max_along", "line_points", "line_window",
+    "coarse_fixed_points",
 )
 P = {name: i for i, name in enumerate(PARAMS)}
 _OCC, _MAXIT, _R0, _R1, _MAXD, _TRIM, _EXY, _ET, _MINC, _PXY, _PT = range(11)
 _KER, _SS, _LS, _NL, _STEP, _LSTEP, _ASTEP, _REF, _MINS, _COARSE, _CHEAD, _CMAX, _VIS, _EXT, _UNK, _CCOMP, _CALONG, _LPTS, _LWIN = range(11, 30)
+_CFIX = 30
 
 
 @njit(cache=True)
@@ -323,6 +325,31 @@ def _score(table, data, geom, pose, sensor, pts, prm):
 
 
 @njit(cache=True)
+def _matched_at(table, data, geom, pose, sensor, pts, prm):
+    """The endpoints that the score matches at ``pose`` (an occupied cell within the kernel), or all of
+    them when fewer than half match (a prediction too far off to judge by). Climbing on these alone,
+    the score cannot rise by sliding endpoints that saw unmapped ground back onto mapped cells."""
+    m = pts.shape[0]
+    keep = np.zeros(m, np.bool_)
+    n = 0
+    for i in range(m):
+        _, _, nm = _scored(table, data, geom, pose, sensor, pts[i:i + 1], prm)
+        if nm > 0:
+            keep[i] = True
+            n += 1
+    if 2 * n < m:
+        return pts
+    out = np.empty((n, 2))
+    k = 0
+    for i in range(m):
+        if keep[i]:
+            out[k, 0] = pts[i, 0]
+            out[k, 1] = pts[i, 1]
+            k += 1
+    return out
+
+
+@njit(cache=True)
 def hillclimb_match(table, data, geom, pose0, sensor, pts, prm, refinements=-1, rotation_only=False):
     """GMapping's ``ScanMatcher::optimize``: from the pose, try the six moves (+-x, +-y, +-theta) of the
     current step, go to the best if it scores higher, else halve the steps; stop after ``refinements``
@@ -388,7 +415,8 @@ def match_one(kind, table, data, geom, pose0, sensor, pts, prm, prior=None, scor
     else:
         start = pose0
         if prm[_COARSE] > 0:  # a coarse likelihood search first widens the capture range of PL-ICP
-            start, _, _, _, _ = hillclimb_match(table, data, geom, pose0, sensor, pts, prm, int(prm[_COARSE]),
+            climb = _matched_at(table, data, geom, pose0, sensor, pts, prm) if prm[_CFIX] > 0 else pts
+            start, _, _, _, _ = hillclimb_match(table, data, geom, pose0, sensor, climb, prm, int(prm[_COARSE]),
                                                 prm[_CHEAD] > 0)
             dx = start[0] - pose0[0]
             dy = start[1] - pose0[1]

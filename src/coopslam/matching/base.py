@@ -79,6 +79,7 @@ class ScanMatcher:
             "coarse_max_along": config.coarse_max_shift if config.coarse_max_along is None else config.coarse_max_along,
             "line_points": config.line_points,
             "line_window": config.line_window,
+            "coarse_fixed_points": float(config.coarse_fixed_points),
         }
         self.params = np.array([float(values[name]) for name in PARAMS])
 
