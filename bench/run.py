@@ -61,7 +61,7 @@ def pmap(fn, items, jobs: int) -> list:
 
 
 def jobs_note(args) -> str:
-    return f" Runs went {args.jobs} at a time: wall times are each run's beside the others'.\n" if args.jobs > 1 else ""
+    return f"Runs went {args.jobs} at a time: wall times are each run's beside the others'.\n" if args.jobs > 1 else ""
 
 
 def median(values):
