@@ -132,7 +132,8 @@ class MatcherConfig(_Section):
     coarse_max_along: float | None = Field(None, ge=0)  # ... of which at most this along the heading (None: same)
     coarse_compete: bool = False  # ... and PL-ICP from the prediction competes: the likelier result is kept
     # ... climbing on the endpoints the score matches at the prediction only (all if fewer than half do):
-    # else its score rises by sliding back, the endpoints that saw unmapped ground falling onto mapped cells
+    # else its score rises by sliding back, the endpoints that saw unmapped ground falling onto mapped cells.
+    # Off: on the placed hen house the maps then read long and 2 of 6 seeds broke (docs/RESULTS.md)
     coarse_fixed_points: bool = False
     # plicp: a line must have been seen from the laser's side: the cell this many cells off it towards the
     # laser must be free (0: no check). Stops far-side points of small objects pulling onto the near side
@@ -200,7 +201,8 @@ class FilterConfig(_Section):
     # PL-ICP result, covariance proposal_sigma^2 (J^T J + prior)^-1 of its last iteration (m: one point's
     # residual). Matching every particle to the same optimum takes away the spread in directions the scan
     # hardly constrains (along a featureless aisle), so a later loop closure has nothing to choose from;
-    # this keeps that spread there and adds next to nothing where the scan holds (0: off; plicp only)
+    # this keeps that spread there and adds next to nothing where the scan holds (0: off; plicp only).
+    # Off in both presets: at 0.02 or 0.05 m the placed hen house mapped worse (docs/RESULTS.md, "Ninth session")
     proposal_sigma: float = Field(0.0, ge=0.0, le=1.0)
     # ... and each particle's trajectory records the match (the draw's mean), not the draw
     proposal_record_mean: bool = True
