@@ -60,6 +60,11 @@ def pmap(fn, items, jobs: int) -> list:
         return list(pool.map(fn, items))
 
 
+def jobs_flag(args) -> str:
+    """The ``--jobs`` option as a table's command line shows it ('' for one at a time)."""
+    return f" --jobs {args.jobs}" if args.jobs > 1 else ""
+
+
 def jobs_note(args) -> str:
     return f"Runs went {args.jobs} at a time: wall times are each run's beside the others'.\n" if args.jobs > 1 else ""
 
@@ -109,7 +114,7 @@ def accuracy(args, tmp: Path) -> None:
             print(rows[-1], flush=True)
     seeds = " ".join(map(str, args.seeds))
     text = "\n".join(rows) + stamp(f"python bench/run.py accuracy --datasets {' '.join(args.datasets)} --seeds {seeds}"
-                                 + (f" --jobs {args.jobs}" if args.jobs > 1 else ""))
+                                 + jobs_flag(args))
     text += ("Translation error: median over the seeds of the mean relations error (per-seed means in brackets) "
              "± the median of the standard deviations. Wall time includes reading the log; numba compile/cache "
              "load is reported apart (compile) and not included.\n") + jobs_note(args)
@@ -189,8 +194,6 @@ def inputs(args, tmp: Path) -> None:
     """The same Intel run read from the ROS 1 bag and from the CARMEN log, and mapped from the laser alone,
     on each of ``--seeds``: the median, with each seed's error in brackets (one seed's particle filter
     can part from another's on a small difference in the input, as the bag's float32 ranges are)."""
-    import statistics
-
     rows = ["| input | odometry | trans. error (m) | rot. error (deg) | matched | wall (s) | scans |",
             "| --- | --- | --- | --- | --- | --- | --- |"]
     rel = DATA / "intel.relations"
@@ -206,16 +209,15 @@ def inputs(args, tmp: Path) -> None:
             return r, e
 
         runs = pmap(one, args.seeds, args.jobs)
-        med = lambda key: statistics.median(e[key] for _, e in runs)  # noqa: E731
+        med = lambda key: median([e[key] for _, e in runs])  # noqa: E731
         per_seed = ", ".join(f"{e['trans_mean']:.4f}" for _, e in runs)
         r, e = runs[0]
         rows.append(f"| {name} | {r['odometry']} | {med('trans_mean'):.4f} ± {med('trans_std'):.4f} ({per_seed}) | "
                     f"{med('rot_mean_deg'):.2f} ± {med('rot_std_deg'):.2f} | {e['matched']}/{e['total']} | "
-                    f"{statistics.median(r['wall_seconds'] for r, _ in runs):.1f} | {r['scans_read']} |")
+                    f"{median([r['wall_seconds'] for r, _ in runs]):.1f} | {r['scans_read']} |")
         print(rows[-1], flush=True)
     seeds = " ".join(str(s) for s in args.seeds)
-    jobs = f" --jobs {args.jobs}" if args.jobs > 1 else ""
-    write_section("inputs", "\n".join(rows) + stamp(f"python bench/run.py inputs --seeds {seeds}{jobs}")
+    write_section("inputs", "\n".join(rows) + stamp(f"python bench/run.py inputs --seeds {seeds}{jobs_flag(args)}")
                   + f"\nSeeds {seeds}: median over the seeds of the mean relations error (per seed in brackets) "
                   "± the median of the standard deviations; wall: median.\n" + jobs_note(args))
 

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..config import Config
 from ..mapping.grid import MapSet
-from ..se2 import compose, relative
+from ..se2 import compose, relative, wrap_angle
 from ..matching.base import ScanMatcher, make_matcher
 from .motion import OdometryMotionModel
 from .resampling import Resampler, make_resampler, neff
@@ -53,7 +53,7 @@ def sample_proposal(poses: np.ndarray, info: np.ndarray, ok: np.ndarray, sigma: 
         except np.linalg.LinAlgError:
             continue  # no prior and a degenerate scan: nothing to draw from
         out[k] += chol @ z[k]
-        out[k, 2] = (out[k, 2] + np.pi) % (2 * np.pi) - np.pi
+        out[k, 2] = wrap_angle(out[k, 2])
         spread[k] = float(np.sqrt(np.linalg.eigvalsh(cov[:2, :2])[-1]))
     return out, spread
 
@@ -113,6 +113,7 @@ class RBPF:
         self._odom: np.ndarray | None = None  # odometry at the last prediction
         self.anchor = self.poses.copy()  # poses at the last processed scan (tracking refers to them)
         self._since = np.zeros(3)  # noise-free motion since the last processed scan
+        self._recorded: np.ndarray | None = None  # with proposal draws: the matches, which the trajectory keeps
 
     @property
     def weights(self) -> np.ndarray:
@@ -151,7 +152,7 @@ class RBPF:
         free space is known), laser origin ``sensor`` (2,). First the last motion step is predicted
         (:meth:`predict` with ``odom`` or ``delta``; both None: already predicted)."""
         mc = self.config.map
-        means = None  # with proposal_sigma: the matched poses the draws were made around
+        self._recorded = None
         if self.stats.updates == 0:  # first scan: every particle starts at the origin (or a given pose)
             if initial_pose is not None:
                 self.poses[:] = initial_pose
@@ -172,7 +173,8 @@ class RBPF:
                 if sigma > 0.0 and self.matcher.kind == "plicp":
                     info = self.matcher.information_all(self.maps.tables, self.maps.data, self.maps.geom,
                                                         self.poses, sensor, match_pts)
-                    means = self.poses
+                    if self.config.filter.proposal_record_mean:
+                        self._recorded = self.poses
                     self.poses, spread = sample_proposal(self.poses, info, r.used_match, sigma, self.rng)
                     self.stats.proposal_spread.append(float(np.median(spread)))
                 self.stats.match_iterations.append(float(r.iterations.mean()))
@@ -185,7 +187,6 @@ class RBPF:
                 self.stats.resamplings += 1
                 self.stats.diversity.append(int(np.unique(parents).size))
                 self._replace(parents)
-                means = None if means is None else means[parents]
                 self.logw = np.zeros(self.n)
             elif self.config.filter.cull_weight > 0.0:
                 fc = self.config.filter
@@ -198,14 +199,13 @@ class RBPF:
                     self.stats.culled += int(lost.sum())
                     self._replace(parents)
                     self.logw = self.logw[parents]
-                    means = None if means is None else means[parents]
         self.maps.prepare(self.poses, sensor, pts)
         for k in range(self.n):
             self.maps.insert(k, self.poses[k], sensor, pts, hit, mc.l_occ, mc.l_free, mc.l_min, mc.l_max,
                              mc.free_margin)
             # the trajectory keeps the match, the draw's mean: the map is inserted at the draw (the
             # particle's state), but the written trajectory and map should not carry its jitter
-            at = self.poses[k] if means is None or not self.config.filter.proposal_record_mean else means[k]
+            at = self.poses[k] if self._recorded is None else self._recorded[k]
             self.nodes[k] = TrajectoryNode(at.copy(), index, self.nodes[k])
         self.anchor = self.poses.copy()
         self._since = np.zeros(3)
@@ -218,6 +218,8 @@ class RBPF:
     def _replace(self, parents: np.ndarray) -> None:
         """Particle k becomes a copy of particle ``parents[k]``: pose, trajectory node and map (shared tiles)."""
         self.poses = self.poses[parents]
+        if self._recorded is not None:
+            self._recorded = self._recorded[parents]
         self.nodes = [self.nodes[p] for p in parents]
         self.maps.resample(parents)
 
