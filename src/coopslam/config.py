@@ -197,6 +197,15 @@ class FilterConfig(_Section):
     # motion input of the filter: "odometry" (GMapping) or "matched": the increment found by scan-matching
     # every scan against the best particle's map, starting from the odometry (wheel or laser) increment
     proposal: Literal["odometry", "matched"] = "odometry"
+    # the prior's prediction (matcher.prior_weight_xy) scales the odometry's translation by the ratio of
+    # matched to odometry distance so far (steps of at least 0.2 m turning under 0.1 rad, once
+    # min_distance metres of them are known; clipped to 1 +- max_error): a wheel odometry's scale error
+    # then no longer pulls the matches along a featureless aisle, where the prior holds them. Off in both
+    # presets: on the placed hen house the improved preset's matches slide back along the aisles, and its
+    # +0.5 % odometry error pulling forward is what offsets that (docs/RESULTS.md, "Tenth session")
+    odometry_scale: bool = False
+    odometry_scale_min_distance: float = Field(5.0, ge=0.0)
+    odometry_scale_max_error: float = Field(0.05, ge=0.0, le=0.5)
     # draw each particle's pose from its match's Gaussian, Grisetti et al.'s improved proposal: mean the
     # PL-ICP result, covariance proposal_sigma^2 (J^T J + prior)^-1 of its last iteration (m: one point's
     # residual). Matching every particle to the same optimum takes away the spread in directions the scan

@@ -335,7 +335,7 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
         "read": stats.as_dict(),
         "beams_no_hit_at_processed_scans": invalid_beams,
         "beams_clipped_to_usable_range": clipped_beams,
-        "filter": f.stats.summary(fc.particles),
+        "filter": {**f.stats.summary(fc.particles), "odometry_scale": f.odometry_scale if fc.odometry_scale else None},
         "compile_seconds": compile_s,
         "wall_seconds": wall,
         "filter_seconds": t_proc,

@@ -189,3 +189,43 @@ def test_proposal_sigma_spreads_the_particles_and_stays_seeded():
     assert dist < 0.05
     again = run_filter("improved", filter={"particles": 12, "proposal_sigma": 0.02})
     np.testing.assert_array_equal(again.poses, on.poses)
+
+
+def straight_run(odometry_scale: bool, prior: float = 3.0, scale: float = 1.05, steps: int = 16):
+    """A straight drive along y = -1.5 through the room, 0.3 m per processed scan, the odometry reporting
+    ``scale`` times the distance; returns the filter and the true last pose."""
+    truth = np.array([[-2.5 + 0.3 * i, -1.5, 0.0] for i in range(steps)])
+    cfg = preset("improved").updated({
+        "filter": {"particles": 8, "linear_update": 0.2, "odometry_scale": odometry_scale,
+                   "odometry_scale_min_distance": 1.0},
+        "matcher": {"prior_weight_xy": prior}})
+    pf = RBPF(cfg, np.random.default_rng(3))
+    rng = np.random.default_rng(4)
+    odom = ODOM0.copy()
+    for i, t in enumerate(truth):
+        if i:
+            odom = compose(odom, relative(truth[i - 1], t) * [scale, scale, 1.0])
+        pts, hit = scan_at(t, n_beams=180, usable_range=4.0, sigma=0.01, rng=rng)
+        pf.process(i, odom, SENSOR, pts, hit, initial_pose=truth[0])
+    return pf, truth[-1]
+
+
+def test_odometry_scale_learns_the_odometry_error_and_unbiases_the_prior():
+    off, _ = straight_run(False)
+    on, _ = straight_run(True)
+    assert off.odometry_scale == 1.0  # off: never estimated
+    assert on.odometry_scale == pytest.approx(1 / 1.05, abs=0.01)
+    # a strong prior holds the match near the odometry's prediction, which runs 5 % long without the
+    # estimate (the estimate itself then learns slowly: the matches it learns from lean on the prior)
+    off, last = straight_run(False, prior=20.0)
+    on, _ = straight_run(True, prior=20.0)
+    err_off = abs(off.poses[off.best, 0] - last[0])
+    err_on = abs(on.poses[on.best, 0] - last[0])
+    assert err_off > 0.04 and err_on < 0.6 * err_off
+
+
+def test_odometry_scale_waits_for_its_minimum_distance_and_is_clipped():
+    pf, _ = straight_run(True, steps=3)  # 0.6 m travelled: below the 1 m minimum
+    assert pf.odometry_scale == 1.0
+    pf, _ = straight_run(True, scale=1.5)
+    assert pf.odometry_scale == pytest.approx(1 - pf.config.filter.odometry_scale_max_error)

@@ -114,6 +114,7 @@ class RBPF:
         self.anchor = self.poses.copy()  # poses at the last processed scan (tracking refers to them)
         self._since = np.zeros(3)  # noise-free motion since the last processed scan
         self._recorded: np.ndarray | None = None  # with proposal draws: the matches, which the trajectory keeps
+        self._scale_sums = np.zeros(2)  # filter.odometry_scale: matched and odometry distance of straight steps
 
     @property
     def weights(self) -> np.ndarray:
@@ -161,7 +162,8 @@ class RBPF:
             self.predict(odom, delta, scale)
             match_pts = self.match_points(pts, hit, sensor)
             if match_pts.shape[0] >= 3:
-                expected = compose(self.anchor, self._since)  # each particle moved by the noise-free motion
+                # each particle moved by the noise-free motion
+                expected = compose(self.anchor, self._scaled(self._since))
                 weigh = None
                 if self.config.matcher.weigh_all_points:
                     weigh = self.match_points(pts, hit, sensor, thin=False)
@@ -169,6 +171,7 @@ class RBPF:
                                            match_pts, expected, weigh)
                 self.poses = r.poses
                 self.logw += r.loglik
+                self._observe_scale(r.poses, r.used_match)
                 sigma = self.config.filter.proposal_sigma
                 if sigma > 0.0 and self.matcher.kind == "plicp":
                     info = self.matcher.information_all(self.maps.tables, self.maps.data, self.maps.geom,
@@ -210,6 +213,31 @@ class RBPF:
         self.anchor = self.poses.copy()
         self._since = np.zeros(3)
         self.stats.updates += 1
+
+    @property
+    def odometry_scale(self) -> float:
+        """filter.odometry_scale's estimate: matched over odometry distance (1 until enough is known)."""
+        fc = self.config.filter
+        matched, odom = self._scale_sums
+        if not fc.odometry_scale or odom < max(fc.odometry_scale_min_distance, 1e-9):
+            return 1.0
+        return float(np.clip(matched / odom, 1.0 - fc.odometry_scale_max_error, 1.0 + fc.odometry_scale_max_error))
+
+    def _scaled(self, step: np.ndarray) -> np.ndarray:
+        k = self.odometry_scale
+        return step if k == 1.0 else np.array([k * step[0], k * step[1], step[2]])
+
+    def _observe_scale(self, matched: np.ndarray, used: np.ndarray) -> None:
+        """Adds a straight step's distances to the scale estimate: the odometry's, and the matches' along
+        it (mean over the particles whose match was kept)."""
+        if not self.config.filter.odometry_scale:
+            return
+        d = float(np.hypot(self._since[0], self._since[1]))
+        if d < 0.2 or abs(self._since[2]) > 0.1 or not used.any():
+            return
+        rel = relative(self.anchor[used], matched[used])
+        along = (rel[:, 0] * self._since[0] + rel[:, 1] * self._since[1]) / d
+        self._scale_sums += (float(along.mean()), d)
 
     def release_maps(self) -> None:
         """Free the particles' maps (an empty map set takes their place): for after the last scan."""
