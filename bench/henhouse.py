@@ -82,24 +82,33 @@ def main() -> int:
     ap.add_argument("--start-jitter", type=float, default=None,
                     help="the simulator's path placement jitter (m; default: the simulator's, 0.05; 0: every wall "
                          "at a fixed phase of the grid, the setting of the tables before 2026-12-14's sixth session)")
+    ap.add_argument("--scale-error", type=float, default=None,
+                    help="the paper house's odometry scale error (default: the simulator's, 0.005). The improved "
+                         "preset's along-aisle scale depends on it (docs/RESULTS.md, \"Tenth session\"): judge "
+                         "a change at 0 and -0.005 too")
     ap.add_argument("--section", default="henhouse", help="docs/RESULTS.md section to write")
     args = ap.parse_args()
     t0 = time.time()
     text = []
     with tempfile.TemporaryDirectory(prefix="coopslam-henhouse-") as d:
         tmp = Path(d)
-        houses = [("paper house (98.00 m, cage rows 91.30 m, aisles 0.82 m)", [], args.seeds)]
+        paper = "paper house (98.00 m, cage rows 91.30 m, aisles 0.82 m)"
+        scale = []
+        if args.scale_error is not None:
+            paper = paper[:-1] + f", {100 * args.scale_error:g} % odometry scale error)"
+            scale = ["--scale-error", str(args.scale_error)]
+        houses = [(paper, scale, args.seeds)]
         if not args.no_second:
             houses.append(("second house (60 m, 5 rows, 1.0 m aisles, 1.5 % odometry scale error, 0.1°/m drift)",
                            SECOND, args.seeds[:1]))
-        for title, extra, seeds in houses:
+        for h, (title, extra, seeds) in enumerate(houses):
             results: dict[str, list[dict]] = {"gmapping": [], "improved": []}
             for seed in seeds:
-                sim = tmp / f"sim-{len(extra)}-{seed}"
+                sim = tmp / f"sim-{h}-{seed}"
                 jitter = [] if args.start_jitter is None else ["--start-jitter", str(args.start_jitter)]
                 cli("simulate", "henhouse", "--out", str(sim), "--seed", str(seed), "--quiet", *extra, *jitter)
                 for preset in results:
-                    r = one(sim, tmp / f"map-{len(extra)}-{seed}-{preset}", preset, args.resolution, args.export_resolution)
+                    r = one(sim, tmp / f"map-{h}-{seed}-{preset}", preset, args.resolution, args.export_resolution)
                     results[preset].append(r)
                     print(title[:12], seed, preset, {k: round(v["max_abs_error"], 3) for k, v in r["q"].items()},
                           "ATE", round(r["ate"], 3), flush=True)
@@ -108,12 +117,13 @@ def main() -> int:
                       else "no start jitter: walls at a fixed grid phase")
             text.append(f"### {title}, seeds {' '.join(map(str, seeds))}, filter {args.resolution} m cells, "
                         f"map {args.export_resolution} m cells, {placed}\n")
-            text += table(results, with_paper=not extra)
+            text += table(results, with_paper=h == 0)
             text.append("")
     text.append("Max error: median over the seeds (per seed in brackets); MSE: median over the seeds. "
                 f"Total {time.time() - t0:.0f} s.")
     cmd = "python bench/henhouse.py" + (" --seeds " + " ".join(map(str, args.seeds)) if args.seeds != [0, 1, 2] else "")
     cmd += " --no-second" if args.no_second else ""
+    cmd += "" if args.scale_error is None else f" --scale-error {args.scale_error:g}"
     cmd += "" if args.start_jitter is None else f" --start-jitter {args.start_jitter:g}"
     cmd += "" if args.section == "henhouse" else f" --section {args.section}"
     write_section(args.section, "\n".join(text) + stamp(cmd))
