@@ -92,12 +92,11 @@ def main() -> int:
     text = []
     with tempfile.TemporaryDirectory(prefix="coopslam-henhouse-") as d:
         tmp = Path(d)
-        paper = "paper house (98.00 m, cage rows 91.30 m, aisles 0.82 m)"
-        scale = []
+        odometry, scale = "", []
         if args.scale_error is not None:
-            paper = paper[:-1] + f", {100 * args.scale_error:g} % odometry scale error)"
+            odometry = f", {100 * args.scale_error:g} % odometry scale error"
             scale = ["--scale-error", str(args.scale_error)]
-        houses = [(paper, scale, args.seeds)]
+        houses = [(f"paper house (98.00 m, cage rows 91.30 m, aisles 0.82 m{odometry})", scale, args.seeds)]
         if not args.no_second:
             houses.append(("second house (60 m, 5 rows, 1.0 m aisles, 1.5 % odometry scale error, 0.1°/m drift)",
                            SECOND, args.seeds[:1]))
