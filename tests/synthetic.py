@@ -36,6 +36,8 @@ ROOM = np.array(
 SENSOR = np.array([0.12, 0.03])  # laser origin in the robot base frame (m), off the base on purpose
 MAP = MapConfig()  # resolution 0.05, tile 16, GMapping log-odds increments
 LOGODDS = (MAP.l_occ, MAP.l_free, MAP.l_min, MAP.l_max)
+# the twin's dense grids, in the order of the tile pool's channels (coopslam.kernels)
+CHANNEL_NAMES = ("logodds", "mean_dx", "mean_dy", "hits", "dir_x", "dir_y")
 
 
 def cast(origin: np.ndarray, angles: np.ndarray, segments: np.ndarray = ROOM) -> np.ndarray:
@@ -106,19 +108,19 @@ def full_dense(maps: MapSet, k: int) -> dict:
     table = maps.tables[k]
     t = maps.tile_size
     ny, nx = table.shape
-    out = np.zeros((4, ny * t, nx * t))
+    out = np.zeros((maps.data.shape[-1], ny * t, nx * t))
     for ty in range(ny):
         for tx in range(nx):
             if table[ty, tx] >= 0:
                 out[:, ty * t : (ty + 1) * t, tx * t : (tx + 1) * t] = np.moveaxis(maps.data[table[ty, tx]], -1, 0)
-    return dict(zip(("logodds", "mean_dx", "mean_dy", "hits"), out))
+    return dict(zip(CHANNEL_NAMES, out))
 
 
 def empty_dense(maps: MapSet) -> dict:
     """Zero dense grids over the extent of ``maps``' tables (origin ``maps.geom[:2]``)."""
     ny, nx = maps.tables.shape[1:]
     shape = (ny * maps.tile_size, nx * maps.tile_size)
-    return {key: np.zeros(shape) for key in ("logodds", "mean_dx", "mean_dy", "hits")}
+    return {key: np.zeros(shape) for key in CHANNEL_NAMES}
 
 
 def wall_distance(xy: np.ndarray, segments: np.ndarray = ROOM) -> np.ndarray:

@@ -138,6 +138,18 @@ class MatcherConfig(_Section):
     # plicp: a line must have been seen from the laser's side: the cell this many cells off it towards the
     # laser must be free (0: no check). Stops far-side points of small objects pulling onto the near side
     visibility_probe: float = Field(0.0, ge=0.0, le=10.0)
+    # plicp: a line across the robot's heading (normal within 45 degrees of it) must have been seen from
+    # the side the point's beam comes from, by the mean direction from its cells' hits to the laser
+    # (coopslam.kernels.icp._seen_direction; the maps then keep two more channels): a pair is dropped
+    # where that mean lies more than this (a cosine along the line's normal) on the line's other side.
+    # Drops the backs of posts and hens paired with their fronts, without needing free space as
+    # visibility_probe does (None: no check). Off in both presets: on the placed hen house it broke 2 of
+    # 6 seeds and did not take away the backward slide along the aisles (docs/RESULTS.md, "Eleventh session")
+    direction_gate: float | None = Field(None, ge=0.0, le=1.0)
+    # ... only where the point lies farther than this (m) from the line: a thin wall seen from its other
+    # side (a partition between two aisles) puts its points on the line and keeps them, on both sides of
+    # it alike; the back of a post or a hen lies its thickness behind its front
+    direction_gate_distance: float = Field(0.0, ge=0.0)
     # plicp: a point must project onto the segment between its two map points (the span of the means a
     # fitted line runs through) or at most this many cells beyond its ends (past the end of a mapped
     # surface the line is a guess); in every iteration

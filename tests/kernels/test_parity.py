@@ -19,9 +19,8 @@ from coopslam.kernels.scoring import score_scan
 from coopslam.mapping.grid import MapSet
 from coopslam.matching.base import ScanMatcher
 from coopslam.se2 import compose, transform_points
-from tests.synthetic import LOGODDS, MAP, SENSOR, empty_dense, free_poses, full_dense, scan_at
+from tests.synthetic import CHANNEL_NAMES, LOGODDS, MAP, SENSOR, empty_dense, free_poses, full_dense, scan_at
 
-CHANNELS = ("logodds", "mean_dx", "mean_dy", "hits")
 
 
 def _random_scans(rng, n_scans):
@@ -35,7 +34,7 @@ def _random_scans(rng, n_scans):
 def _assert_maps_equal(maps: MapSet, k: int, twin: dict):
     """MapSet.dense(k) equals the twin over the written tiles, and the twin is empty elsewhere."""
     res, t = maps.resolution, maps.tile_size
-    for ch, key in enumerate(CHANNELS):
+    for ch, key in enumerate(CHANNEL_NAMES[: maps.channels]):
         dense, origin = maps.dense(k, ch)
         c0 = round((origin[0] - maps.geom[0]) / res)
         r0 = round((origin[1] - maps.geom[1]) / res)
@@ -47,12 +46,13 @@ def _assert_maps_equal(maps: MapSet, k: int, twin: dict):
         assert not outside.any(), f"{key}: the twin wrote outside MapSet.dense's crop"
 
 
-@pytest.mark.parametrize("tile_size,margin", [(8, 0.0), (16, 0.0), (16, 0.03)])
-def test_insert_scan_matches_dense_twin(tile_size, margin):
+@pytest.mark.parametrize("tile_size,margin,directions", [(8, 0.0, False), (16, 0.0, True), (16, 0.03, True)])
+def test_insert_scan_matches_dense_twin(tile_size, margin, directions):
     rng = np.random.default_rng(7 + tile_size)
     poses, scans = _random_scans(rng, 6)
     assert sum(int((~hit).sum()) for _, hit in scans) > 50  # clipped non-hit beams are exercised
-    maps = MapSet(2, MAP.resolution, tile_size)
+    maps = MapSet(2, MAP.resolution, tile_size, directions=directions)
+    assert maps.data.shape[-1] == (6 if directions else 4)
     for p, (pts, _) in zip(poses, scans):
         maps.prepare(p[None, :], SENSOR, pts)
     assert maps.geom[0] < -3.0 and maps.geom[1] < -2.0  # negative world coordinates, cells >= 0
@@ -147,6 +147,12 @@ def test_window_lines_match_dense_twin(random_map, radius, k, window):
     assert (count > k).sum() > 20 and (count == 0).sum() > 50  # window fits of more than k cells, and misses
 
 
+def _gate(prm):
+    """The twin's direction_gate from the kernel's parameter (above 1: off)."""
+    g = prm[P["direction_gate"]]
+    return None if g > 1.0 else g
+
+
 def _plicp_twin(maps, grid, pose0, pts, prm):
     """plicp_match_dense with the kernel's parameter vector unpacked."""
     return plicp_match_dense(
@@ -154,7 +160,7 @@ def _plicp_twin(maps, grid, pose0, pts, prm):
         int(prm[P["search_radius_cells"]]), int(prm[P["final_radius_cells"]]), prm[P["max_distance"]],
         prm[P["trim_fraction"]], prm[P["epsilon_xy"]], prm[P["epsilon_theta"]], prm[P["min_correspondences"]],
         prm[P["prior_xy"]], prm[P["prior_theta"]], SENSOR, prm[P["visibility_probe"]], prm[P["line_extension"]],
-        int(prm[P["line_points"]]), int(prm[P["line_window"]]))
+        int(prm[P["line_points"]]), int(prm[P["line_window"]]), _gate(prm))
 
 
 @pytest.mark.parametrize("trim,prior,probe,extension,points,window", [
@@ -211,7 +217,7 @@ def _information_twin(maps, grid, pose, pts, prm):
         grid, maps.geom[:2], maps.resolution, pose, pts, prm[P["occ"]], int(prm[P["final_radius_cells"]]),
         prm[P["max_distance"]], prm[P["trim_fraction"]], prm[P["min_correspondences"]], prm[P["prior_xy"]],
         prm[P["prior_theta"]], SENSOR, prm[P["visibility_probe"]], prm[P["line_extension"]],
-        int(prm[P["line_points"]]), int(prm[P["line_window"]]))
+        int(prm[P["line_points"]]), int(prm[P["line_window"]]), _gate(prm))
 
 
 @pytest.mark.parametrize("trim,prior,extension,points,window", [

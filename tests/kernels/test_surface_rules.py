@@ -1,12 +1,14 @@
 """The rules that keep surfaces where they were seen: the free-space margin of insertion, the visibility
-check of PL-ICP's correspondences, unknown space in the likelihood, no-return beams as free space."""
+and direction checks of PL-ICP's correspondences, unknown space in the likelihood, no-return beams as free space."""
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from coopslam.config import MatcherConfig
-from coopslam.kernels.icp import plicp_match
+from coopslam.kernels.icp import P, plicp_match
+from coopslam.kernels.reference import plicp_match_dense
 from coopslam.kernels.scoring import score_scan
 from coopslam.mapping.grid import MapSet
 from coopslam.matching.base import ScanMatcher
@@ -15,10 +17,10 @@ from coopslam.types import Scan
 from tests.synthetic import LOGODDS, MAP, SENSOR, full_dense, scan_at
 
 
-def _map(poses, segments, margin=0.0, max_range=20.0, sigma=0.0, seed=5):
+def _map(poses, segments, margin=0.0, max_range=20.0, sigma=0.0, seed=5, directions=False):
     rng = np.random.default_rng(seed)
     scans = [scan_at(p, n_beams=720, max_range=max_range, sigma=sigma, rng=rng, segments=segments) for p in poses]
-    maps = MapSet(1, MAP.resolution)
+    maps = MapSet(1, MAP.resolution, directions=directions)
     for p, (pts, _) in zip(poses, scans):
         maps.prepare(p[None, :], SENSOR, pts)
     for p, (pts, hit) in zip(poses, scans):
@@ -91,6 +93,64 @@ def test_visibility_probe_stops_the_far_side_of_posts_pulling_the_scan():
     (e0, n0), (e1, n1) = error(0.0), error(1.5)
     assert e0[0] < -0.03  # pulled back by several cm (measured -7.6 cm)
     assert np.all(np.abs(e1[:2]) < 0.005) and n1 < n0  # far-side points left out (measured 0.1 mm)
+
+
+def test_direction_gate_stops_the_far_side_of_posts_pulling_the_scan():
+    # the same posts: their cells remember that their hits came from the -x side, and a beam from +x
+    # ending on their far faces is not paired with those lines; no free space is needed for it. With
+    # the improved preset's fitted lines and trimming (without trimming, the lines across the posts'
+    # corners, which nothing else here outweighs, still pull: nothing else holds x in this corridor)
+    world = _posts()
+    maps = _map(_along(-3.0, 0.0, 0.25), world, max_range=6.0, sigma=0.005, seed=4, directions=True)
+    truth = np.array([2.6, 0.0, 0.0])
+    pts, hit = scan_at(truth, n_beams=720, max_range=6.0, segments=world)
+    pts = np.ascontiguousarray(pts[hit])
+
+    def error(gate, distance=0.0):
+        cfg = MatcherConfig(kind="plicp", trim_fraction=0.1, prior_weight_xy=0.0, prior_weight_theta=0.0,
+                            line_points=5, direction_gate=gate, direction_gate_distance=distance)
+        pose, _, _, n_used, _ = plicp_match(maps.tables[0], maps.data, maps.geom, truth, SENSOR, pts,
+                                            ScanMatcher(cfg, MAP).params)
+        return pose - truth, n_used
+
+    (e0, n0), (e1, n1), (e2, n2) = error(None), error(0.3), error(0.3, 0.2)
+    assert e0[0] < -0.015  # pulled back (measured -2.4 cm)
+    # far-side points left out: the pull is less than half (measured +1.0 cm; the lines across the posts'
+    # corners, whose normals lie near 45 degrees, are not all checked)
+    assert abs(e1[0]) < 0.5 * abs(e0[0]) and abs(e1[1]) < 0.003 and n1 < n0
+    assert n2 == n0 and np.allclose(e2, e0)  # within the distance (all of them here) the gate lets pairs be
+    # the NumPy twin drops the same pairs, from a start off the truth
+    prm = ScanMatcher(MatcherConfig(kind="plicp", trim_fraction=0.1, prior_weight_xy=1.0, prior_weight_theta=1.0,
+                                    direction_gate=0.3, direction_gate_distance=0.01), MAP).params
+    start = truth + np.array([0.06, -0.03, 0.02])
+    got, it, conv, n_used, _ = plicp_match(maps.tables[0], maps.data, maps.geom, start, SENSOR, pts, prm)
+    want, it_t, conv_t, n_t = plicp_match_dense(
+        full_dense(maps, 0), maps.geom[:2], maps.resolution, start, pts, prm[P["occ"]], int(prm[P["max_iterations"]]),
+        int(prm[P["search_radius_cells"]]), int(prm[P["final_radius_cells"]]), prm[P["max_distance"]],
+        prm[P["trim_fraction"]], prm[P["epsilon_xy"]], prm[P["epsilon_theta"]], prm[P["min_correspondences"]],
+        prm[P["prior_xy"]], prm[P["prior_theta"]], SENSOR, direction_gate=0.3, direction_gate_distance=0.01)
+    assert (it, conv, n_used) == (it_t, conv_t, n_t) and it > 2
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+    # a map without the direction channels lets every pair be
+    plain = _map(_along(-3.0, 0.0, 0.25), world, max_range=6.0, sigma=0.005, seed=4)
+    cfg = MatcherConfig(kind="plicp", trim_fraction=0.1, prior_weight_xy=0.0, prior_weight_theta=0.0, line_points=5,
+                        direction_gate=0.3)
+    got = plicp_match(plain.tables[0], plain.data, plain.geom, truth, SENSOR, pts, ScanMatcher(cfg, MAP).params)[0]
+    np.testing.assert_allclose(got - truth, e0, atol=1e-12)
+
+
+def test_mean_direction_channels_point_back_to_the_laser():
+    # a wall square to the beams at x = 2 seen from the origin: its cells' mean direction is about -x;
+    # seen also from the other side (a thin wall), the mean shortens to nothing along x
+    wall = np.array([(2.0, -0.5, 2.0, 0.5)])
+    one = _map([np.zeros(3)] * 3, wall, max_range=5.0, directions=True)
+    both = _map([np.zeros(3), np.array([4.0, 0.0, np.pi])] * 2, wall, max_range=5.0, directions=True)
+    for maps, want in ((one, -1.0), (both, 0.0)):
+        g = full_dense(maps, 0)
+        cells = g["hits"] > 0
+        mean_x = float(np.sum(g["hits"][cells] * g["dir_x"][cells]) / g["hits"][cells].sum())
+        assert mean_x == pytest.approx(want, abs=0.1)
+        np.testing.assert_array_less(np.hypot(g["dir_x"], g["dir_y"])[cells], 1.0 + 1e-6)
 
 
 def test_skip_unknown_drops_the_null_term_for_endpoints_in_unmapped_space():

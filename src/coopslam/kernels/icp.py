@@ -11,13 +11,15 @@ import numpy as np
 from numba import njit, prange
 
 from .correspond import nearest_line, nearest_two
-from .grid import cell_logodds
+from .grid import cell_logodds, occupied_tile
 from .scoring import score_scan
 
 __all__ = ["plicp_match", "plicp_information", "icp_match", "hillclimb_match", "match_all", "information_all", "PARAMS",
            "KIND_CODES"]
 
 KIND_CODES = {"hillclimb": 0, "icp": 1, "plicp": 2}
+# matcher.direction_gate checks lines whose normal lies within 45 degrees of the robot's heading only
+ACROSS_HEADING = 0.7071
 # Order of the float64 parameter vector passed to the kernels.
 PARAMS = (
     "occ", "max_iterations", "search_radius_cells", "final_radius_cells", "max_distance", "trim_fraction",
@@ -25,12 +27,14 @@ PARAMS = (
     "kernel", "score_sigma", "likelihood_sigma", "null_likelihood", "step",
     "linear_step", "angular_step", "refinements", "minimum_score", "coarse_refinements", "coarse_heading_only", "coarse_max_shift",
     "visibility_probe", "line_extension", "skip_unknown", "coarse_compete", "coarse_max_along", "line_points", "line_window",
-    "coarse_fixed_points",
+    "coarse_fixed_points", "direction_gate", "direction_gate_distance",
 )
 P = {name: i for i, name in enumerate(PARAMS)}
 _OCC, _MAXIT, _R0, _R1, _MAXD, _TRIM, _EXY, _ET, _MINC, _PXY, _PT = range(11)
 _KER, _SS, _LS, _NL, _STEP, _LSTEP, _ASTEP, _REF, _MINS, _COARSE, _CHEAD, _CMAX, _VIS, _EXT, _UNK, _CCOMP, _CALONG, _LPTS, _LWIN = range(11, 30)
 _CFIX = 30
+_DIRG = 31
+_DIRD = 32
 
 
 @njit(cache=True)
@@ -70,6 +74,42 @@ def _seen_side(table, data, geom, ax, ay, bx, by, nx, ny, lx, ly, probe):
 
 
 @njit(cache=True)
+def _seen_direction(table, data, geom, occ, fx, fy, nx, ny, vx, vy, gate):
+    """Whether a point whose beam looks back along (vx, vy) (towards the laser) sees the line with unit
+    normal n from the side the map's hits on it came from: the hit-weighted mean of the cells' mean
+    directions to the laser (``data`` channels 4, 5) over the 3 x 3 occupied cells around the foot point
+    (fx, fy) must not lie more than ``gate`` (a cosine, along n) on the other side of the line from the
+    beam. A post or a hen seen so far from the front only then gives no pairs to points on its back;
+    a thin divider seen from both sides (its mean direction short along n) keeps them, and so does a
+    line with no direction recorded. Its caller, :func:`_plicp_pairs`, asks only for lines across the
+    robot's heading: a partition seen from a second aisle, its other side, is a line along it, and
+    dropping those bent the map (docs/RESULTS.md, "Eleventh session")."""
+    if data.shape[3] < 6:  # a map without directions
+        return True
+    ox, oy, res, shift = geom[0], geom[1], geom[2], int(geom[3])
+    msk = (1 << shift) - 1
+    ix = int(np.floor((fx - ox) / res))
+    iy = int(np.floor((fy - oy) / res))
+    sx = 0.0
+    sy = 0.0
+    sw = 0.0
+    for yy in range(iy - 1, iy + 2):
+        for xx in range(ix - 1, ix + 2):
+            t = occupied_tile(table, data, shift, msk, xx, yy, occ)
+            if t < 0:
+                continue
+            w = data[t, yy & msk, xx & msk, 3]
+            sx += w * data[t, yy & msk, xx & msk, 4]
+            sy += w * data[t, yy & msk, xx & msk, 5]
+            sw += w
+    if sw <= 0.0:
+        return True
+    side_map = (nx * sx + ny * sy) / sw
+    side_beam = 1.0 if nx * vx + ny * vy >= 0.0 else -1.0
+    return side_map * side_beam >= -gate
+
+
+@njit(cache=True)
 def _plicp_pairs(table, data, geom, pose, sensor, pts, prm, radius, e, ae, jac):
     """One correspondence pass of PL-ICP at ``pose`` with search radius ``radius`` (cells; the window's
     lines at the final radius): each kept point's signed distance to its line into ``e`` (``ae``: its
@@ -78,6 +118,8 @@ def _plicp_pairs(table, data, geom, pose, sensor, pts, prm, radius, e, ae, jac):
     maxd = prm[_MAXD]
     res = geom[2]
     probe = prm[_VIS]
+    dgate = prm[_DIRG]
+    dgate_d = prm[_DIRD]
     ext = prm[_EXT] * res
     npts = int(prm[_LPTS])
     lwin = int(prm[_LWIN]) if radius == int(prm[_R1]) else 0
@@ -106,6 +148,11 @@ def _plicp_pairs(table, data, geom, pose, sensor, pts, prm, radius, e, ae, jac):
         if abs(ny * (wx - ax) - nx * (wy - ay) - 0.5 * un) > 0.5 * un + ext:
             continue  # beyond the end of the mapped surface: the line is extrapolated
         if probe > 0.0 and not _seen_side(table, data, geom, ax, ay, bx, by, nx, ny, lx, ly, probe):
+            continue
+        # the direction check, for lines across the heading (the structure that holds a match along its
+        # travel) and points off them
+        if dgate <= 1.0 and abs(r) > dgate_d and abs(nx * c + ny * s) > ACROSS_HEADING and not _seen_direction(table, data, geom, occ, wx - r * nx, wy - r * ny, nx, ny, lx - wx,
+                                                 ly - wy, dgate):
             continue
         e[k] = r
         ae[k] = abs(r)

@@ -80,6 +80,8 @@ class ScanMatcher:
             "line_points": config.line_points,
             "line_window": config.line_window,
             "coarse_fixed_points": float(config.coarse_fixed_points),
+            "direction_gate": 2.0 if config.direction_gate is None else config.direction_gate,  # 2: off
+            "direction_gate_distance": config.direction_gate_distance,
         }
         self.params = np.array([float(values[name]) for name in PARAMS])
 
