@@ -2,6 +2,7 @@
 
     python bench/henhouse.py                          # paper house, seeds 0 1 2, both presets; + second house
     python bench/henhouse.py --seeds 0 --no-second    # quicker
+    python bench/henhouse.py --no-second --filter-seeds 0 1 2 --section henhouse-seeds   # 9 maps a preset
 
 For each seed: ``coopslam simulate henhouse`` (the paper's 98.00 m house, 91.30 m cage rows, 0.82 m
 aisles), ``coopslam map`` with each preset (and ``--no-return-free``, see
@@ -42,10 +43,10 @@ def cli(*args: str) -> subprocess.CompletedProcess:
     return p
 
 
-def one(sim: Path, out: Path, preset: str, resolution: float, export_resolution: float) -> dict:
+def one(sim: Path, out: Path, preset: str, resolution: float, export_resolution: float, filter_seed: int = 0) -> dict:
     cli("map", str(sim / "henhouse.clf"), "--out", str(out), "--quiet", "--preset", preset,
         "--resolution", str(resolution), "--export-resolution", str(export_resolution),
-        "--no-return-free", str(NO_RETURN_FREE))
+        "--no-return-free", str(NO_RETURN_FREE), "--seed", str(filter_seed))
     ev = json.loads(cli("eval", "henhouse", str(sim / "truth.yaml"), str(out / "map.yaml"),
                         str(out / "trajectory.tum"), "--json").stdout)
     rep = json.loads((out / "report.json").read_text())
@@ -76,6 +77,9 @@ def table(results: dict[str, list[dict]], with_paper: bool) -> list[str]:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    ap.add_argument("--filter-seeds", nargs="+", type=int, default=[0],
+                    help="the filter's seeds, each mapping every house seed (default 0). One house maps "
+                         "differently with each: judge a change over several (docs/RESULTS.md, \"Eleventh session\")")
     ap.add_argument("--resolution", type=float, default=0.05, help="the filter's cells")
     ap.add_argument("--export-resolution", type=float, default=MAP_RESOLUTION, help="the written (measured) map's cells")
     ap.add_argument("--no-second", action="store_true", help="skip the second house")
@@ -106,21 +110,27 @@ def main() -> int:
                 sim = tmp / f"sim-{h}-{seed}"
                 jitter = [] if args.start_jitter is None else ["--start-jitter", str(args.start_jitter)]
                 cli("simulate", "henhouse", "--out", str(sim), "--seed", str(seed), "--quiet", *extra, *jitter)
-                for preset in results:
-                    r = one(sim, tmp / f"map-{h}-{seed}-{preset}", preset, args.resolution, args.export_resolution)
-                    results[preset].append(r)
-                    print(title[:12], seed, preset, {k: round(v["max_abs_error"], 3) for k, v in r["q"].items()},
-                          "ATE", round(r["ate"], 3), flush=True)
+                for fseed in args.filter_seeds:
+                    for preset in results:
+                        r = one(sim, tmp / f"map-{h}-{seed}-{fseed}-{preset}", preset, args.resolution,
+                                args.export_resolution, fseed)
+                        results[preset].append(r)
+                        print(title[:12], seed, fseed, preset,
+                              {k: round(v["max_abs_error"], 3) for k, v in r["q"].items()}, "ATE", round(r["ate"], 3),
+                              flush=True)
             placed = ("path placed at a random sub-cell offset per seed" if args.start_jitter is None
                       else f"start jitter {args.start_jitter:g} m" if args.start_jitter > 0
                       else "no start jitter: walls at a fixed grid phase")
-            text.append(f"### {title}, seeds {' '.join(map(str, seeds))}, filter {args.resolution} m cells, "
+            fseeds = "" if args.filter_seeds == [0] else f" × filter seeds {' '.join(map(str, args.filter_seeds))}"
+            text.append(f"### {title}, seeds {' '.join(map(str, seeds))}{fseeds}, filter {args.resolution} m cells, "
                         f"map {args.export_resolution} m cells, {placed}\n")
             text += table(results, with_paper=h == 0)
             text.append("")
-    text.append("Max error: median over the seeds (per seed in brackets); MSE: median over the seeds. "
+    per = "per seed" if args.filter_seeds == [0] else "per run, house seed by house seed, filter seeds within each"
+    text.append(f"Max error: median over the runs ({per} in brackets); MSE: median over the runs. "
                 f"Total {time.time() - t0:.0f} s.")
     cmd = "python bench/henhouse.py" + (" --seeds " + " ".join(map(str, args.seeds)) if args.seeds != [0, 1, 2] else "")
+    cmd += "" if args.filter_seeds == [0] else " --filter-seeds " + " ".join(map(str, args.filter_seeds))
     cmd += " --no-second" if args.no_second else ""
     cmd += "" if args.scale_error is None else f" --scale-error {args.scale_error:g}"
     cmd += "" if args.start_jitter is None else f" --start-jitter {args.start_jitter:g}"
