@@ -169,7 +169,8 @@ def test_export_settings_change_the_map_not_the_trajectory():
     """The written map is drawn again from the best trajectory with its own cell size and free margin;
     the filter, and so the trajectory, does not see those settings."""
     base = preset("improved").updated(FAST)
-    own = pipeline.run(EXAMPLE, None, base.updated({"map": {"export_free_margin": base.map.free_margin}}))
+    own = pipeline.run(EXAMPLE, None, base.updated({"map": {"export_free_margin": base.map.free_margin,
+                                                            "export_l_free": None}}))
     fine = pipeline.run(EXAMPLE, None, base.updated({"map": {"export_resolution": 0.025}}))
     assert not own.report["map_drawn_from_trajectory"] and fine.report["map_drawn_from_trajectory"]
     np.testing.assert_array_equal(own.trajectory.poses, fine.trajectory.poses)
@@ -183,7 +184,7 @@ def test_render_map_redraws_the_filter_map():
     from coopslam.mapping.grid import MapSet
     from tests.synthetic import SENSOR, scan_at
 
-    mc = preset("improved").map.model_copy(update={"export_free_margin": 0.0})
+    mc = preset("improved").map.model_copy(update={"export_free_margin": 0.0, "export_l_free": None})
     rng = np.random.default_rng(3)
     poses = np.array([[0.1 * k, 0.02 * k, 0.05 * k] for k in range(6)])
     scans = [(SENSOR, *scan_at(p, n_beams=360, sigma=0.01, rng=rng)) for p in poses]
@@ -194,3 +195,28 @@ def test_render_map_redraws_the_filter_map():
     a, b = pipeline.map_image(maps, 0), pipeline.render_map(scans, poses, mc)
     assert a.origin == b.origin
     np.testing.assert_array_equal(a.occupancy, b.occupancy)
+
+
+def test_export_l_free_draws_faces_less_towards_the_laser():
+    """Two walls 4 m apart seen with 2 cm range noise from 100 poses, drawn at 2.5 cm cells. With the
+    filter's log-odds (l_free -0.4 against l_occ 0.85) the cells in front of each wall, which the short
+    beams hit and the long ones cross, come out occupied, and the measured width reads short; the
+    export's -0.6 (the default) takes more than a third of that away (measured -2.6 cm and -1.0 cm)."""
+    from coopslam.evaluation.measure import measure_line
+    from tests.synthetic import SENSOR, scan_at
+
+    walls = np.array([(-2.0, -3.0, -2.0, 3.0), (2.0, -3.0, 2.0, 3.0)])
+    rng = np.random.default_rng(11)
+    n = 100
+    poses = np.column_stack((rng.uniform(-0.3, 0.3, n), rng.uniform(-0.5, 0.5, n), rng.uniform(-0.1, 0.1, n)))
+    scans = [(SENSOR, *scan_at(p, n_beams=360, max_range=6.0, sigma=0.02, rng=rng, segments=walls)) for p in poses]
+    mc = preset("improved").map.model_copy(update={"export_resolution": 0.025})
+    assert mc.export_free_logodds == -0.6
+
+    def width_error(map_config):
+        m = pipeline.render_map(scans, poses, map_config)
+        return np.mean([measure_line(m, (-1.0, y), (1.0, y)).length - 4.0 for y in np.linspace(-0.8, 0.8, 9)])
+
+    biased, unbiased = width_error(mc.model_copy(update={"export_l_free": None})), width_error(mc)
+    assert biased < -0.015  # both faces drawn towards the laser
+    assert biased + 0.01 < unbiased < 0.005

@@ -77,6 +77,17 @@ class MapConfig(_Section):
     # matching does better without). See coopslam.pipeline.render_map.
     export_resolution: float | None = Field(None, gt=0.0, le=1.0)
     export_free_margin: float = Field(0.03, ge=0.0, le=1.0)
+    # ... and its log-odds for a traversed cell (None: l_free). With l_free's -0.4 against l_occ's 0.85
+    # the cell just in front of a surface, which the range noise's short beams hit and the longer ones
+    # cross, comes out occupied: every face is drawn towards the laser that saw it (about 7 mm for 2 cm
+    # noise at 2.5 cm cells, and a hen house's length reads 1 cm short from ground-truth poses); at -0.6
+    # the faces sit where they are (docs/RESULTS.md, "Eleventh session")
+    export_l_free: float | None = Field(-0.6, lt=0.0)
+
+    @property
+    def export_free_logodds(self) -> float:
+        """The exported map's log-odds for a traversed cell: ``export_l_free``, or ``l_free``."""
+        return self.l_free if self.export_l_free is None else self.export_l_free
 
     @property
     def export_cell_size(self) -> float:

@@ -158,12 +158,14 @@ def map_image(maps: MapSet, k: int) -> MapImage:
 
 def renders_export(mc: MapConfig) -> bool:
     """Whether the exported map differs from the filter's own (and is drawn again by :func:`render_map`)."""
-    return mc.export_cell_size != mc.resolution or mc.export_free_margin != mc.free_margin
+    return (mc.export_cell_size != mc.resolution or mc.export_free_margin != mc.free_margin
+            or mc.export_free_logodds != mc.l_free)
 
 
 def render_map(scans, poses: np.ndarray, mc: MapConfig) -> MapImage:
     """The exported map: ``scans`` ((sensor, endpoints, hit) in the base frame, as the filter inserted
-    them) drawn into one fresh map at ``poses`` with the export settings (cell size, free margin).
+    them) drawn into one fresh map at ``poses`` with the export settings (cell size, free margin, the
+    log-odds of a traversed cell).
 
     The filter's maps serve its matching: there a free margin hurts (thicker faces pull the matches).
     What a person measures is different: beams that graze a wire-mesh face on their way down an aisle
@@ -173,7 +175,8 @@ def render_map(scans, poses: np.ndarray, mc: MapConfig) -> MapImage:
     for (sensor, pts, hit), pose in zip(scans, np.asarray(poses, dtype=np.float64)):
         pts = np.ascontiguousarray(pts, dtype=np.float64)
         maps.prepare(pose[None, :], sensor, pts)
-        maps.insert(0, pose, sensor, pts, hit, mc.l_occ, mc.l_free, mc.l_min, mc.l_max, mc.export_free_margin)
+        maps.insert(0, pose, sensor, pts, hit, mc.l_occ, mc.export_free_logodds, mc.l_min, mc.l_max,
+                    mc.export_free_margin)
     return map_image(maps, 0)
 
 
