@@ -8,7 +8,7 @@ itself does to the measured lengths, without any pose error.
                                                              # the same house under shifted grids
 
 The scans at the processed-scan rate of a run (after 1 m or 0.5 rad of true motion) are drawn as a run
-draws its exported map (``coopslam.pipeline.render_map``), with the improved preset's map settings and ``--no-return-free`` as ``bench/henhouse.py`` uses it,
+draws its exported map (``coopslam.pipeline.render_map``), with the improved preset's map settings, ``--no-return-free`` and ``--export-l-free`` as ``bench/henhouse.py`` uses them (a variant may set ``export_l_free`` too),
 written as map.pgm/map.yaml and read back (the trinary map that ``coopslam eval henhouse`` measures
 in a run), then measured with ``evaluate_henhouse``. The table goes into docs/RESULTS.md between
 ``<!-- bench:gtposes -->`` markers and is printed.
@@ -86,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
     from coopslam.config import preset
     from coopslam.evaluation.henhouse import evaluate_henhouse
     from coopslam.evaluation.trajectory import read_tum
-    from coopslam.sim.params import NO_RETURN_FREE, SimulationParams
+    from coopslam.sim.params import MAP_FREE_LOGODDS, NO_RETURN_FREE, SimulationParams
     from coopslam.sim.run import simulate_henhouse
     from coopslam.sim.truth import read_truth
 
@@ -102,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
         gt = read_tum(sim.groundtruth)
         truth = read_truth(sim.truth)
         for variant in args.variants:
-            cfg = preset("improved").updated({"map": parse_variant(variant)})
+            cfg = preset("improved").updated({"map": {"export_l_free": MAP_FREE_LOGODDS, **parse_variant(variant)}})
             for shift in args.shifts:
                 dx, dy = (float(v) for v in shift.split(","))
                 # the poses moved by (dx, dy): the map's grid moves by -(dx, dy) under the house; the
@@ -121,7 +121,7 @@ def main(argv: list[str] | None = None) -> int:
     given = sys.argv[1:] if argv is None else argv
     cmd = "python bench/gtposes.py" + " ".join([""] + [a for a in given if a != "--no-write"])
     text = (f"Paper house, seed {args.seed}, {placed}, ground-truth poses, one map, measured as written (trinary "
-            "map.pgm); map settings of the improved preset except those listed.\n\n" + "\n".join(rows) + stamp(cmd))
+            "map.pgm); map settings of the improved preset and export_l_free -0.6, except those listed.\n\n" + "\n".join(rows) + stamp(cmd))
     if not args.no_write:
         write_section(args.section, text)
     else:

@@ -6,7 +6,8 @@
 
 For each seed: ``coopslam simulate henhouse`` (the paper's 98.00 m house, 91.30 m cage rows, 0.82 m
 aisles), ``coopslam map`` with each preset (and ``--no-return-free``, see
-:data:`coopslam.sim.params.NO_RETURN_FREE`), ``coopslam eval henhouse``. The second house has other
+:data:`coopslam.sim.params.NO_RETURN_FREE`, and ``--export-l-free``, see
+:data:`coopslam.sim.params.MAP_FREE_LOGODDS`), ``coopslam eval henhouse``. The second house has other
 dimensions (60 m, 5 rows, 1.0 m aisles) and harsher odometry (1.5 % scale error, 0.1 deg/m heading
 drift). Writes the tables into docs/RESULTS.md between ``<!-- bench:henhouse -->`` markers.
 """
@@ -26,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
 from run import stamp, write_section  # noqa: E402
 
-from coopslam.sim.params import MAP_RESOLUTION, NO_RETURN_FREE  # noqa: E402
+from coopslam.sim.params import MAP_FREE_LOGODDS, MAP_RESOLUTION, NO_RETURN_FREE  # noqa: E402
 
 PY = sys.executable
 QUANTITIES = [("house_length", "house length"), ("aisle_width", "aisle width"), ("row_length", "cage-row length")]
@@ -46,7 +47,7 @@ def cli(*args: str) -> subprocess.CompletedProcess:
 def one(sim: Path, out: Path, preset: str, resolution: float, export_resolution: float, filter_seed: int = 0) -> dict:
     cli("map", str(sim / "henhouse.clf"), "--out", str(out), "--quiet", "--preset", preset,
         "--resolution", str(resolution), "--export-resolution", str(export_resolution),
-        "--no-return-free", str(NO_RETURN_FREE), "--seed", str(filter_seed))
+        "--no-return-free", str(NO_RETURN_FREE), "--seed", str(filter_seed), "--export-l-free", str(MAP_FREE_LOGODDS))
     ev = json.loads(cli("eval", "henhouse", str(sim / "truth.yaml"), str(out / "map.yaml"),
                         str(out / "trajectory.tum"), "--json").stdout)
     rep = json.loads((out / "report.json").read_text())

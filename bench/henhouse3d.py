@@ -105,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
     from coopslam.config import preset
     from coopslam.sim.bag3d import simulate_henhouse_3d
     from coopslam.sim.mid360 import Mid360Params
-    from coopslam.sim.params import MAP_RESOLUTION, SimulationParams
+    from coopslam.sim.params import MAP_FREE_LOGODDS, MAP_RESOLUTION, SimulationParams
     from coopslam.sim.run import simulate_henhouse
 
     base = SimulationParams.preset(args.size).model_dump()
@@ -114,7 +114,8 @@ def main(argv: list[str] | None = None) -> int:
     export = MAP_RESOLUTION if args.export_resolution is None else args.export_resolution
     seeds = args.filter_seeds or [args.seed]
     cfgs = [preset("improved").updated({"filter": {"particles": args.particles, "seed": s},
-                                        "map": {"export_resolution": export}}) for s in seeds]
+                                        "map": {"export_resolution": export, "export_l_free": MAP_FREE_LOGODDS}})
+            for s in seeds]
     with tempfile.TemporaryDirectory(prefix="bench-henhouse3d-") as tmp:
         tmp = Path(tmp)
         t0 = time.perf_counter()

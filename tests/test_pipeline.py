@@ -201,8 +201,10 @@ def test_export_l_free_draws_faces_less_towards_the_laser():
     """Two walls 4 m apart seen with 2 cm range noise from 100 poses, drawn at 2.5 cm cells. With the
     filter's log-odds (l_free -0.4 against l_occ 0.85) the cells in front of each wall, which the short
     beams hit and the long ones cross, come out occupied, and the measured width reads short; the
-    export's -0.6 (the default) takes more than a third of that away (measured -2.6 cm and -1.0 cm)."""
+    export's -0.6 (the hen-house measuring setting) takes more than a third of that away (measured
+    -2.6 cm and -1.0 cm)."""
     from coopslam.evaluation.measure import measure_line
+    from coopslam.sim.params import MAP_FREE_LOGODDS
     from tests.synthetic import SENSOR, scan_at
 
     walls = np.array([(-2.0, -3.0, -2.0, 3.0), (2.0, -3.0, 2.0, 3.0)])
@@ -210,8 +212,8 @@ def test_export_l_free_draws_faces_less_towards_the_laser():
     n = 100
     poses = np.column_stack((rng.uniform(-0.3, 0.3, n), rng.uniform(-0.5, 0.5, n), rng.uniform(-0.1, 0.1, n)))
     scans = [(SENSOR, *scan_at(p, n_beams=360, max_range=6.0, sigma=0.02, rng=rng, segments=walls)) for p in poses]
-    mc = preset("improved").map.model_copy(update={"export_resolution": 0.025})
-    assert mc.export_free_logodds == -0.6
+    mc = preset("improved").map.model_copy(update={"export_resolution": 0.025, "export_l_free": MAP_FREE_LOGODDS})
+    assert MAP_FREE_LOGODDS == -0.6 and preset("improved").map.export_free_logodds == -0.4  # off by default
 
     def width_error(map_config):
         m = pipeline.render_map(scans, poses, map_config)

@@ -81,8 +81,10 @@ class MapConfig(_Section):
     # the cell just in front of a surface, which the range noise's short beams hit and the longer ones
     # cross, comes out occupied: every face is drawn towards the laser that saw it (about 7 mm for 2 cm
     # noise at 2.5 cm cells, and a hen house's length reads 1 cm short from ground-truth poses); at -0.6
-    # the faces sit where they are (docs/RESULTS.md, "Eleventh session")
-    export_l_free: float | None = Field(-0.6, lt=0.0)
+    # (coopslam.sim.params.MAP_FREE_LOGODDS, the hen-house measuring setting) the faces sit where they
+    # are. Not the default: it also clears more of a wire-mesh face, and at 5 cm cells the aisles read
+    # wider (docs/RESULTS.md, "Eleventh session")
+    export_l_free: float | None = Field(None, lt=0.0)
 
     @property
     def export_free_logodds(self) -> float:

@@ -28,6 +28,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--resolution", type=float, metavar="M", help="map resolution, m per cell (default 0.05)")
     p.add_argument("--export-resolution", type=float, metavar="M",
                    help="cell size of the written map, drawn from the best trajectory (default: --resolution)")
+    p.add_argument("--export-l-free", type=float, metavar="L",
+                   help="log-odds of a traversed cell in the written map (default: the filter's, -0.4; "
+                        "-0.6 for measuring a hen house: faces where they are, not a few mm towards the laser)")
     p.add_argument("--max-range", type=float, metavar="M", help="readings at or beyond are no-hits")
     p.add_argument("--usable-range", type=float, metavar="M", help="beams beyond only clear free space")
     p.add_argument("--no-return-free", type=float, metavar="M",
@@ -74,6 +77,7 @@ def config_from_args(args: argparse.Namespace):
     put("filter", "fill", args.fill)
     put("map", "resolution", args.resolution)
     put("map", "export_resolution", args.export_resolution)
+    put("map", "export_l_free", args.export_l_free)
     put("input", "max_range", args.max_range)
     put("input", "usable_range", args.usable_range)
     put("input", "no_return_free", args.no_return_free)

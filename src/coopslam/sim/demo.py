@@ -24,7 +24,7 @@ import numpy as np
 
 from ..errors import OutputError
 from ..evaluation.henhouse import HenhouseEvaluation, evaluate_henhouse, format_tables
-from .params import MAP_RESOLUTION, NO_RETURN_FREE, SimulationParams
+from .params import MAP_FREE_LOGODDS, MAP_RESOLUTION, NO_RETURN_FREE, SimulationParams
 
 __all__ = ["DemoResult", "run_demo", "PRESETS"]
 
@@ -92,7 +92,7 @@ def run_demo(
     maps, trajectories, evaluations, runs = {}, {}, {}, {}
     for k, name in enumerate(presets, start=2):
         cfg = preset(name).updated({"input": {"no_return_free": NO_RETURN_FREE},
-                                    "map": {"export_resolution": MAP_RESOLUTION}})
+                                    "map": {"export_resolution": MAP_RESOLUTION, "export_l_free": MAP_FREE_LOGODDS}})
         if particles is not None:
             cfg = cfg.updated({"filter": {"particles": particles}})
         tell(f"[{k}/{steps}] mapping with preset {name} ({cfg.filter.particles} particles)")

@@ -18,6 +18,7 @@ __all__ = [
     "SIZES",
     "NO_RETURN_FREE",
     "MAP_RESOLUTION",
+    "MAP_FREE_LOGODDS",
 ]
 
 # Mapping a simulated log: a beam of the Mid-360 with no return clears free space this far (m) (the
@@ -30,6 +31,11 @@ NO_RETURN_FREE = 10.0
 # filter keeps its 0.05 m cells. At 0.02 m, finer than the 2 cm range noise, a row-end panel came out
 # holed and one measuring line of 36 ran on to a divider 67 m away (docs/RESULTS.md).
 MAP_RESOLUTION = 0.025
+
+# ... and its log-odds for a traversed cell (the `--export-l-free` option): with the filter's -0.4 the
+# cell in front of each face comes out occupied and every face is drawn a few mm towards the laser
+# (from ground-truth poses the house read 1.0 cm short, the rows 1.1 cm long; docs/RESULTS.md)
+MAP_FREE_LOGODDS = -0.6
 
 
 class _Section(BaseModel):
