@@ -93,6 +93,7 @@ def main() -> int:
                          "a change at 0 and -0.005 too")
     ap.add_argument("--section", default="henhouse", help="docs/RESULTS.md section to write")
     args = ap.parse_args()
+    one_filter_seed = args.filter_seeds == [0]  # the tables of before --filter-seeds: titles as they were
     t0 = time.time()
     text = []
     with tempfile.TemporaryDirectory(prefix="coopslam-henhouse-") as d:
@@ -122,16 +123,16 @@ def main() -> int:
             placed = ("path placed at a random sub-cell offset per seed" if args.start_jitter is None
                       else f"start jitter {args.start_jitter:g} m" if args.start_jitter > 0
                       else "no start jitter: walls at a fixed grid phase")
-            fseeds = "" if args.filter_seeds == [0] else f" × filter seeds {' '.join(map(str, args.filter_seeds))}"
+            fseeds = "" if one_filter_seed else f" × filter seeds {' '.join(map(str, args.filter_seeds))}"
             text.append(f"### {title}, seeds {' '.join(map(str, seeds))}{fseeds}, filter {args.resolution} m cells, "
                         f"map {args.export_resolution} m cells, {placed}\n")
             text += table(results, with_paper=h == 0)
             text.append("")
-    per = "per seed" if args.filter_seeds == [0] else "per run, house seed by house seed, filter seeds within each"
+    per = "per seed" if one_filter_seed else "per run, house seed by house seed, filter seeds within each"
     text.append(f"Max error: median over the runs ({per} in brackets); MSE: median over the runs. "
                 f"Total {time.time() - t0:.0f} s.")
     cmd = "python bench/henhouse.py" + (" --seeds " + " ".join(map(str, args.seeds)) if args.seeds != [0, 1, 2] else "")
-    cmd += "" if args.filter_seeds == [0] else " --filter-seeds " + " ".join(map(str, args.filter_seeds))
+    cmd += "" if one_filter_seed else " --filter-seeds " + " ".join(map(str, args.filter_seeds))
     cmd += " --no-second" if args.no_second else ""
     cmd += "" if args.scale_error is None else f" --scale-error {args.scale_error:g}"
     cmd += "" if args.start_jitter is None else f" --start-jitter {args.start_jitter:g}"

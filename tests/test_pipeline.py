@@ -169,8 +169,7 @@ def test_export_settings_change_the_map_not_the_trajectory():
     """The written map is drawn again from the best trajectory with its own cell size and free margin;
     the filter, and so the trajectory, does not see those settings."""
     base = preset("improved").updated(FAST)
-    own = pipeline.run(EXAMPLE, None, base.updated({"map": {"export_free_margin": base.map.free_margin,
-                                                            "export_l_free": None}}))
+    own = pipeline.run(EXAMPLE, None, base.updated({"map": {"export_free_margin": base.map.free_margin}}))
     fine = pipeline.run(EXAMPLE, None, base.updated({"map": {"export_resolution": 0.025}}))
     assert not own.report["map_drawn_from_trajectory"] and fine.report["map_drawn_from_trajectory"]
     np.testing.assert_array_equal(own.trajectory.poses, fine.trajectory.poses)
@@ -184,7 +183,7 @@ def test_render_map_redraws_the_filter_map():
     from coopslam.mapping.grid import MapSet
     from tests.synthetic import SENSOR, scan_at
 
-    mc = preset("improved").map.model_copy(update={"export_free_margin": 0.0, "export_l_free": None})
+    mc = preset("improved").map.model_copy(update={"export_free_margin": 0.0})
     rng = np.random.default_rng(3)
     poses = np.array([[0.1 * k, 0.02 * k, 0.05 * k] for k in range(6)])
     scans = [(SENSOR, *scan_at(p, n_beams=360, sigma=0.01, rng=rng)) for p in poses]

@@ -163,6 +163,11 @@ class MatcherConfig(_Section):
     # side (a partition between two aisles) puts its points on the line and keeps them, on both sides of
     # it alike; the back of a post or a hen lies its thickness behind its front
     direction_gate_distance: float = Field(0.0, ge=0.0)
+
+    @property
+    def uses_directions(self) -> bool:
+        """Whether the maps must keep their cells' mean directions to the laser (``direction_gate``)."""
+        return self.direction_gate is not None
     # plicp: a point must project onto the segment between its two map points (the span of the means a
     # fitted line runs through) or at most this many cells beyond its ends (past the end of a mapped
     # surface the line is a guess); in every iteration

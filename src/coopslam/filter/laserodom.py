@@ -102,7 +102,7 @@ class LaserOdometry:
         self.grid: tuple[np.ndarray, np.ndarray] | None = None  # likelihood grid of the local map, origin
         self.map_config = map_config
         self.voxel = matcher.voxel
-        self.directions = matcher.direction_gate is not None
+        self.directions = matcher.uses_directions
         self.keys: deque[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = deque(maxlen=int(window))
         self.key_distance, self.key_angle = float(key_distance), float(key_angle)
         self.gate_xy, self.gate_theta = float(gate_xy), float(gate_theta)

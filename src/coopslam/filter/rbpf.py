@@ -105,8 +105,7 @@ class RBPF:
         self.motion = OdometryMotionModel(config.motion)
         self.matcher = matcher or make_matcher(config.matcher, config.map)
         self.resampler = resampler or make_resampler(config.resampler)
-        self.maps = MapSet(n, config.map.resolution, config.map.tile_size,
-                           directions=config.matcher.direction_gate is not None)
+        self.maps = MapSet(n, config.map.resolution, config.map.tile_size, directions=config.matcher.uses_directions)
         self.poses = np.zeros((n, 3))
         self.logw = np.zeros(n)
         self.nodes: list[TrajectoryNode | None] = [None] * n
@@ -243,7 +242,7 @@ class RBPF:
     def release_maps(self) -> None:
         """Free the particles' maps (an empty map set takes their place): for after the last scan."""
         self.maps = MapSet(self.n, self.config.map.resolution, self.config.map.tile_size,
-                           directions=self.config.matcher.direction_gate is not None)
+                           directions=self.config.matcher.uses_directions)
 
     def _replace(self, parents: np.ndarray) -> None:
         """Particle k becomes a copy of particle ``parents[k]``: pose, trajectory node and map (shared tiles)."""

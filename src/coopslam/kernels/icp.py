@@ -11,7 +11,7 @@ import numpy as np
 from numba import njit, prange
 
 from .correspond import nearest_line, nearest_two
-from .grid import cell_logodds, occupied_tile
+from .grid import CHANNELS, cell_logodds, occupied_tile
 from .scoring import score_scan
 
 __all__ = ["plicp_match", "plicp_information", "icp_match", "hillclimb_match", "match_all", "information_all", "PARAMS",
@@ -84,7 +84,7 @@ def _seen_direction(table, data, geom, occ, fx, fy, nx, ny, vx, vy, gate):
     line with no direction recorded. Its caller, :func:`_plicp_pairs`, asks only for lines across the
     robot's heading: a partition seen from a second aisle, its other side, is a line along it, and
     dropping those bent the map (docs/RESULTS.md, "Eleventh session")."""
-    if data.shape[3] < 6:  # a map without directions
+    if data.shape[3] < CHANNELS:  # a map without directions
         return True
     ox, oy, res, shift = geom[0], geom[1], geom[2], int(geom[3])
     msk = (1 << shift) - 1
@@ -151,8 +151,9 @@ def _plicp_pairs(table, data, geom, pose, sensor, pts, prm, radius, e, ae, jac):
             continue
         # the direction check, for lines across the heading (the structure that holds a match along its
         # travel) and points off them
-        if dgate <= 1.0 and abs(r) > dgate_d and abs(nx * c + ny * s) > ACROSS_HEADING and not _seen_direction(table, data, geom, occ, wx - r * nx, wy - r * ny, nx, ny, lx - wx,
-                                                 ly - wy, dgate):
+        if (dgate <= 1.0 and abs(r) > dgate_d and abs(nx * c + ny * s) > ACROSS_HEADING
+                and not _seen_direction(table, data, geom, occ, wx - r * nx, wy - r * ny, nx, ny, lx - wx, ly - wy,
+                                        dgate)):
             continue
         e[k] = r
         ae[k] = abs(r)

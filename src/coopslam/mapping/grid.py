@@ -160,8 +160,9 @@ class MapSet:
 
     # -- reading ----------------------------------------------------------------------------------
     def dense(self, k: int, channel: int = 0) -> tuple[np.ndarray, tuple[float, float]]:
-        """Map k's channel (0 log-odds, 1/2 mean offsets, 3 hits, 4/5 mean direction to the laser) as a dense float32 (H, W) array cropped
-        to the written tiles (row 0 = min y), and the world (x, y) of its lower-left corner."""
+        """Map k's channel (0 log-odds, 1/2 mean offsets, 3 hits, 4/5 mean direction to the laser, where
+        kept) as a dense float32 (H, W) array cropped to the written tiles (row 0 = min y), and the world
+        (x, y) of its lower-left corner."""
         table = self.tables[k]
         t = self.tile_size
         if table.size == 0 or (table < 0).all():
