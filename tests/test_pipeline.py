@@ -221,3 +221,20 @@ def test_export_l_free_draws_faces_less_towards_the_laser():
     biased, unbiased = width_error(mc.model_copy(update={"export_l_free": None})), width_error(mc)
     assert biased < -0.015  # both faces drawn towards the laser
     assert biased + 0.01 < unbiased < 0.005
+
+
+def test_smoother_is_off_by_default_and_redraws_the_map_from_its_poses():
+    base = preset("improved").updated(FAST)
+    assert not base.smoother.enabled and not preset("gmapping").smoother.enabled
+    off = pipeline.run(EXAMPLE, None, base.updated({"map": {"export_free_margin": base.map.free_margin}}))
+    on = pipeline.run(EXAMPLE, None, base.updated({"map": {"export_free_margin": base.map.free_margin},
+                                                   "smoother": {"enabled": True, "submap_nodes": 3}}))
+    assert off.report["smoother"] is None
+    rep = on.report["smoother"]
+    assert rep["nodes"] == on.report["scans_processed"] and rep["submaps"] >= 2 and rep["local_edges"] > 0
+    assert on.report["map_drawn_from_trajectory"]  # a smoothed trajectory needs its own map
+    moved = np.hypot(*(on.processed.poses[:, :2] - off.processed.poses[:, :2]).T)
+    assert moved.max() == pytest.approx(rep["max_shift_m"], abs=1e-9)
+    gt = read_tum(EXAMPLE.parent / "groundtruth.tum")
+    err = np.hypot(*(gt.poses[:, :2] - on.trajectory.poses[:, :2]).T)
+    assert err.max() < 0.08

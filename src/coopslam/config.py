@@ -23,6 +23,7 @@ __all__ = [
     "MapConfig",
     "MatcherConfig",
     "ResamplerConfig",
+    "SmootherConfig",
     "FilterConfig",
     "InputConfig",
     "Config",
@@ -254,6 +255,26 @@ class FilterConfig(_Section):
     laser_window_theta: float = Field(0.4, ge=0, le=3.14)  # rad
 
 
+class SmootherConfig(_Section):
+    """The pose graph over the processed scans that smooths the filter's trajectory afterwards
+    (:mod:`coopslam.posegraph.smoother`); the exported map is then drawn from the smoothed poses."""
+
+    enabled: bool = False
+    submap_nodes: int = Field(10, ge=2)  # consecutive processed scans per submap
+    min_gap_nodes: int = Field(20, ge=1)  # a loop submap's scans lie at least this many processed scans away
+    radius: float = Field(15.0, gt=0)  # m: ... and its scans' centre within this of the scan
+    loop_submaps: int = Field(4, ge=0)  # at most this many loop submaps per scan, nearest first
+    max_correction_xy: float = Field(0.3, gt=0)  # m: a match moving the scan farther is no constraint
+    max_correction_theta: float = Field(0.05, gt=0)  # rad
+    iterations: int = Field(20, ge=1)
+    loop_min_information: float = Field(25.0, ge=0)  # a loop match's smallest xy information (PL-ICP's J^T J)
+    match_sigma: float = Field(0.05, gt=0)  # m: a PL-ICP pair's residual, scales a match's J^T J to information
+    # the filter's step between two processed scans, its standard deviations: along, across, heading (rad)
+    step_sigma: tuple[float, float, float] = (0.01, 0.05, 0.0175)
+    huber: float = Field(3.0, gt=0)  # robust kernel of the constraints, in units of chi
+    outlier_chi2: float = Field(50.0, gt=0)  # loop constraints above this after solving are dropped
+
+
 class InputConfig(_Section):
     max_range: float | None = Field(None, gt=0)  # beams at or beyond are no-hits (None: from the log)
     usable_range: float | None = Field(None, gt=0)  # beams beyond are clipped: free space only
@@ -272,6 +293,7 @@ class Config(_Section):
     map: MapConfig = MapConfig()
     matcher: MatcherConfig = MatcherConfig()
     resampler: ResamplerConfig = ResamplerConfig()
+    smoother: SmootherConfig = SmootherConfig()
 
     def updated(self, changes: dict) -> "Config":
         """A copy with nested ``{"section": {"key": value}}`` changes applied and validated."""

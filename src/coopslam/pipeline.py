@@ -25,6 +25,7 @@ from .filter.laserodom import LaserOdometry
 from .filter.rbpf import RBPF
 from .mapping.grid import MapSet
 from .mapping.io import MapImage, map_pixels, write_map
+from .posegraph.smoother import smooth
 from .se2 import compose, relative
 from .types import Scan
 
@@ -206,7 +207,7 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
     invalid_beams = clipped_beams = 0
     t_proc = t_track = 0.0
     n_tracked = 0
-    render = renders_export(config.map)
+    render = renders_export(config.map) or config.smoother.enabled  # a smoothed trajectory needs its own map
     # the processed scans (float32 endpoints) for render_map, when it is needed: they grow with the
     # processed scans, like the trajectory (the paper hen house: 396 scans of 720 beams, 2.6 MB)
     kept: dict[int, tuple] = {}
@@ -297,6 +298,11 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
     # every input scan's pose: the best particle's pose at its processed scan, composed with the scan's
     # pose relative to it (odometry, or scan-matched with fill "matched")
     idx, best = f.best_path()
+    smoothed = None
+    if config.smoother.enabled:
+        t0 = time.perf_counter()
+        best, smoothed = smooth([kept[int(k)] for k in idx], best, config)
+        smoothed = {**smoothed.as_dict(), "seconds": time.perf_counter() - t0}
     pose_of = {int(k): p for k, p in zip(idx, best)}
     stamps_a = np.asarray(stamps)
     own = np.asarray(owner)
@@ -359,6 +365,7 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
         "map_size_cells": list(m.shape),
         "map_resolution": m.resolution,
         "map_drawn_from_trajectory": render,
+        "smoother": smoothed,
         "map_render_seconds": t_render,
         "map_area_m2_known": float(np.isfinite(m.occupancy).sum() * m.resolution**2),
     }

@@ -40,6 +40,14 @@ def test_export_resolution_sets_the_written_map(tmp_path):
     assert main(["map", str(pipeline.example_log()), "--out", str(tmp_path / "o"), "--export-resolution", "0"]) == 2
 
 
+def test_smooth_turns_the_smoother_on(tmp_path):
+    out = tmp_path / "smoothed"
+    assert main(["map", str(pipeline.example_log()), "--out", str(out), "--particles", "4", "-q", "--smooth"]) == 0
+    report = json.loads((out / "report.json").read_text())
+    assert report["smoother"]["nodes"] == report["scans_processed"]
+    assert "enabled: true" in (out / "config.yaml").read_text()
+
+
 def test_map_default_input_and_bag_out(tmp_path):
     out = tmp_path / "o"
     rc = main(["map", "--out", str(out), "--particles", "4", "-q", "--bag-out", str(tmp_path / "run.mcap")])

@@ -1,0 +1,145 @@
+"""Smoothing the filter's trajectory afterwards: a pose graph over its processed scans.
+
+A particle filter only ever corrects the present: when a scan along a featureless aisle finally sees
+structure mapped long before (the start area, an end wall), the pose jumps and the aisle behind it keeps
+the error it drifted by. Here every processed scan is matched again, with PL-ICP, against submaps (the
+scans of ``submap_nodes`` consecutive processed scans, drawn at the filter's poses): against the submap
+before its own (the local constraint), and against up to ``loop_submaps`` submaps from far away in the
+sequence but near in space (the loop constraints). Each match gives the scan's pose relative to the
+submap's last scan, with PL-ICP's information (J^T J: small along a featureless aisle, large across it).
+The graph's least-squares solution spreads each correction over the scans whose constraints are weak
+in its direction, as Cartographer's sparse pose adjustment does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config import Config
+from ..filter.rbpf import voxel_subsample
+from ..kernels.icp import plicp_information
+from ..mapping.grid import MapSet
+from ..matching.base import make_matcher
+from ..se2 import relative
+from .graph import Edges, optimize
+
+__all__ = ["smooth", "SmoothReport"]
+
+
+@dataclass(frozen=True)
+class SmoothReport:
+    nodes: int
+    submaps: int
+    local_edges: int
+    loop_edges: int  # accepted
+    loop_rejected: int  # matches that failed or moved the scan farther than the gates
+    loop_outliers: int  # accepted, then dropped for a large error after solving
+    iterations: int
+    cost_start: float
+    cost_end: float
+    max_shift_m: float  # the largest move of a processed pose
+
+    def as_dict(self) -> dict:
+        return dict(vars(self))
+
+
+def _match_points(scan, config: Config) -> tuple[np.ndarray, np.ndarray]:
+    sensor, pts, hit = scan
+    pts = np.asarray(pts, dtype=np.float64)
+    r = config.matcher.match_range
+    keep = hit if r is None else hit & (np.hypot(pts[:, 0] - sensor[0], pts[:, 1] - sensor[1]) <= r)
+    return np.ascontiguousarray(sensor, dtype=np.float64), voxel_subsample(pts[keep], config.matcher.voxel)
+
+
+def smooth(scans: list, poses: np.ndarray, config: Config) -> tuple[np.ndarray, SmoothReport]:
+    """The processed scans' poses after smoothing. ``scans``: (sensor, endpoints, hit) in the base frame
+    for each processed scan, as the filter inserted them; ``poses`` float64 (n, 3) the filter's (best
+    particle's) poses of them. Returns the new poses (n, 3) and a report."""
+    sc = config.smoother
+    mc = config.map
+    x0 = np.array(poses, dtype=np.float64)
+    n = x0.shape[0]
+    m = sc.submap_nodes
+    n_sub = (n + m - 1) // m
+    if n_sub < 2:
+        return x0, SmoothReport(n, n_sub, 0, 0, 0, 0, 0, 0.0, 0.0, 0.0)
+    maps = MapSet(n_sub, mc.resolution, mc.tile_size)
+    for k in range(n):
+        sensor, pts, hit = scans[k]
+        pts = np.ascontiguousarray(pts, dtype=np.float64)
+        maps.prepare(x0[k][None, :], np.asarray(sensor, dtype=np.float64), pts)
+        maps.insert(k // m, x0[k], np.asarray(sensor, dtype=np.float64), pts, hit, mc.l_occ, mc.l_free,
+                    mc.l_min, mc.l_max, mc.free_margin)
+    # the constraints' matcher: the filter's PL-ICP without its pull towards the prediction or its
+    # coarse search (a constraint should say what the scan says)
+    matcher = make_matcher(config.matcher.model_copy(update={"prior_weight_xy": 0.0, "prior_weight_theta": 0.0,
+                                                             "coarse_refinements": 0}), mc)
+    anchor = np.minimum(np.arange(n_sub) * m + m - 1, n - 1)  # a submap's pose: its last scan's
+    members = [np.arange(s * m, min((s + 1) * m, n)) for s in range(n_sub)]
+    a_l, b_l, z_l, i_l, r_l = [], [], [], [], []
+    rejected = 0
+
+    loop_l: list[bool] = []
+
+    def add(a: int, b: int, z: np.ndarray, info: np.ndarray, robust: bool, loop: bool) -> None:
+        loop_l.append(loop)
+        a_l.append(a)
+        b_l.append(b)
+        z_l.append(z)
+        i_l.append(info)
+        r_l.append(robust)
+
+    centres = np.array([x0[mem, :2].mean(axis=0) for mem in members])
+    n_local = 0
+    w = 1.0 / sc.match_sigma**2  # PL-ICP's information is per unit residual variance
+    step_info = np.diag(1.0 / np.asarray(sc.step_sigma) ** 2)
+    for k in range(1, n):
+        s_own = k // m
+        sensor, pts = _match_points(scans[k], config)
+        # the filter's step from the scan before: it holds the chain along an aisle, where the scans
+        # alone say little (the filter had the odometry and the whole map)
+        add(k - 1, k, relative(x0[k - 1], x0[k]), step_info, True, False)
+        n_local += 1
+        # and the scan against the submap before its own: it holds the heading and the position across
+        # an aisle where the filter's step jumped (a particle that snapped back onto old structure)
+        if s_own >= 1 and pts.shape[0] >= 3:
+            s_prev = s_own - 1
+            r = matcher.match(maps.tables[s_prev], maps.data, maps.geom, x0[k], sensor, pts)
+            if r.used_match and np.hypot(r.pose[0] - x0[k, 0], r.pose[1] - x0[k, 1]) <= sc.max_correction_xy \
+                    and abs((r.pose[2] - x0[k, 2] + np.pi) % (2 * np.pi) - np.pi) <= sc.max_correction_theta:
+                info = plicp_information(maps.tables[s_prev], maps.data, maps.geom, r.pose, sensor, pts, matcher.params)
+                add(int(anchor[s_prev]), k, relative(x0[anchor[s_prev]], r.pose), w * info, True, False)
+                n_local += 1
+        if pts.shape[0] < 3 or k < m:
+            continue
+        # loops: submaps whose scans all lie at least min_gap_nodes away in the sequence, near in space
+        d = np.hypot(*(centres - x0[k, :2]).T)
+        far = [s for s in np.argsort(d) if d[s] <= sc.radius
+               and min(abs(int(members[s][0]) - k), abs(int(members[s][-1]) - k)) >= sc.min_gap_nodes]
+        for s in far[: sc.loop_submaps]:
+            r = matcher.match(maps.tables[s], maps.data, maps.geom, x0[k], sensor, pts)
+            dxy = float(np.hypot(r.pose[0] - x0[k, 0], r.pose[1] - x0[k, 1]))
+            dth = abs(float((r.pose[2] - x0[k, 2] + np.pi) % (2 * np.pi) - np.pi))
+            if not r.used_match or dxy > sc.max_correction_xy or dth > sc.max_correction_theta:
+                rejected += 1
+                continue
+            info = plicp_information(maps.tables[s], maps.data, maps.geom, r.pose, sensor, pts, matcher.params)
+            if np.linalg.eigvalsh(info[:2, :2])[0] < sc.loop_min_information:
+                rejected += 1  # the submap holds the scan in one direction only (along an aisle): no loop
+                continue
+            add(int(anchor[s]), int(k), relative(x0[anchor[s]], r.pose), w * info, True, True)
+    edges = Edges(np.asarray(a_l, np.int64), np.asarray(b_l, np.int64), np.asarray(z_l), np.asarray(i_l),
+                  np.asarray(r_l, bool))
+    sol = optimize(x0, edges, iterations=sc.iterations, huber=sc.huber)
+    is_loop = np.asarray(loop_l, bool)
+    outliers = is_loop & (sol.chi2 > sc.outlier_chi2)
+    if outliers.any():  # solve again without the loop constraints the solution disagrees with
+        edges = edges.subset(~outliers)
+        is_loop = is_loop[~outliers]
+        sol = optimize(x0, edges, iterations=sc.iterations, huber=sc.huber)
+    shift = float(np.hypot(*(sol.poses[:, :2] - x0[:, :2]).T).max())
+    report = SmoothReport(n, n_sub, n_local, int(is_loop.sum()), rejected, int(outliers.sum()), sol.iterations,
+                          sol.cost_start, sol.cost_end, shift)
+    return sol.poses, report

@@ -1,0 +1,91 @@
+"""The pose graph's least squares: its Jacobians against finite differences, and small graphs whose
+solution is known."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from coopslam.posegraph.graph import Edges, edge_errors, optimize
+from coopslam.se2 import compose, relative
+
+
+def _edges(a, b, z, info, robust=None) -> Edges:
+    a = np.asarray(a, np.int64)
+    return Edges(a, np.asarray(b, np.int64), np.asarray(z, float), np.asarray(info, float),
+                 np.zeros(a.shape[0], bool) if robust is None else np.asarray(robust, bool))
+
+
+def _square(n: int = 40) -> np.ndarray:
+    """A closed path: 1 m steps, a quarter turn every 10 steps (the last pose is back at the first)."""
+    p = np.zeros((n + 1, 3))
+    for k in range(1, n + 1):
+        p[k] = compose(p[k - 1], [1.0, 0.0, np.pi / 2 if k % 10 == 0 else 0.0])
+    return p
+
+
+def test_jacobians_match_finite_differences():
+    rng = np.random.default_rng(1)
+    x = rng.normal(size=(6, 3))
+    e = _edges([0, 2, 4, 1], [1, 3, 5, 5], rng.normal(size=(4, 3)), np.tile(np.eye(3), (4, 1, 1)))
+    err, ja, jb = edge_errors(x, e)
+    eps = 1e-7
+    for k in range(len(e)):
+        for j in range(3):
+            for node, jac in ((e.a[k], ja), (e.b[k], jb)):
+                xp = x.copy()
+                xp[node, j] += eps
+                num = (edge_errors(xp, e)[0][k] - err[k]) / eps
+                np.testing.assert_allclose(num, jac[k][:, j], atol=1e-5)
+
+
+def test_consistent_edges_are_a_solution():
+    true = _square()
+    n = true.shape[0]
+    e = _edges(np.arange(n - 1), np.arange(1, n), relative(true[:-1], true[1:]), np.tile(np.eye(3) * 100, (n - 1, 1, 1)))
+    sol = optimize(true, e)
+    np.testing.assert_allclose(sol.poses, true, atol=1e-9)
+    assert sol.cost_end < 1e-12
+
+
+def test_a_loop_edge_takes_out_the_drift_and_node_0_stays():
+    rng = np.random.default_rng(0)
+    true = _square()
+    n = true.shape[0]
+    steps = relative(true[:-1], true[1:]) + rng.normal(0.0, [0.02, 0.02, 0.01], (n - 1, 3))
+    info = np.tile(np.diag([1 / 0.02**2, 1 / 0.02**2, 1 / 0.01**2]), (n - 1, 1, 1))
+    start = np.zeros((n, 3))
+    for k in range(1, n):
+        start[k] = compose(start[k - 1], steps[k - 1])
+    loop = _edges(np.r_[np.arange(n - 1), 0], np.r_[np.arange(1, n), n - 1],
+                  np.vstack((steps, relative(true[0], true[-1])[None])),
+                  np.vstack((info, np.eye(3)[None] * 1e6)))
+    sol = optimize(start, loop)
+    before = np.hypot(*(start[:, :2] - true[:, :2]).T).max()
+    after = np.hypot(*(sol.poses[:, :2] - true[:, :2]).T).max()
+    assert before > 0.5  # the odometry chain alone ends far from where it began
+    assert after < 0.4 * before
+    np.testing.assert_allclose(sol.poses[0], start[0], atol=1e-9)
+    assert np.hypot(*(sol.poses[-1, :2] - sol.poses[0, :2])) < 0.01  # the loop closes
+    assert sol.cost_end < sol.cost_start
+
+
+def test_a_robust_edge_pulls_less_than_a_plain_one():
+    true = _square(10)  # a straight line of 10 steps, then a turn
+    n = true.shape[0]
+    steps = relative(true[:-1], true[1:])
+    info = np.tile(np.eye(3) * 1e4, (n - 1, 1, 1))
+    wrong = relative(true[0], true[5]) + np.array([0.5, 0.0, 0.0])  # a bad loop match, 0.5 m off
+    moved = {}
+    for robust in (False, True):
+        e = _edges(np.r_[np.arange(n - 1), 0], np.r_[np.arange(1, n), 5], np.vstack((steps, wrong[None])),
+                   np.vstack((info, np.eye(3)[None] * 1e4)), np.r_[np.zeros(n - 1, bool), robust])
+        sol = optimize(true, e, huber=3.0)
+        moved[robust] = float(np.hypot(*(sol.poses[5, :2] - true[5, :2])))
+    assert moved[False] > 0.04  # a plain edge takes a share of its 0.5 m
+    assert moved[True] < 0.5 * moved[False]  # Huber: the pull grows no more than linearly
+
+
+def test_no_edges_leaves_the_poses():
+    x = np.array([[0.0, 0.0, 0.0], [1.0, 2.0, 0.3]])
+    sol = optimize(x, _edges([], [], np.zeros((0, 3)), np.zeros((0, 3, 3))))
+    np.testing.assert_array_equal(sol.poses, x)

@@ -1,0 +1,62 @@
+"""The smoother on two laps of the synthetic room: it leaves a right trajectory where it is, and takes
+out a pose the filter put off by a jump that its neighbours and the scans contradict."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from coopslam.config import preset
+from coopslam.posegraph.smoother import smooth
+from coopslam.se2 import wrap_angle
+from tests.synthetic import SENSOR, scan_at
+
+N_LAP = 20
+
+
+def _laps() -> np.ndarray:
+    """Two laps of a circle (radius 0.7 m, centre (-0.1, 0.3)) through the room, heading along it."""
+    a = np.linspace(0.0, 4.0 * np.pi, 2 * N_LAP, endpoint=False)
+    return np.column_stack((-0.1 + 0.7 * np.cos(a), 0.3 + 0.7 * np.sin(a), wrap_angle(a + np.pi / 2)))
+
+
+@pytest.fixture(scope="module")
+def scans():
+    out = []
+    for pose in _laps():
+        pts, hit = scan_at(pose, n_beams=360)
+        out.append((SENSOR, pts, hit))
+    return out
+
+
+def _config():
+    return preset("improved").updated({"smoother": {"enabled": True, "submap_nodes": 4, "min_gap_nodes": 10,
+                                                    "radius": 3.0}})
+
+
+def test_a_right_trajectory_stays(scans):
+    true = _laps()
+    new, rep = smooth(scans, true, _config())
+    assert rep.loop_edges > 0 and rep.local_edges > len(true) - 1  # steps and submap matches both
+    assert np.hypot(*(new[:, :2] - true[:, :2]).T).max() < 0.01
+    assert np.abs(wrap_angle(new[:, 2] - true[:, 2])).max() < 0.003
+
+
+def test_a_jumped_pose_is_taken_back(scans):
+    true = _laps()
+    bad = true.copy()
+    k = 30  # in the second lap: the scans of the first lie near
+    bad[k, 2] += 0.04  # 2.3 degrees off, as a particle that snapped onto old structure
+    bad[k, :2] += [0.05, -0.03]
+    new, rep = smooth(scans, bad, _config())
+    assert abs(wrap_angle(new[k, 2] - true[k, 2])) < 0.005
+    assert np.hypot(*(new[k, :2] - true[k, :2])) < 0.015
+    others = np.arange(len(true)) != k
+    assert np.hypot(*(new[others, :2] - true[others, :2]).T).max() < 0.015
+
+
+def test_too_few_scans_for_two_submaps_are_left_alone(scans):
+    true = _laps()[:3]
+    new, rep = smooth(scans[:3], true, _config())
+    np.testing.assert_array_equal(new, true)
+    assert rep.submaps == 1 and rep.loop_edges == 0
