@@ -1,11 +1,13 @@
 """The hen-house experiment of the paper (Tables 2-4): lengths measured in maps of a simulated house.
 
-    python bench/henhouse.py                          # paper house, seeds 0 1 2, both presets; + second house
+    python bench/henhouse.py                          # paper house, seeds 0 1 2, both presets (and the
+                                                      # improved one with --smooth); + second house
     python bench/henhouse.py --seeds 0 --no-second    # quicker
     python bench/henhouse.py --no-second --filter-seeds 0 1 2 --section henhouse-seeds   # 9 maps a preset
 
 For each seed: ``coopslam simulate henhouse`` (the paper's 98.00 m house, 91.30 m cage rows, 0.82 m
-aisles), ``coopslam map`` with each preset (and ``--no-return-free``, see
+aisles), ``coopslam map`` with each preset, and with the improved preset and ``--smooth`` (the pose-graph
+smoother, :mod:`coopslam.posegraph.smoother`; ``--no-smoother`` leaves that row out) (all with ``--no-return-free``, see
 :data:`coopslam.sim.params.NO_RETURN_FREE`, and ``--export-l-free``, see
 :data:`coopslam.sim.params.MAP_FREE_LOGODDS`), ``coopslam eval henhouse``. The second house has other
 dimensions (60 m, 5 rows, 1.0 m aisles) and harsher odometry (1.5 % scale error, 0.1 deg/m heading
@@ -44,10 +46,17 @@ def cli(*args: str) -> subprocess.CompletedProcess:
     return p
 
 
-def one(sim: Path, out: Path, preset: str, resolution: float, export_resolution: float, filter_seed: int = 0) -> dict:
+# the rows of a table: name -> (preset, further `coopslam map` options)
+VARIANTS = {"gmapping": ("gmapping", []), "improved": ("improved", []),
+            "improved + smoother": ("improved", ["--smooth"])}
+
+
+def one(sim: Path, out: Path, preset: str, resolution: float, export_resolution: float, filter_seed: int = 0,
+        extra: list[str] | None = None) -> dict:
     cli("map", str(sim / "henhouse.clf"), "--out", str(out), "--quiet", "--preset", preset,
         "--resolution", str(resolution), "--export-resolution", str(export_resolution),
-        "--no-return-free", str(NO_RETURN_FREE), "--seed", str(filter_seed), "--export-l-free", str(MAP_FREE_LOGODDS))
+        "--no-return-free", str(NO_RETURN_FREE), "--seed", str(filter_seed), "--export-l-free", str(MAP_FREE_LOGODDS),
+        *(extra or []))
     ev = json.loads(cli("eval", "henhouse", str(sim / "truth.yaml"), str(out / "map.yaml"),
                         str(out / "trajectory.tum"), "--json").stdout)
     rep = json.loads((out / "report.json").read_text())
@@ -91,6 +100,7 @@ def main() -> int:
                     help="the paper house's odometry scale error (default: the simulator's, 0.005). The improved "
                          "preset's along-aisle scale depends on it (docs/RESULTS.md, \"Tenth session\"): judge "
                          "a change at 0 and -0.005 too")
+    ap.add_argument("--no-smoother", action="store_true", help="skip the row of the improved preset with --smooth")
     ap.add_argument("--section", default="henhouse", help="docs/RESULTS.md section to write")
     args = ap.parse_args()
     one_filter_seed = args.filter_seeds == [0]  # the tables of before --filter-seeds: titles as they were
@@ -107,17 +117,18 @@ def main() -> int:
             houses.append(("second house (60 m, 5 rows, 1.0 m aisles, 1.5 % odometry scale error, 0.1°/m drift)",
                            SECOND, args.seeds[:1]))
         for h, (title, extra, seeds) in enumerate(houses):
-            results: dict[str, list[dict]] = {"gmapping": [], "improved": []}
+            results: dict[str, list[dict]] = {v: [] for v in VARIANTS if not (args.no_smoother and "smoother" in v)}
             for seed in seeds:
                 sim = tmp / f"sim-{h}-{seed}"
                 jitter = [] if args.start_jitter is None else ["--start-jitter", str(args.start_jitter)]
                 cli("simulate", "henhouse", "--out", str(sim), "--seed", str(seed), "--quiet", *extra, *jitter)
                 for fseed in args.filter_seeds:
-                    for preset in results:
-                        r = one(sim, tmp / f"map-{h}-{seed}-{fseed}-{preset}", preset, args.resolution,
-                                args.export_resolution, fseed)
-                        results[preset].append(r)
-                        print(title[:12], seed, fseed, preset,
+                    for k, variant in enumerate(results):
+                        preset, options = VARIANTS[variant]
+                        r = one(sim, tmp / f"map-{h}-{seed}-{fseed}-{k}", preset, args.resolution,
+                                args.export_resolution, fseed, options)
+                        results[variant].append(r)
+                        print(title[:12], seed, fseed, variant,
                               {k: round(v["max_abs_error"], 3) for k, v in r["q"].items()}, "ATE", round(r["ate"], 3),
                               flush=True)
             placed = ("path placed at a random sub-cell offset per seed" if args.start_jitter is None
@@ -134,6 +145,7 @@ def main() -> int:
     cmd = "python bench/henhouse.py" + (" --seeds " + " ".join(map(str, args.seeds)) if args.seeds != [0, 1, 2] else "")
     cmd += "" if one_filter_seed else " --filter-seeds " + " ".join(map(str, args.filter_seeds))
     cmd += " --no-second" if args.no_second else ""
+    cmd += " --no-smoother" if args.no_smoother else ""
     cmd += "" if args.scale_error is None else f" --scale-error {args.scale_error:g}"
     cmd += "" if args.start_jitter is None else f" --start-jitter {args.start_jitter:g}"
     cmd += "" if args.section == "henhouse" else f" --section {args.section}"

@@ -257,7 +257,11 @@ class FilterConfig(_Section):
 
 class SmootherConfig(_Section):
     """The pose graph over the processed scans that smooths the filter's trajectory afterwards
-    (:mod:`coopslam.posegraph.smoother`); the exported map is then drawn from the smoothed poses."""
+    (:mod:`coopslam.posegraph.smoother`); the exported map is then drawn from the smoothed poses.
+    Off in both presets: on the paper hen house it lowers the improved preset's errors (house seeds 0-2,
+    filter seed 0: 3.3 / 2.0 / 3.2 to 2.4 / 1.7 / 3.1 cm), but on Intel it is no better (median 0.0282 m
+    against 0.0274 m over seeds 0-2), and it does not mend the two maps that break (docs/RESULTS.md,
+    "Twelfth session")."""
 
     enabled: bool = False
     submap_nodes: int = Field(10, ge=2)  # consecutive processed scans per submap
@@ -273,6 +277,12 @@ class SmootherConfig(_Section):
     step_sigma: tuple[float, float, float] = (0.01, 0.05, 0.0175)
     huber: float = Field(3.0, gt=0)  # robust kernel of the constraints, in units of chi
     outlier_chi2: float = Field(50.0, gt=0)  # loop constraints above this after solving are dropped
+
+    @model_validator(mode="after")
+    def _check(self) -> "SmootherConfig":
+        if min(self.step_sigma) <= 0:
+            raise ValueError("step_sigma must be positive")
+        return self
 
 
 class InputConfig(_Section):

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..config import Config
+from ..config import Config, MatcherConfig
 from ..mapping.grid import MapSet
 from ..se2 import compose, relative, wrap_angle
 from ..matching.base import ScanMatcher, make_matcher
@@ -19,7 +19,7 @@ from .motion import OdometryMotionModel
 from .resampling import Resampler, make_resampler, neff
 from .tree import TrajectoryNode, chain
 
-__all__ = ["RBPF", "FilterStats", "voxel_subsample", "sample_proposal"]
+__all__ = ["RBPF", "FilterStats", "voxel_subsample", "select_match_points", "sample_proposal"]
 
 
 def voxel_subsample(pts: np.ndarray, voxel: float | None) -> np.ndarray:
@@ -31,6 +31,18 @@ def voxel_subsample(pts: np.ndarray, voxel: float | None) -> np.ndarray:
     cells = np.floor(pts / voxel).astype(np.int64)
     _, first = np.unique(cells, axis=0, return_index=True)
     return np.ascontiguousarray(pts[np.sort(first)])
+
+
+def select_match_points(pts: np.ndarray, hit: np.ndarray, sensor: np.ndarray, config: MatcherConfig,
+                        thin: bool = True) -> np.ndarray:
+    """The endpoints scan matching and weighting use: the hits within ``config.match_range`` of the
+    laser if that is set (farther ones are only inserted: the map then reaches well past every matched
+    endpoint, so no endpoint falls off its far edge, which pulls a match backwards), then, with
+    ``thin``, one per ``config.voxel`` if that is set."""
+    pts = np.asarray(pts, dtype=np.float64)
+    r = config.match_range
+    keep = hit if r is None else hit & (np.hypot(pts[:, 0] - sensor[0], pts[:, 1] - sensor[1]) <= r)
+    return voxel_subsample(pts[keep], config.voxel if thin else None)
 
 
 def sample_proposal(poses: np.ndarray, info: np.ndarray, ok: np.ndarray, sigma: float,
@@ -253,13 +265,8 @@ class RBPF:
         self.maps.resample(parents)
 
     def match_points(self, pts: np.ndarray, hit: np.ndarray, sensor: np.ndarray, thin: bool = True) -> np.ndarray:
-        """The endpoints scan matching and weighting use: the hits within ``matcher.match_range`` of the
-        laser if that is set (farther ones are only inserted: the map then reaches well past every matched
-        endpoint, so no endpoint falls off its far edge, which pulls a match backwards), then, with
-        ``thin``, one per ``matcher.voxel`` if that is set."""
-        r = self.config.matcher.match_range
-        keep = hit if r is None else hit & (np.hypot(pts[:, 0] - sensor[0], pts[:, 1] - sensor[1]) <= r)
-        return voxel_subsample(pts[keep], self.config.matcher.voxel if thin else None)
+        """:func:`select_match_points` with this filter's matcher settings."""
+        return select_match_points(pts, hit, sensor, self.config.matcher, thin)
 
     def track(self, guess: np.ndarray, sensor: np.ndarray, pts: np.ndarray) -> np.ndarray:
         """Locate a scan that is not processed: scan-match it against the best particle's map, starting

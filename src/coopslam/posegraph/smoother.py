@@ -1,14 +1,22 @@
 """Smoothing the filter's trajectory afterwards: a pose graph over its processed scans.
 
-A particle filter only ever corrects the present: when a scan along a featureless aisle finally sees
-structure mapped long before (the start area, an end wall), the pose jumps and the aisle behind it keeps
-the error it drifted by. Here every processed scan is matched again, with PL-ICP, against submaps (the
-scans of ``submap_nodes`` consecutive processed scans, drawn at the filter's poses): against the submap
-before its own (the local constraint), and against up to ``loop_submaps`` submaps from far away in the
-sequence but near in space (the loop constraints). Each match gives the scan's pose relative to the
-submap's last scan, with PL-ICP's information (J^T J: small along a featureless aisle, large across it).
-The graph's least-squares solution spreads each correction over the scans whose constraints are weak
-in its direction, as Cartographer's sparse pose adjustment does.
+A particle filter only ever corrects the present: when a scan along an aisle finally sees structure
+mapped long before (the start area, an end wall), the pose jumps and the aisle behind it keeps the
+error it drifted by. Here the processed scans are drawn into submaps of ``submap_nodes`` consecutive
+scans at the filter's poses, and the graph has three kinds of constraint:
+
+- the filter's step between consecutive scans (``step_sigma``: it holds the chain along an aisle,
+  where the scans alone say little; the filter had the odometry and the whole map);
+- each scan matched again with PL-ICP against the submap before its own (it holds the heading and the
+  position across an aisle where the filter's step jumped);
+- each scan against up to ``loop_submaps`` submaps far away in the sequence but near in space, only
+  where the match holds the scan in both directions (``loop_min_information``). Along an aisle such
+  matches repeat the filter's own error with more noise (docs/RESULTS.md, "Twelfth session").
+
+A match ties the scan to its submap's last scan, with PL-ICP's information J^T J / ``match_sigma``^2.
+Matches that move the scan past ``max_correction_xy`` or ``max_correction_theta`` are dropped. The
+least-squares solution (:mod:`.graph`, Huber-robust) spreads each correction over the scans whose
+constraints are weak in its direction, as Cartographer's sparse pose adjustment does.
 """
 
 from __future__ import annotations
@@ -18,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import Config
-from ..filter.rbpf import voxel_subsample
+from ..filter.rbpf import select_match_points
 from ..kernels.icp import plicp_information
 from ..mapping.grid import MapSet
 from ..matching.base import make_matcher
@@ -46,11 +54,10 @@ class SmoothReport:
 
 
 def _match_points(scan, config: Config) -> tuple[np.ndarray, np.ndarray]:
+    """A kept scan's laser origin and the endpoints the filter matched (float64)."""
     sensor, pts, hit = scan
-    pts = np.asarray(pts, dtype=np.float64)
-    r = config.matcher.match_range
-    keep = hit if r is None else hit & (np.hypot(pts[:, 0] - sensor[0], pts[:, 1] - sensor[1]) <= r)
-    return np.ascontiguousarray(sensor, dtype=np.float64), voxel_subsample(pts[keep], config.matcher.voxel)
+    sensor = np.ascontiguousarray(sensor, dtype=np.float64)
+    return sensor, select_match_points(pts, hit, sensor, config.matcher)
 
 
 def smooth(scans: list, poses: np.ndarray, config: Config) -> tuple[np.ndarray, SmoothReport]:
