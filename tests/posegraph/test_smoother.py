@@ -60,3 +60,15 @@ def test_too_few_scans_for_two_submaps_are_left_alone(scans):
     new, rep = smooth(scans[:3], true, _config())
     np.testing.assert_array_equal(new, true)
     assert rep.submaps == 1 and rep.loop_edges == 0
+
+
+def test_a_wider_local_gate_takes_back_a_larger_jump(scans):
+    true = _laps()
+    bad = true.copy()
+    k = 30
+    bad[k, 2] += 0.07  # 4 degrees: past max_correction_theta (0.05 rad), so no match of it counts
+    kept, _ = smooth(scans, bad, _config())
+    assert abs(wrap_angle(kept[k, 2] - true[k, 2])) > 0.04
+    wide = _config().updated({"smoother": {**_config().smoother.model_dump(), "local_max_correction_theta": 0.1}})
+    new, _ = smooth(scans, bad, wide)
+    assert abs(wrap_angle(new[k, 2] - true[k, 2])) < 0.005

@@ -100,6 +100,7 @@ def smooth(scans: list, poses: np.ndarray, config: Config) -> tuple[np.ndarray, 
 
     centres = np.array([x0[mem, :2].mean(axis=0) for mem in members])
     n_local = 0
+    local_theta = sc.max_correction_theta if sc.local_max_correction_theta is None else sc.local_max_correction_theta
     w = 1.0 / sc.match_sigma**2  # PL-ICP's information is per unit residual variance
     step_info = np.diag(1.0 / np.asarray(sc.step_sigma) ** 2)
     for k in range(1, n):
@@ -115,7 +116,7 @@ def smooth(scans: list, poses: np.ndarray, config: Config) -> tuple[np.ndarray, 
             s_prev = s_own - 1
             r = matcher.match(maps.tables[s_prev], maps.data, maps.geom, x0[k], sensor, pts)
             if r.used_match and np.hypot(r.pose[0] - x0[k, 0], r.pose[1] - x0[k, 1]) <= sc.max_correction_xy \
-                    and abs((r.pose[2] - x0[k, 2] + np.pi) % (2 * np.pi) - np.pi) <= sc.max_correction_theta:
+                    and abs((r.pose[2] - x0[k, 2] + np.pi) % (2 * np.pi) - np.pi) <= local_theta:
                 info = plicp_information(maps.tables[s_prev], maps.data, maps.geom, r.pose, sensor, pts, matcher.params)
                 add(int(anchor[s_prev]), k, relative(x0[anchor[s_prev]], r.pose), w * info, True, False)
                 n_local += 1
