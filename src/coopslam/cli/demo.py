@@ -1,4 +1,5 @@
-"""``coopslam demo [--out DIR]``: the hen-house experiment, simulated, mapped with both presets, measured."""
+"""``coopslam demo [--out DIR]``: the hen-house experiment, simulated, mapped with both presets (and the
+improved one with the smoother), measured."""
 
 from __future__ import annotations
 
@@ -11,11 +12,12 @@ __all__ = ["register", "run"]
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "demo",
-        help="simulate the paper's hen house, map it with both presets, measure the maps (report.html)",
+        help="simulate the paper's hen house, map it with both presets (and the improved one with --smooth), "
+             "measure the maps (report.html)",
         description=(
-            "Simulate the paper's hen house (98 m), map the log with --preset gmapping and --preset improved, "
-            "measure house length, aisle width and cage-row length on both maps and write the maps, a picture "
-            "of them with the true outline, the tables and report.html into --out."
+            "Simulate the paper's hen house (98 m), map the log with --preset gmapping, --preset improved and "
+            "--preset improved --smooth, measure house length, aisle width and cage-row length on the maps and "
+            "write the maps, a picture of them with the true outline, the tables and report.html into --out."
         ),
     )
     p.add_argument("--out", "-o", default="coopslam-demo", metavar="DIR", help="output folder (default coopslam-demo)")
@@ -24,7 +26,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="house: paper (98 m, default, a few minutes), small (20 m), tiny (10 m, seconds)",
     )
     p.add_argument("--seed", type=int, default=0, help="simulation seed (default 0)")
-    p.add_argument("--particles", type=int, metavar="N", help="particles for both presets (default: the presets')")
+    p.add_argument("--particles", type=int, metavar="N", help="particles for every run (default: the presets')")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress on stderr")
     p.set_defaults(func=run)
 

@@ -4,6 +4,7 @@ Output folder::
 
     sim/                      henhouse.clf, groundtruth.tum, truth.yaml (coopslam.sim.run)
     gmapping/, improved/      each preset's run (coopslam.pipeline outputs: map.pgm/.yaml, trajectory.tum, ...)
+    improved-smoother/        the improved preset's, with the pose-graph smoother (coopslam map --smooth)
     maps.png                  the maps, with the true outline of the house
     errors_<quantity>.png     measurement errors per preset (the paper's Figures 13–15)
     trajectories.png          ground truth, odometry, the estimates after rigid alignment
@@ -26,9 +27,13 @@ from ..errors import OutputError
 from ..evaluation.henhouse import HenhouseEvaluation, evaluate_henhouse, format_tables
 from .params import MAP_FREE_LOGODDS, MAP_RESOLUTION, NO_RETURN_FREE, SimulationParams
 
-__all__ = ["DemoResult", "run_demo", "PRESETS"]
+__all__ = ["DemoResult", "run_demo", "PRESETS", "VARIANTS"]
 
 PRESETS = ("gmapping", "improved")
+# the demo's runs: name -> (preset, configuration changes). The smoother is the README's hen-house
+# recipe (docs/RESULTS.md, "Twelfth session"); it is not in the preset
+VARIANTS = {"gmapping": ("gmapping", {}), "improved": ("improved", {}),
+            "improved-smoother": ("improved", {"smoother": {"enabled": True}})}
 
 Say = Callable[[str], None]
 
@@ -46,14 +51,15 @@ def run_demo(
     *,
     size: str = "paper",
     seed: int = 0,
-    presets: Sequence[str] = PRESETS,
+    presets: Sequence[str] = tuple(VARIANTS),
     particles: int | None = None,
     say: Say | None = None,
     bars: bool = False,
 ) -> DemoResult:
     """Run the experiment into ``out_dir`` (see the module).
 
-    size: a :data:`~coopslam.sim.params.SIZES` preset. particles: overrides the presets' particle count.
+    size: a :data:`~coopslam.sim.params.SIZES` preset. presets: names of :data:`VARIANTS`. particles:
+    overrides the presets' particle count.
     say: receives one line per step (and the simulation's progress); bars: the mapping progress bars."""
     from .. import pipeline
     from ..config import preset
@@ -64,6 +70,9 @@ def run_demo(
     from .run import simulate_henhouse
     from .truth import read_truth
 
+    unknown = [name for name in presets if name not in VARIANTS]
+    if unknown:
+        raise ValueError(f"unknown demo run {unknown[0]!r} (choose from {', '.join(VARIANTS)})")
     tell = say or (lambda _msg: None)
     out = Path(out_dir)
     try:
@@ -91,11 +100,14 @@ def run_demo(
 
     maps, trajectories, evaluations, runs = {}, {}, {}, {}
     for k, name in enumerate(presets, start=2):
-        cfg = preset(name).updated({"input": {"no_return_free": NO_RETURN_FREE},
-                                    "map": {"export_resolution": MAP_RESOLUTION, "export_l_free": MAP_FREE_LOGODDS}})
+        base, changes = VARIANTS[name]
+        cfg = preset(base).updated({"input": {"no_return_free": NO_RETURN_FREE},
+                                    "map": {"export_resolution": MAP_RESOLUTION, "export_l_free": MAP_FREE_LOGODDS},
+                                    **changes})
         if particles is not None:
             cfg = cfg.updated({"filter": {"particles": particles}})
-        tell(f"[{k}/{steps}] mapping with preset {name} ({cfg.filter.particles} particles)")
+        extra = " and the smoother" if cfg.smoother.enabled else ""
+        tell(f"[{k}/{steps}] mapping with preset {base}{extra} ({cfg.filter.particles} particles)")
         t = time.perf_counter()
         result = pipeline.run(sim.log, out / name, cfg, progress=bars)
         seconds[name] = time.perf_counter() - t
