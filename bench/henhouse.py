@@ -117,7 +117,8 @@ def main() -> int:
             houses.append(("second house (60 m, 5 rows, 1.0 m aisles, 1.5 % odometry scale error, 0.1°/m drift)",
                            SECOND, args.seeds[:1]))
         for h, (title, extra, seeds) in enumerate(houses):
-            results: dict[str, list[dict]] = {v: [] for v in VARIANTS if not (args.no_smoother and "smoother" in v)}
+            results: dict[str, list[dict]] = {v: [] for v, (_, options) in VARIANTS.items()
+                                             if not (args.no_smoother and "--smooth" in options)}
             for seed in seeds:
                 sim = tmp / f"sim-{h}-{seed}"
                 jitter = [] if args.start_jitter is None else ["--start-jitter", str(args.start_jitter)]

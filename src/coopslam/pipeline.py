@@ -25,7 +25,6 @@ from .filter.laserodom import LaserOdometry
 from .filter.rbpf import RBPF
 from .mapping.grid import MapSet
 from .mapping.io import MapImage, map_pixels, write_map
-from .posegraph.smoother import smooth
 from .se2 import compose, relative
 from .types import Scan
 
@@ -300,6 +299,8 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
     idx, best = f.best_path()
     smoothed = None
     if config.smoother.enabled:
+        from .posegraph.smoother import smooth  # scipy.sparse: only for a run that smooths
+
         t0 = time.perf_counter()
         best, smoothed = smooth([kept[int(k)] for k in idx], best, config)
         smoothed = {**smoothed.as_dict(), "seconds": time.perf_counter() - t0}

@@ -99,23 +99,20 @@ def optimize(poses: np.ndarray, edges: Edges, iterations: int = 20, huber: float
     it = 0
     if len(edges) == 0 or n < 2:
         return Solution(x, 0, chi2, start, start)
-    idx_a = 3 * edges.a[:, None] + np.arange(3)
-    idx_b = 3 * edges.b[:, None] + np.arange(3)
+    idx = np.hstack((3 * edges.a[:, None] + np.arange(3), 3 * edges.b[:, None] + np.arange(3)))  # (E, 6)
+    blocks = ((slice(0, 3), slice(0, 3)), (slice(0, 3), slice(3, 6)), (slice(3, 6), slice(0, 3)),
+              (slice(3, 6), slice(3, 6)))  # H's 3 x 3 blocks of each edge: (a, a), (a, b), (b, a), (b, b)
+    rows = np.concatenate([np.repeat(idx[:, i, None], 3, axis=2).ravel() for i, _ in blocks])
+    cols = np.concatenate([np.repeat(idx[:, None, j], 3, axis=1).ravel() for _, j in blocks])
     for it in range(1, iterations + 1):
+        jac = np.concatenate((ja, jb), axis=2)  # (E, 3, 6): the error's Jacobian over both poses
         om = edges.info * w[:, None, None]
-        blocks = {}
-        for (ji, ii), (jj, ij) in (((ja, idx_a), (ja, idx_a)), ((ja, idx_a), (jb, idx_b)),
-                                   ((jb, idx_b), (ja, idx_a)), ((jb, idx_b), (jb, idx_b))):
-            h = np.einsum("eki,ekl,elj->eij", ji, om, jj)
-            rows = np.repeat(ii[:, :, None], 3, axis=2)
-            cols = np.repeat(ij[:, None, :], 3, axis=1)
-            blocks.setdefault("r", []).append(rows.ravel())
-            blocks.setdefault("c", []).append(cols.ravel())
-            blocks.setdefault("v", []).append(h.ravel())
+        h = np.einsum("eki,ekl,elj->eij", jac, om, jac)
         g = np.zeros(3 * n)
-        np.add.at(g, idx_a.ravel(), np.einsum("eki,ekl,el->ei", ja, om, e).ravel())
-        np.add.at(g, idx_b.ravel(), np.einsum("eki,ekl,el->ei", jb, om, e).ravel())
-        hm = sp.coo_matrix((np.concatenate(blocks["v"]), (np.concatenate(blocks["r"]), np.concatenate(blocks["c"]))),
+        grad = np.einsum("eki,ekl,el->ei", jac, om, e)
+        np.add.at(g, idx[:, :3].ravel(), grad[:, :3].ravel())
+        np.add.at(g, idx[:, 3:].ravel(), grad[:, 3:].ravel())
+        hm = sp.coo_matrix((np.concatenate([h[:, i, j].ravel() for i, j in blocks]), (rows, cols)),
                            shape=(3 * n, 3 * n)).tocsr()
         hm = hm + sp.diags(np.r_[np.full(3, 1e12), np.full(3 * n - 3, 1e-9)])  # node 0 held; no singular H
         dx = spla.spsolve(hm.tocsc(), -g)

@@ -30,7 +30,7 @@ from ..filter.rbpf import select_match_points
 from ..kernels.icp import plicp_information
 from ..mapping.grid import MapSet
 from ..matching.base import make_matcher
-from ..se2 import relative
+from ..se2 import relative, wrap_angle
 from .graph import Edges, optimize
 
 __all__ = ["smooth", "SmoothReport"]
@@ -75,73 +75,78 @@ def smooth(scans: list, poses: np.ndarray, config: Config) -> tuple[np.ndarray, 
     maps = MapSet(n_sub, mc.resolution, mc.tile_size)
     for k in range(n):
         sensor, pts, hit = scans[k]
+        sensor = np.asarray(sensor, dtype=np.float64)
         pts = np.ascontiguousarray(pts, dtype=np.float64)
-        maps.prepare(x0[k][None, :], np.asarray(sensor, dtype=np.float64), pts)
-        maps.insert(k // m, x0[k], np.asarray(sensor, dtype=np.float64), pts, hit, mc.l_occ, mc.l_free,
-                    mc.l_min, mc.l_max, mc.free_margin)
+        maps.prepare(x0[k][None, :], sensor, pts)
+        maps.insert(k // m, x0[k], sensor, pts, hit, mc.l_occ, mc.l_free, mc.l_min, mc.l_max, mc.free_margin)
     # the constraints' matcher: the filter's PL-ICP without its pull towards the prediction or its
     # coarse search (a constraint should say what the scan says)
     matcher = make_matcher(config.matcher.model_copy(update={"prior_weight_xy": 0.0, "prior_weight_theta": 0.0,
                                                              "coarse_refinements": 0}), mc)
     anchor = np.minimum(np.arange(n_sub) * m + m - 1, n - 1)  # a submap's pose: its last scan's
     members = [np.arange(s * m, min((s + 1) * m, n)) for s in range(n_sub)]
-    a_l, b_l, z_l, i_l, r_l = [], [], [], [], []
+    centres = np.array([x0[mem, :2].mean(axis=0) for mem in members])
+    local_theta = sc.max_correction_theta if sc.local_max_correction_theta is None else sc.local_max_correction_theta
+    w = 1.0 / sc.match_sigma**2  # PL-ICP's information is per unit residual variance
+    step_info = np.diag(1.0 / np.asarray(sc.step_sigma) ** 2)
+    a_l, b_l, z_l, i_l, loop_l = [], [], [], [], []
     rejected = 0
 
-    loop_l: list[bool] = []
-
-    def add(a: int, b: int, z: np.ndarray, info: np.ndarray, robust: bool, loop: bool) -> None:
-        loop_l.append(loop)
+    def add(a: int, b: int, z: np.ndarray, info: np.ndarray, loop: bool) -> None:
         a_l.append(a)
         b_l.append(b)
         z_l.append(z)
         i_l.append(info)
-        r_l.append(robust)
+        loop_l.append(loop)
 
-    centres = np.array([x0[mem, :2].mean(axis=0) for mem in members])
-    n_local = 0
-    local_theta = sc.max_correction_theta if sc.local_max_correction_theta is None else sc.local_max_correction_theta
-    w = 1.0 / sc.match_sigma**2  # PL-ICP's information is per unit residual variance
-    step_info = np.diag(1.0 / np.asarray(sc.step_sigma) ** 2)
+    def match(s: int, k: int, sensor: np.ndarray, pts: np.ndarray, max_theta: float):
+        """Scan k matched against submap s from its filter pose: the pose, or None where the match
+        failed or moved the scan past the gates."""
+        r = matcher.match(maps.tables[s], maps.data, maps.geom, x0[k], sensor, pts)
+        moved = r.pose - x0[k]
+        if (not r.used_match or np.hypot(moved[0], moved[1]) > sc.max_correction_xy
+                or abs(wrap_angle(moved[2])) > max_theta):
+            return None
+        return r.pose
+
     for k in range(1, n):
         s_own = k // m
         sensor, pts = _match_points(scans[k], config)
         # the filter's step from the scan before: it holds the chain along an aisle, where the scans
         # alone say little (the filter had the odometry and the whole map)
-        add(k - 1, k, relative(x0[k - 1], x0[k]), step_info, True, False)
-        n_local += 1
+        add(k - 1, k, relative(x0[k - 1], x0[k]), step_info, False)
+        if pts.shape[0] < 3:
+            continue
         # and the scan against the submap before its own: it holds the heading and the position across
         # an aisle where the filter's step jumped (a particle that snapped back onto old structure)
-        if s_own >= 1 and pts.shape[0] >= 3:
-            s_prev = s_own - 1
-            r = matcher.match(maps.tables[s_prev], maps.data, maps.geom, x0[k], sensor, pts)
-            if r.used_match and np.hypot(r.pose[0] - x0[k, 0], r.pose[1] - x0[k, 1]) <= sc.max_correction_xy \
-                    and abs((r.pose[2] - x0[k, 2] + np.pi) % (2 * np.pi) - np.pi) <= local_theta:
-                info = plicp_information(maps.tables[s_prev], maps.data, maps.geom, r.pose, sensor, pts, matcher.params)
-                add(int(anchor[s_prev]), k, relative(x0[anchor[s_prev]], r.pose), w * info, True, False)
-                n_local += 1
-        if pts.shape[0] < 3 or k < m:
+        if s_own >= 1:
+            s = s_own - 1
+            pose = match(s, k, sensor, pts, local_theta)
+            if pose is not None:
+                info = plicp_information(maps.tables[s], maps.data, maps.geom, pose, sensor, pts, matcher.params)
+                add(int(anchor[s]), k, relative(x0[anchor[s]], pose), w * info, False)
+        if k < m:
             continue
         # loops: submaps whose scans all lie at least min_gap_nodes away in the sequence, near in space
         d = np.hypot(*(centres - x0[k, :2]).T)
         far = [s for s in np.argsort(d) if d[s] <= sc.radius
                and min(abs(int(members[s][0]) - k), abs(int(members[s][-1]) - k)) >= sc.min_gap_nodes]
         for s in far[: sc.loop_submaps]:
-            r = matcher.match(maps.tables[s], maps.data, maps.geom, x0[k], sensor, pts)
-            dxy = float(np.hypot(r.pose[0] - x0[k, 0], r.pose[1] - x0[k, 1]))
-            dth = abs(float((r.pose[2] - x0[k, 2] + np.pi) % (2 * np.pi) - np.pi))
-            if not r.used_match or dxy > sc.max_correction_xy or dth > sc.max_correction_theta:
+            pose = match(s, k, sensor, pts, sc.max_correction_theta)
+            if pose is None:
                 rejected += 1
                 continue
-            info = plicp_information(maps.tables[s], maps.data, maps.geom, r.pose, sensor, pts, matcher.params)
+            info = plicp_information(maps.tables[s], maps.data, maps.geom, pose, sensor, pts, matcher.params)
             if np.linalg.eigvalsh(info[:2, :2])[0] < sc.loop_min_information:
                 rejected += 1  # the submap holds the scan in one direction only (along an aisle): no loop
                 continue
-            add(int(anchor[s]), int(k), relative(x0[anchor[s]], r.pose), w * info, True, True)
-    edges = Edges(np.asarray(a_l, np.int64), np.asarray(b_l, np.int64), np.asarray(z_l), np.asarray(i_l),
-                  np.asarray(r_l, bool))
-    sol = optimize(x0, edges, iterations=sc.iterations, huber=sc.huber)
+            add(int(anchor[s]), int(k), relative(x0[anchor[s]], pose), w * info, True)
     is_loop = np.asarray(loop_l, bool)
+    n_local = int((~is_loop).sum())
+    # every constraint is robust (Huber): a filter step can hold a jump, a match a wrong pairing
+    edges = Edges(np.asarray(a_l, np.int64), np.asarray(b_l, np.int64), np.asarray(z_l), np.asarray(i_l),
+                  np.ones(len(a_l), bool))
+    sol = optimize(x0, edges, iterations=sc.iterations, huber=sc.huber)
     outliers = is_loop & (sol.chi2 > sc.outlier_chi2)
     if outliers.any():  # solve again without the loop constraints the solution disagrees with
         edges = edges.subset(~outliers)

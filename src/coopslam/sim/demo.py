@@ -27,9 +27,8 @@ from ..errors import OutputError
 from ..evaluation.henhouse import HenhouseEvaluation, evaluate_henhouse, format_tables
 from .params import MAP_FREE_LOGODDS, MAP_RESOLUTION, NO_RETURN_FREE, SimulationParams
 
-__all__ = ["DemoResult", "run_demo", "PRESETS", "VARIANTS"]
+__all__ = ["DemoResult", "run_demo", "VARIANTS"]
 
-PRESETS = ("gmapping", "improved")
 # the demo's runs: name -> (preset, configuration changes). The smoother is the README's hen-house
 # recipe (docs/RESULTS.md, "Twelfth session"); it is not in the preset
 VARIANTS = {"gmapping": ("gmapping", {}), "improved": ("improved", {}),
