@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from coopslam.posegraph.graph import Edges, edge_errors, optimize
+from coopslam.posegraph.graph import Edges, edge_errors, information_in_pose_frame, optimize
 from coopslam.se2 import compose, relative
 
 
@@ -36,6 +36,29 @@ def test_jacobians_match_finite_differences():
                 xp[node, j] += eps
                 num = (edge_errors(xp, e)[0][k] - err[k]) / eps
                 np.testing.assert_allclose(num, jac[k][:, j], atol=1e-5)
+
+
+def test_a_world_frame_information_weighs_the_same_perturbation_on_the_edge():
+    """A matcher's J^T J is over the pose's world (x, y, theta); the edge's error is in the pose's own
+    frame. Converted, e^T info e must be the world quadratic form for any heading (a corridor along
+    world y holds world x; at heading 90 degrees that is the pose's own y)."""
+    rng = np.random.default_rng(3)
+    h_world = np.diag([400.0, 4.0, 900.0])  # holds world x and the heading, hardly world y
+    h_world[0, 2] = h_world[2, 0] = 30.0
+    for theta in (0.0, np.pi / 2, np.pi, -2.3, 0.7):
+        a = np.array([1.0, -2.0, 0.4])
+        b = np.array([3.0, 1.5, theta])
+        z = relative(a, b)
+        e = _edges([0], [1], z[None, :], information_in_pose_frame(h_world, theta)[None])
+        for _ in range(5):
+            delta = rng.normal(scale=1e-4, size=3)
+            err = edge_errors(np.stack((a, b + delta)), e)[0][0]
+            want = delta @ h_world @ delta
+            assert abs(err @ e.info[0] @ err - want) < 1e-3 * want
+    # and the plain matrix would weigh world y as world x at 90 degrees: the check above can fail
+    wrong = edge_errors(np.stack((a, np.array([3.0, 1.5 + 1e-4, np.pi / 2]))),
+                        _edges([0], [1], relative(a, np.array([3.0, 1.5, np.pi / 2]))[None, :], h_world[None]))[0][0]
+    assert wrong @ h_world @ wrong > 50 * (1e-4**2 * h_world[1, 1])
 
 
 def test_consistent_edges_are_a_solution():

@@ -16,7 +16,7 @@ import scipy.sparse.linalg as spla
 
 from ..se2 import wrap_angle
 
-__all__ = ["Edges", "edge_errors", "optimize", "Solution"]
+__all__ = ["Edges", "edge_errors", "optimize", "Solution", "information_in_pose_frame"]
 
 
 @dataclass(frozen=True)
@@ -41,6 +41,16 @@ def _rot_t(theta: np.ndarray) -> np.ndarray:
     """R(theta)^T for each angle: (E, 2, 2)."""
     c, s = np.cos(theta), np.sin(theta)
     return np.stack((np.stack((c, s), -1), np.stack((-s, c), -1)), -2)
+
+
+def information_in_pose_frame(info: np.ndarray, theta: float) -> np.ndarray:
+    """An information (3 x 3) over a pose's world-frame perturbation (x, y, theta), as a scan matcher's
+    J^T J is, expressed over the error of an edge that ends at that pose (its x, y in the pose's own
+    frame, heading ``theta``): T^T info T with T = diag(R(theta), 1). Headings other than 0 rotate the
+    directions a match holds: along a corridor in world y, the weak direction is the pose's own x."""
+    c, s = np.cos(theta), np.sin(theta)
+    t = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return t.T @ np.asarray(info, dtype=np.float64) @ t
 
 
 def edge_errors(poses: np.ndarray, edges: Edges) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

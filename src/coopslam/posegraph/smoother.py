@@ -31,7 +31,7 @@ from ..kernels.icp import plicp_information
 from ..mapping.grid import MapSet
 from ..matching.base import make_matcher
 from ..se2 import relative, wrap_angle
-from .graph import Edges, optimize
+from .graph import Edges, information_in_pose_frame, optimize
 
 __all__ = ["smooth", "SmoothReport"]
 
@@ -124,7 +124,8 @@ def smooth(scans: list, poses: np.ndarray, config: Config) -> tuple[np.ndarray, 
             pose = match(s, k, sensor, pts, local_theta)
             if pose is not None:
                 info = plicp_information(maps.tables[s], maps.data, maps.geom, pose, sensor, pts, matcher.params)
-                add(int(anchor[s]), k, relative(x0[anchor[s]], pose), w * info, False)
+                add(int(anchor[s]), k, relative(x0[anchor[s]], pose), w * information_in_pose_frame(info, pose[2]),
+                    False)
         if k < m:
             continue
         # loops: submaps whose scans all lie at least min_gap_nodes away in the sequence, near in space
@@ -140,7 +141,8 @@ def smooth(scans: list, poses: np.ndarray, config: Config) -> tuple[np.ndarray, 
             if np.linalg.eigvalsh(info[:2, :2])[0] < sc.loop_min_information:
                 rejected += 1  # the submap holds the scan in one direction only (along an aisle): no loop
                 continue
-            add(int(anchor[s]), int(k), relative(x0[anchor[s]], pose), w * info, True)
+            add(int(anchor[s]), int(k), relative(x0[anchor[s]], pose), w * information_in_pose_frame(info, pose[2]),
+                True)
     is_loop = np.asarray(loop_l, bool)
     n_local = int((~is_loop).sum())
     # every constraint is robust (Huber): a filter step can hold a jump, a match a wrong pairing
