@@ -46,6 +46,11 @@ def test_smooth_turns_the_smoother_on(tmp_path):
     report = json.loads((out / "report.json").read_text())
     assert report["smoother"]["nodes"] == report["scans_processed"]
     assert "enabled: true" in (out / "config.yaml").read_text()
+    # --no-smooth turns it off again over a configuration that has it on
+    off = tmp_path / "filter-only"
+    assert main(["map", str(pipeline.example_log()), "--out", str(off), "--particles", "4", "-q",
+                 "--config", str(out / "config.yaml"), "--no-smooth"]) == 0
+    assert json.loads((off / "report.json").read_text())["smoother"] is None
 
 
 def test_map_default_input_and_bag_out(tmp_path):
