@@ -1,13 +1,14 @@
 """The hen-house experiment of the paper (Tables 2-4): lengths measured in maps of a simulated house.
 
     python bench/henhouse.py                          # paper house, seeds 0 1 2, both presets (and the
-                                                      # improved one with --smooth); + second house
+                                                      # improved one with --no-smooth); + second house
     python bench/henhouse.py --seeds 0 --no-second    # quicker
     python bench/henhouse.py --no-second --filter-seeds 0 1 2 --section henhouse-seeds   # 9 maps a preset
 
 For each seed: ``coopslam simulate henhouse`` (the paper's 98.00 m house, 91.30 m cage rows, 0.82 m
-aisles), ``coopslam map`` with each preset, and with the improved preset and ``--smooth`` (the pose-graph
-smoother, :mod:`coopslam.posegraph.smoother`; ``--no-smoother`` leaves that row out) (all with ``--no-return-free``, see
+aisles), ``coopslam map`` with each preset, and with the improved preset and ``--no-smooth`` (without its
+pose-graph smoother, :mod:`coopslam.posegraph.smoother`: the paper's method alone; ``--presets-only``
+leaves that row out) (all with ``--no-return-free``, see
 :data:`coopslam.sim.params.NO_RETURN_FREE`, and ``--export-l-free``, see
 :data:`coopslam.sim.params.MAP_FREE_LOGODDS`), ``coopslam eval henhouse``. The second house has other
 dimensions (60 m, 5 rows, 1.0 m aisles) and harsher odometry (1.5 % scale error, 0.1 deg/m heading
@@ -48,7 +49,7 @@ def cli(*args: str) -> subprocess.CompletedProcess:
 
 # the rows of a table: name -> (preset, further `coopslam map` options)
 VARIANTS = {"gmapping": ("gmapping", []), "improved": ("improved", []),
-            "improved + smoother": ("improved", ["--smooth"])}
+            "improved, --no-smooth": ("improved", ["--no-smooth"])}
 
 
 def one(sim: Path, out: Path, preset: str, resolution: float, export_resolution: float, filter_seed: int = 0,
@@ -100,7 +101,8 @@ def main() -> int:
                     help="the paper house's odometry scale error (default: the simulator's, 0.005). The improved "
                          "preset's along-aisle scale depends on it (docs/RESULTS.md, \"Tenth session\"): judge "
                          "a change at 0 and -0.005 too")
-    ap.add_argument("--no-smoother", action="store_true", help="skip the row of the improved preset with --smooth")
+    ap.add_argument("--presets-only", action="store_true",
+                    help="the two presets' rows only (not the improved preset with --no-smooth)")
     ap.add_argument("--section", default="henhouse", help="docs/RESULTS.md section to write")
     args = ap.parse_args()
     one_filter_seed = args.filter_seeds == [0]  # the tables of before --filter-seeds: titles as they were
@@ -118,7 +120,7 @@ def main() -> int:
                            SECOND, args.seeds[:1]))
         for h, (title, extra, seeds) in enumerate(houses):
             results: dict[str, list[dict]] = {v: [] for v, (_, options) in VARIANTS.items()
-                                             if not (args.no_smoother and "--smooth" in options)}
+                                             if not (args.presets_only and options)}
             for seed in seeds:
                 sim = tmp / f"sim-{h}-{seed}"
                 jitter = [] if args.start_jitter is None else ["--start-jitter", str(args.start_jitter)]
@@ -146,7 +148,7 @@ def main() -> int:
     cmd = "python bench/henhouse.py" + (" --seeds " + " ".join(map(str, args.seeds)) if args.seeds != [0, 1, 2] else "")
     cmd += "" if one_filter_seed else " --filter-seeds " + " ".join(map(str, args.filter_seeds))
     cmd += " --no-second" if args.no_second else ""
-    cmd += " --no-smoother" if args.no_smoother else ""
+    cmd += " --presets-only" if args.presets_only else ""
     cmd += "" if args.scale_error is None else f" --scale-error {args.scale_error:g}"
     cmd += "" if args.start_jitter is None else f" --start-jitter {args.start_jitter:g}"
     cmd += "" if args.section == "henhouse" else f" --section {args.section}"

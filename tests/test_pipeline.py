@@ -167,8 +167,9 @@ def test_fill_smoothing_keeps_processed_poses_and_the_map(tmp_path):
 
 def test_export_settings_change_the_map_not_the_trajectory():
     """The written map is drawn again from the best trajectory with its own cell size and free margin;
-    the filter, and so the trajectory, does not see those settings."""
-    base = preset("improved").updated(FAST)
+    the filter, and so the trajectory, does not see those settings (the smoother off: a smoothed
+    trajectory always has its map drawn again)."""
+    base = preset("improved").updated(FAST).updated({"smoother": {"enabled": False}})
     own = pipeline.run(EXAMPLE, None, base.updated({"map": {"export_free_margin": base.map.free_margin}}))
     fine = pipeline.run(EXAMPLE, None, base.updated({"map": {"export_resolution": 0.025}}))
     assert not own.report["map_drawn_from_trajectory"] and fine.report["map_drawn_from_trajectory"]
@@ -223,9 +224,9 @@ def test_export_l_free_draws_faces_less_towards_the_laser():
     assert biased + 0.01 < unbiased < 0.005
 
 
-def test_smoother_is_off_by_default_and_redraws_the_map_from_its_poses():
-    base = preset("improved").updated(FAST)
-    assert not base.smoother.enabled and not preset("gmapping").smoother.enabled
+def test_smoother_is_in_the_improved_preset_only_and_redraws_the_map_from_its_poses():
+    assert preset("improved").smoother.enabled and not preset("gmapping").smoother.enabled
+    base = preset("improved").updated(FAST).updated({"smoother": {"enabled": False}})
     off = pipeline.run(EXAMPLE, None, base.updated({"map": {"export_free_margin": base.map.free_margin}}))
     on = pipeline.run(EXAMPLE, None, base.updated({"map": {"export_free_margin": base.map.free_margin},
                                                    "smoother": {"enabled": True, "submap_nodes": 3}}))

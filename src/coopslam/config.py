@@ -258,10 +258,10 @@ class FilterConfig(_Section):
 class SmootherConfig(_Section):
     """The pose graph over the processed scans that smooths the filter's trajectory afterwards
     (:mod:`coopslam.posegraph.smoother`); the exported map is then drawn from the smoothed poses.
-    Off in both presets: on the paper hen house it lowers the improved preset's errors (house seeds 0-2,
-    filter seed 0: 3.3 / 2.0 / 3.2 to 2.4 / 1.7 / 3.1 cm), but on Intel it is no better (median 0.0282 m
-    against 0.0274 m over seeds 0-2), and it does not mend the two maps that break (docs/RESULTS.md,
-    "Twelfth session")."""
+    On in the improved preset since the thirteenth session, when a match's information was first put
+    into the edge's frame: on the paper hen house it lowers the preset's errors, on Intel the median
+    relations error is a little lower (0.0270 against 0.0274 m), on ACES higher (0.1010 against 0.0864
+    m, still below the gmapping preset's 0.1140 m); docs/RESULTS.md, "Thirteenth session"."""
 
     enabled: bool = False
     submap_nodes: int = Field(10, ge=2)  # consecutive processed scans per submap
@@ -344,6 +344,8 @@ PRESETS: dict[str, dict] = {
                     "voxel": 0.05, "line_points": 5, "line_window": 2, "line_extension": 1.0},
         "resampler": {"kind": "classified"},
         "filter": {"fill": "matched", "fill_smoothing": True},
+        # and the pose-graph smoother afterwards (off: --no-smooth, the paper's method alone)
+        "smoother": {"enabled": True},
     },
 }
 

@@ -33,7 +33,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         "-0.6 for measuring a hen house: faces where they are, not a few mm towards the laser)")
     p.add_argument("--smooth", action=argparse.BooleanOptionalAction, default=None,
                    help="smooth the trajectory afterwards with a pose graph over the processed scans, and draw "
-                        "the map from it (smoother.enabled; off in both presets); --no-smooth: the filter's own")
+                        "the map from it (smoother.enabled; on in the improved preset); --no-smooth: the filter's own")
     p.add_argument("--max-range", type=float, metavar="M", help="readings at or beyond are no-hits")
     p.add_argument("--usable-range", type=float, metavar="M", help="beams beyond only clear free space")
     p.add_argument("--no-return-free", type=float, metavar="M",

@@ -4,7 +4,8 @@ Output folder::
 
     sim/                      henhouse.clf, groundtruth.tum, truth.yaml (coopslam.sim.run)
     gmapping/, improved/      each preset's run (coopslam.pipeline outputs: map.pgm/.yaml, trajectory.tum, ...)
-    improved-smoother/        the improved preset's, with the pose-graph smoother (coopslam map --smooth)
+    improved-no-smoother/     the improved preset's without its pose-graph smoother (coopslam map --no-smooth):
+                              the paper's method alone
     maps.png                  the maps, with the true outline of the house
     errors_<quantity>.png     measurement errors per preset (the paper's Figures 13–15)
     trajectories.png          ground truth, odometry, the estimates after rigid alignment
@@ -29,10 +30,10 @@ from .params import MAP_FREE_LOGODDS, MAP_RESOLUTION, NO_RETURN_FREE, Simulation
 
 __all__ = ["DemoResult", "run_demo", "VARIANTS"]
 
-# the demo's runs: name -> (preset, configuration changes). The smoother is the README's hen-house
-# recipe (docs/RESULTS.md, "Twelfth session"); it is not in the preset
+# the demo's runs: name -> (preset, configuration changes). The improved preset smooths its trajectory
+# (docs/RESULTS.md, "Thirteenth session"); the third run is the paper's method alone, without that
 VARIANTS = {"gmapping": ("gmapping", {}), "improved": ("improved", {}),
-            "improved-smoother": ("improved", {"smoother": {"enabled": True}})}
+            "improved-no-smoother": ("improved", {"smoother": {"enabled": False}})}
 
 Say = Callable[[str], None]
 
@@ -105,7 +106,7 @@ def run_demo(
                                     **changes})
         if particles is not None:
             cfg = cfg.updated({"filter": {"particles": particles}})
-        extra = " and the smoother" if cfg.smoother.enabled else ""
+        extra = " and the smoother" if cfg.smoother.enabled else " without the smoother" if base == "improved" else ""
         tell(f"[{k}/{steps}] mapping with preset {base}{extra} ({cfg.filter.particles} particles)")
         t = time.perf_counter()
         result = pipeline.run(sim.log, out / name, cfg, progress=bars)
