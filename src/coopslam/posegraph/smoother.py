@@ -13,7 +13,8 @@ scans at the filter's poses, and the graph has three kinds of constraint:
   where the match holds the scan in both directions (``loop_min_information``). Along an aisle such
   matches repeat the filter's own error with more noise (docs/RESULTS.md, "Twelfth session").
 
-A match ties the scan to its submap's last scan, with PL-ICP's information J^T J / ``match_sigma``^2.
+A match ties the scan to its submap's last scan, with PL-ICP's information J^T J / ``match_sigma``^2,
+turned from the world frame it is computed in into the edge's (:func:`.graph.information_in_pose_frame`).
 Matches that move the scan past ``max_correction_xy`` or ``max_correction_theta`` are dropped. The
 least-squares solution (:mod:`.graph`, Huber-robust) spreads each correction over the scans whose
 constraints are weak in its direction, as Cartographer's sparse pose adjustment does.
