@@ -273,7 +273,8 @@ class SmootherConfig(_Section):
     # ... for the match against the submap before its own (None: the same). At 0.1 rad house seed 2 /
     # filter seed 1 of the paper hen house no longer breaks (row length 22.9 cm off, was 18 m): one scan
     # 3.5 degrees off is taken back; the other eight of the nine maps came out the same (docs/RESULTS.md,
-    # "Twelfth session"). Not the default: measured on those nine maps only
+    # "Twelfth session"). Not the default: measured on those nine maps only, and with the twelfth
+    # session's smoother, whose match information was not yet turned into the edge's frame
     local_max_correction_theta: float | None = Field(None, gt=0)
     iterations: int = Field(20, ge=1)
     loop_min_information: float = Field(25.0, ge=0)  # a loop match's smallest xy information (PL-ICP's J^T J)
