@@ -283,11 +283,18 @@ class SmootherConfig(_Section):
     step_sigma: tuple[float, float, float] = (0.01, 0.05, 0.0175)
     huber: float = Field(3.0, gt=0)  # robust kernel of the constraints, in units of chi
     outlier_chi2: float = Field(50.0, gt=0)  # loop constraints above this after solving are dropped
+    # each processed pose held weakly where the filter put it: standard deviations (xy m, heading rad);
+    # None: not held. The local matches drift where no far match holds them (ACES seed 1: a loop the
+    # filter left 1.7 m open opened to 2.5 m); (3.0, 0.05) kept it at the filter's in a scratch rerun of
+    # the smoother (docs/RESULTS.md, "Thirteenth session"). Opt-in: not yet measured by the benches
+    prior_sigma: tuple[float, float] | None = None
 
     @model_validator(mode="after")
     def _check(self) -> "SmootherConfig":
         if min(self.step_sigma) <= 0:
             raise ValueError("step_sigma must be positive")
+        if self.prior_sigma is not None and min(self.prior_sigma) <= 0:
+            raise ValueError("prior_sigma must be positive")
         return self
 
 

@@ -55,6 +55,26 @@ def test_a_jumped_pose_is_taken_back(scans):
     assert np.hypot(*(new[others, :2] - true[others, :2]).T).max() < 0.015
 
 
+def test_a_prior_holds_the_poses_where_the_filter_put_them(scans):
+    """With prior_sigma the poses are held to the filter's: tight, the jumped pose stays where it was
+    put; the default has no prior."""
+    true = _laps()
+    bad = true.copy()
+    k = 30
+    bad[k, 2] += 0.04
+    bad[k, :2] += [0.05, -0.03]
+    _, rep = smooth(scans, bad, _config())
+    assert rep.prior_edges == 0
+    held = _config().updated({"smoother": {**_config().smoother.model_dump(), "prior_sigma": (1e-4, 1e-5)}})
+    new, rep = smooth(scans, bad, held)
+    assert rep.prior_edges == len(true) - 1
+    assert np.abs(new - bad).max() < 1e-3  # the matches' pull (a few cm) is held to below a mm
+    weak = _config().updated({"smoother": {**_config().smoother.model_dump(), "prior_sigma": (3.0, 0.05)}})
+    new, _ = smooth(scans, bad, weak)
+    assert abs(wrap_angle(new[k, 2] - true[k, 2])) < 0.005  # a weak one leaves the correction
+    assert np.hypot(*(new[k, :2] - true[k, :2])) < 0.015
+
+
 def test_too_few_scans_for_two_submaps_are_left_alone(scans):
     true = _laps()[:3]
     new, rep = smooth(scans[:3], true, _config())

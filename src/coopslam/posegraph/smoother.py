@@ -9,6 +9,8 @@ scans at the filter's poses, and the graph has three kinds of constraint:
   where the scans alone say little; the filter had the odometry and the whole map);
 - each scan matched again with PL-ICP against the submap before its own (it holds the heading and the
   position across an aisle where the filter's step jumped);
+- optionally (``prior_sigma``) each pose held weakly where the filter put it: the filter had the whole
+  map, which the submap matches do not, and a chain of them drifts where nothing else holds it;
 - each scan against up to ``loop_submaps`` submaps far away in the sequence but near in space, only
   where the match holds the scan in both directions (``loop_min_information``). Along an aisle such
   matches repeat the filter's own error with more noise (docs/RESULTS.md, "Twelfth session").
@@ -41,7 +43,7 @@ __all__ = ["smooth", "SmoothReport"]
 class SmoothReport:
     nodes: int
     submaps: int
-    local_edges: int
+    local_edges: int  # filter steps and matches against the previous submap
     loop_edges: int  # accepted
     loop_rejected: int  # matches that failed or moved the scan farther than the gates
     loop_outliers: int  # accepted, then dropped for a large error after solving
@@ -49,6 +51,7 @@ class SmoothReport:
     cost_start: float
     cost_end: float
     max_shift_m: float  # the largest move of a processed pose
+    prior_edges: int = 0  # poses held to the filter's (prior_sigma)
 
     def as_dict(self) -> dict:
         return dict(vars(self))
@@ -144,8 +147,15 @@ def smooth(scans: list, poses: np.ndarray, config: Config) -> tuple[np.ndarray, 
                 continue
             add(int(anchor[s]), int(k), relative(x0[anchor[s]], pose), w * information_in_pose_frame(info, pose[2]),
                 True)
+    n_prior = 0
+    if sc.prior_sigma is not None:  # node 0 is held fixed: an edge from it is a prior on the pose
+        sxy, st = sc.prior_sigma
+        prior_info = np.diag([1.0 / sxy**2, 1.0 / sxy**2, 1.0 / st**2])  # isotropic in xy: any frame
+        for k in range(1, n):
+            add(0, k, relative(x0[0], x0[k]), prior_info, False)
+        n_prior = n - 1
     is_loop = np.asarray(loop_l, bool)
-    n_local = int((~is_loop).sum())
+    n_local = int((~is_loop).sum()) - n_prior
     # every constraint is robust (Huber): a filter step can hold a jump, a match a wrong pairing
     edges = Edges(np.asarray(a_l, np.int64), np.asarray(b_l, np.int64), np.asarray(z_l), np.asarray(i_l),
                   np.ones(len(a_l), bool))
@@ -157,5 +167,5 @@ def smooth(scans: list, poses: np.ndarray, config: Config) -> tuple[np.ndarray, 
         sol = optimize(x0, edges, iterations=sc.iterations, huber=sc.huber)
     shift = float(np.hypot(*(sol.poses[:, :2] - x0[:, :2]).T).max())
     report = SmoothReport(n, n_sub, n_local, int(is_loop.sum()), rejected, int(outliers.sum()), sol.iterations,
-                          sol.cost_start, sol.cost_end, shift)
+                          sol.cost_start, sol.cost_end, shift, n_prior)
     return sol.poses, report
