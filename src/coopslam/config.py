@@ -285,8 +285,10 @@ class SmootherConfig(_Section):
     outlier_chi2: float = Field(50.0, gt=0)  # loop constraints above this after solving are dropped
     # each processed pose held weakly where the filter put it: standard deviations (xy m, heading rad);
     # None: not held. The local matches drift where no far match holds them (ACES seed 1: a loop the
-    # filter left 1.7 m open opened to 2.5 m); (3.0, 0.05) kept it at the filter's in a scratch rerun of
-    # the smoother (docs/RESULTS.md, "Thirteenth session"). Opt-in: not yet measured by the benches
+    # filter left 1.7 m open opened to 2.5 m). With (3.0, 0.05), in scratch runs, ACES's median over
+    # seeds 0-2 came back from 0.1010 to 0.0849 m (filter alone 0.0864), Intel and MIT unchanged, but the
+    # paper hen house's house-length MSE rose from 0.00033 to 0.00041 m^2 (docs/RESULTS.md, "Thirteenth
+    # session"). Opt-in: not yet measured by the benches
     prior_sigma: tuple[float, float] | None = None
 
     @model_validator(mode="after")
