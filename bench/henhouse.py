@@ -101,6 +101,8 @@ def main() -> int:
                     help="the paper house's odometry scale error (default: the simulator's, 0.005). The improved "
                          "preset's along-aisle scale depends on it (docs/RESULTS.md, \"Tenth session\"): judge "
                          "a change at 0 and -0.005 too")
+    ap.add_argument("--improved-config", metavar="YAML",
+                    help="a configuration file for the improved preset's rows (coopslam map --config)")
     ap.add_argument("--presets-only", action="store_true",
                     help="the two presets' rows only (not the improved preset with --no-smooth)")
     ap.add_argument("--section", default="henhouse", help="docs/RESULTS.md section to write")
@@ -128,6 +130,8 @@ def main() -> int:
                 for fseed in args.filter_seeds:
                     for k, variant in enumerate(results):
                         preset, options = VARIANTS[variant]
+                        if preset == "improved" and args.improved_config:
+                            options = [*options, "--config", str(Path(args.improved_config).resolve())]
                         r = one(sim, tmp / f"map-{h}-{seed}-{fseed}-{k}", preset, args.resolution,
                                 args.export_resolution, fseed, options)
                         results[variant].append(r)
@@ -149,6 +153,7 @@ def main() -> int:
     cmd += "" if one_filter_seed else " --filter-seeds " + " ".join(map(str, args.filter_seeds))
     cmd += " --no-second" if args.no_second else ""
     cmd += " --presets-only" if args.presets_only else ""
+    cmd += f" --improved-config {args.improved_config}" if args.improved_config else ""
     cmd += "" if args.scale_error is None else f" --scale-error {args.scale_error:g}"
     cmd += "" if args.start_jitter is None else f" --start-jitter {args.start_jitter:g}"
     cmd += "" if args.section == "henhouse" else f" --section {args.section}"
