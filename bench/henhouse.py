@@ -120,6 +120,8 @@ def main() -> int:
         if not args.no_second:
             houses.append(("second house (60 m, 5 rows, 1.0 m aisles, 1.5 % odometry scale error, 0.1°/m drift)",
                            SECOND, args.seeds[:1]))
+        # the improved rows' configuration file, absolute: the CLI runs from the repository root
+        improved_extra = ["--config", str(Path(args.improved_config).resolve())] if args.improved_config else []
         for h, (title, extra, seeds) in enumerate(houses):
             results: dict[str, list[dict]] = {v: [] for v, (_, options) in VARIANTS.items()
                                              if not (args.presets_only and options)}
@@ -130,8 +132,8 @@ def main() -> int:
                 for fseed in args.filter_seeds:
                     for k, variant in enumerate(results):
                         preset, options = VARIANTS[variant]
-                        if preset == "improved" and args.improved_config:
-                            options = [*options, "--config", str(Path(args.improved_config).resolve())]
+                        if preset == "improved":
+                            options = [*options, *improved_extra]
                         r = one(sim, tmp / f"map-{h}-{seed}-{fseed}-{k}", preset, args.resolution,
                                 args.export_resolution, fseed, options)
                         results[variant].append(r)

@@ -104,14 +104,19 @@ def smooth(scans: list, poses: np.ndarray, config: Config) -> tuple[np.ndarray, 
         loop_l.append(loop)
 
     def match(s: int, k: int, sensor: np.ndarray, pts: np.ndarray, max_theta: float):
-        """Scan k matched against submap s from its filter pose: the pose, or None where the match
-        failed or moved the scan past the gates."""
+        """Scan k matched against submap s from its filter pose: the pose and PL-ICP's information there
+        (world frame), or None where the match failed or moved the scan past the gates."""
         r = matcher.match(maps.tables[s], maps.data, maps.geom, x0[k], sensor, pts)
         moved = r.pose - x0[k]
         if (not r.used_match or np.hypot(moved[0], moved[1]) > sc.max_correction_xy
                 or abs(wrap_angle(moved[2])) > max_theta):
             return None
-        return r.pose
+        return r.pose, plicp_information(maps.tables[s], maps.data, maps.geom, r.pose, sensor, pts, matcher.params)
+
+    def add_match(s: int, k: int, pose: np.ndarray, info: np.ndarray, loop: bool) -> None:
+        """Scan k at ``pose`` in submap s: an edge from the submap's anchor, the information turned
+        into the edge's frame and scaled to the residuals' variance."""
+        add(int(anchor[s]), k, relative(x0[anchor[s]], pose), w * information_in_pose_frame(info, pose[2]), loop)
 
     for k in range(1, n):
         s_own = k // m
@@ -125,11 +130,9 @@ def smooth(scans: list, poses: np.ndarray, config: Config) -> tuple[np.ndarray, 
         # an aisle where the filter's step jumped (a particle that snapped back onto old structure)
         if s_own >= 1:
             s = s_own - 1
-            pose = match(s, k, sensor, pts, local_theta)
-            if pose is not None:
-                info = plicp_information(maps.tables[s], maps.data, maps.geom, pose, sensor, pts, matcher.params)
-                add(int(anchor[s]), k, relative(x0[anchor[s]], pose), w * information_in_pose_frame(info, pose[2]),
-                    False)
+            found = match(s, k, sensor, pts, local_theta)
+            if found is not None:
+                add_match(s, k, *found, False)
         if k < m:
             continue
         # loops: submaps whose scans all lie at least min_gap_nodes away in the sequence, near in space
@@ -137,16 +140,14 @@ def smooth(scans: list, poses: np.ndarray, config: Config) -> tuple[np.ndarray, 
         far = [s for s in np.argsort(d) if d[s] <= sc.radius
                and min(abs(int(members[s][0]) - k), abs(int(members[s][-1]) - k)) >= sc.min_gap_nodes]
         for s in far[: sc.loop_submaps]:
-            pose = match(s, k, sensor, pts, sc.max_correction_theta)
-            if pose is None:
+            found = match(s, k, sensor, pts, sc.max_correction_theta)
+            if found is None:
                 rejected += 1
                 continue
-            info = plicp_information(maps.tables[s], maps.data, maps.geom, pose, sensor, pts, matcher.params)
-            if np.linalg.eigvalsh(info[:2, :2])[0] < sc.loop_min_information:
+            if np.linalg.eigvalsh(found[1][:2, :2])[0] < sc.loop_min_information:
                 rejected += 1  # the submap holds the scan in one direction only (along an aisle): no loop
                 continue
-            add(int(anchor[s]), int(k), relative(x0[anchor[s]], pose), w * information_in_pose_frame(info, pose[2]),
-                True)
+            add_match(s, k, *found, True)
     n_prior = 0
     if sc.prior_sigma is not None:  # node 0 is held fixed: an edge from it is a prior on the pose
         sxy, st = sc.prior_sigma
