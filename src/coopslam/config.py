@@ -279,16 +279,20 @@ class SmootherConfig(_Section):
     iterations: int = Field(20, ge=1)
     loop_min_information: float = Field(25.0, ge=0)  # a loop match's smallest xy information (PL-ICP's J^T J)
     match_sigma: float = Field(0.05, gt=0)  # m: a PL-ICP pair's residual, scales a match's J^T J to information
-    # the filter's step between two processed scans, its standard deviations: along, across, heading (rad)
-    step_sigma: tuple[float, float, float] = (0.01, 0.05, 0.0175)
+    # the filter's step between two processed scans, its standard deviations: along, across, heading (rad).
+    # Against the truth of simulated hen-house runs (bench/smoother_edges.py) the improved preset's steps
+    # are off by 0.6-0.9 cm along, 0.2-0.4 cm across and 0.02-0.03 degrees. (0.01, 0.005, 0.005) is that
+    # along and across, and 0.29 degrees in heading: a step that claims less leaves a filter's heading
+    # jump in place (2.3 degrees at 0.001 rad, tests/posegraph/test_smoother.py), the Huber cost of the
+    # two steps outweighing the scan's matches. The thirteenth session's (0.01, 0.05, 0.0175) let the
+    # matches against the previous submap bend the chain (docs/RESULTS.md, "Fourteenth session")
+    step_sigma: tuple[float, float, float] = (0.01, 0.005, 0.005)
     huber: float = Field(3.0, gt=0)  # robust kernel of the constraints, in units of chi
     outlier_chi2: float = Field(50.0, gt=0)  # loop constraints above this after solving are dropped
     # each processed pose held weakly where the filter put it: standard deviations (xy m, heading rad);
     # None: not held. The local matches drift where no far match holds them (ACES seed 1: a loop the
-    # filter left 1.7 m open opened to 2.5 m). With (3.0, 0.05), in scratch runs, ACES's median over
-    # seeds 0-2 came back from 0.1010 to 0.0849 m (filter alone 0.0864), Intel and MIT unchanged, but the
-    # paper hen house's house-length MSE rose from 0.00033 to 0.00041 m^2 (docs/RESULTS.md, "Thirteenth
-    # session"). Opt-in: not yet measured by the benches
+    # filter left 1.7 m open opened to 2.5 m). The improved preset holds them at (1.0, 0.05)
+    # (docs/RESULTS.md, "Fourteenth session")
     prior_sigma: tuple[float, float] | None = None
 
     @model_validator(mode="after")
@@ -354,8 +358,10 @@ PRESETS: dict[str, dict] = {
                     "voxel": 0.05, "line_points": 5, "line_window": 2, "line_extension": 1.0},
         "resampler": {"kind": "classified"},
         "filter": {"fill": "matched", "fill_smoothing": True},
-        # and the pose-graph smoother afterwards (off: --no-smooth, the paper's method alone)
-        "smoother": {"enabled": True},
+        # and the pose-graph smoother afterwards (off: --no-smooth, the paper's method alone), each pose
+        # held weakly where the filter put it: without that hold the smoother's ACES median was 0.1010 m
+        # (the filter alone 0.0864), with it 0.0874 m in the fourteenth session's scratch runs
+        "smoother": {"enabled": True, "prior_sigma": (1.0, 0.05)},
     },
 }
 

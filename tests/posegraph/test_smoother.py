@@ -57,13 +57,15 @@ def test_a_jumped_pose_is_taken_back(scans):
 
 def test_a_prior_holds_the_poses_where_the_filter_put_them(scans):
     """With prior_sigma the poses are held to the filter's: tight, the jumped pose stays where it was
-    put; the default has no prior."""
+    put; the improved preset's weak hold leaves the correction; None holds nothing."""
     true = _laps()
     bad = true.copy()
     k = 30
     bad[k, 2] += 0.04
     bad[k, :2] += [0.05, -0.03]
-    _, rep = smooth(scans, bad, _config())
+    assert _config().smoother.prior_sigma == (1.0, 0.05)
+    _, rep = smooth(scans, bad, _config().updated({"smoother": {**_config().smoother.model_dump(),
+                                                                "prior_sigma": None}}))
     assert rep.prior_edges == 0
     held = _config().updated({"smoother": {**_config().smoother.model_dump(), "prior_sigma": (1e-4, 1e-5)}})
     new, rep = smooth(scans, bad, held)
@@ -83,12 +85,17 @@ def test_too_few_scans_for_two_submaps_are_left_alone(scans):
 
 
 def test_a_wider_local_gate_takes_back_a_larger_jump(scans):
+    """With the thirteenth session's smoother (steps of 1 degree, no prior): at the default's 0.29 degrees the two
+    steps hold a 4 degree jump against the one match that the wider gate lets in (docs/RESULTS.md,
+    "Fourteenth session")."""
     true = _laps()
     bad = true.copy()
     k = 30
     bad[k, 2] += 0.07  # 4 degrees: past max_correction_theta (0.05 rad), so no match of it counts
-    kept, _ = smooth(scans, bad, _config())
+    loose = _config().updated({"smoother": {**_config().smoother.model_dump(), "step_sigma": (0.01, 0.05, 0.0175),
+                                                             "prior_sigma": None}})
+    kept, _ = smooth(scans, bad, loose)
     assert abs(wrap_angle(kept[k, 2] - true[k, 2])) > 0.04
-    wide = _config().updated({"smoother": {**_config().smoother.model_dump(), "local_max_correction_theta": 0.1}})
+    wide = loose.updated({"smoother": {**loose.smoother.model_dump(), "local_max_correction_theta": 0.1}})
     new, _ = smooth(scans, bad, wide)
     assert abs(wrap_angle(new[k, 2] - true[k, 2])) < 0.005
