@@ -239,3 +239,21 @@ def test_smoother_is_in_the_improved_preset_only_and_redraws_the_map_from_its_po
     gt = read_tum(EXAMPLE.parent / "groundtruth.tum")
     err = np.hypot(*(gt.poses[:, :2] - on.trajectory.poses[:, :2]).T)
     assert err.max() < 0.08
+
+
+def test_keep_scans_gives_the_smoother_its_input():
+    """build_map(keep_scans=True) returns the processed scans as inserted: drawn at the filter's poses
+    they give its map, and smoothed they give the poses a run with the smoother gets."""
+    from coopslam.posegraph.smoother import smooth
+
+    base = preset("improved").updated(FAST).updated({"smoother": {"enabled": False}})
+    base = base.updated({"map": {"export_free_margin": base.map.free_margin}})
+    off = pipeline.build_map(open_dataset(EXAMPLE, pipeline.dataset_options(base)), base, keep_scans=True)
+    assert len(off.scans) == len(off.processed.stamps) == off.report["scans_processed"]
+    assert pipeline.run(EXAMPLE, None, base).scans is None
+    redrawn = pipeline.render_map(off.scans, off.processed.poses, base.map)
+    np.testing.assert_array_equal(redrawn.occupancy, off.map.occupancy)
+    on_cfg = base.updated({"smoother": {"enabled": True, "submap_nodes": 3}})
+    on = pipeline.run(EXAMPLE, None, on_cfg)
+    new, _ = smooth(off.scans, off.processed.poses, on_cfg)
+    np.testing.assert_array_equal(new, on.processed.poses)

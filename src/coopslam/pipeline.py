@@ -37,10 +37,13 @@ log = logging.getLogger("coopslam.pipeline")
 class MappingResult:
     map: MapImage
     trajectory: Trajectory  # one pose per input scan (between processed scans: carried by odometry)
-    processed: Trajectory  # the best particle's poses at the processed scans
+    processed: Trajectory  # the best particle's poses at the processed scans (after the smoother, if on)
     report: dict
     config: Config
     odometry: np.ndarray | None = None  # (n, 3) wheel odometry per input scan, None with laser odometry
+    # with build_map(keep_scans=True): the processed scans as the filter inserted them, (sensor, endpoints
+    # float32, hit) in the base frame, one per row of ``processed``
+    scans: list | None = None
 
 
 def example_log() -> Path:
@@ -180,8 +183,10 @@ def render_map(scans, poses: np.ndarray, mc: MapConfig) -> MapImage:
     return map_image(maps, 0)
 
 
-def build_map(dataset: Dataset, config: Config, progress: bool = False) -> MappingResult:
-    """Run the filter over a dataset. Raises InputError for data it cannot use (no scans, no odometry)."""
+def build_map(dataset: Dataset, config: Config, progress: bool = False, keep_scans: bool = False) -> MappingResult:
+    """Run the filter over a dataset. Raises InputError for data it cannot use (no scans, no odometry).
+    ``keep_scans``: the result also holds the processed scans (``MappingResult.scans``), e.g. to smooth
+    or draw them again."""
     compile_s = warm_up(config)
     rng = np.random.default_rng(config.filter.seed)
     f = RBPF(config, rng)
@@ -207,6 +212,7 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
     t_proc = t_track = 0.0
     n_tracked = 0
     render = renders_export(config.map) or config.smoother.enabled  # a smoothed trajectory needs its own map
+    keep = render or keep_scans
     # the processed scans (float32 endpoints) for render_map, when it is needed: they grow with the
     # processed scans, like the trajectory (the paper hen house: 396 scans of 720 beams, 2.6 MB)
     kept: dict[int, tuple] = {}
@@ -259,7 +265,7 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
                 span_end[i] = rel.copy()  # this scan's pose from the previous processed one, before matching
             invalid_beams += n_bad
             clipped_beams += n_clip
-            if render:
+            if keep:
                 kept[i] = (sensor, pts.astype(np.float32), hit)
             t0 = time.perf_counter()
             if k_last < 0:
@@ -375,7 +381,8 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False) -> Mappi
                     stats.skipped_backwards_stamps, stats.skipped_duplicate_stamps)
     return MappingResult(map=m, trajectory=Trajectory(stamps_a, poses), processed=Trajectory(stamps_a[idx], best),
                          report=report, config=config,
-                         odometry=np.asarray(odoms) if not laser and len(odoms) == len(stamps) else None)
+                         odometry=np.asarray(odoms) if not laser and len(odoms) == len(stamps) else None,
+                         scans=[kept[int(k)] for k in idx] if keep_scans else None)
 
 
 def _check_writable(out_dir: Path) -> None:

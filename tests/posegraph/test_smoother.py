@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from coopslam.config import preset
-from coopslam.posegraph.smoother import smooth
+from coopslam.posegraph.graph import edge_errors
+from coopslam.posegraph.smoother import LOCAL, LOOP, PRIOR, STEP, constraints, smooth
 from coopslam.se2 import wrap_angle
 from tests.synthetic import SENSOR, scan_at
 
@@ -99,3 +100,19 @@ def test_a_wider_local_gate_takes_back_a_larger_jump(scans):
     wide = loose.updated({"smoother": {**loose.smoother.model_dump(), "local_max_correction_theta": 0.1}})
     new, _ = smooth(scans, bad, wide)
     assert abs(wrap_angle(new[k, 2] - true[k, 2])) < 0.005
+
+
+def test_constraints_are_the_graph_smooth_solves(scans):
+    """constraints() gives the edges smooth() solves, by kind: a step and a prior per pose after the first,
+    the matches as the report counts them; at the true poses a step has no error and a match little."""
+    true = _laps()
+    c = constraints(scans, true, _config())
+    _, rep = smooth(scans, true, _config())
+    n = np.bincount(c.kind, minlength=4)
+    assert n[STEP] == n[PRIOR] == rep.prior_edges == len(true) - 1
+    assert n[STEP] + n[LOCAL] == rep.local_edges and n[LOCAL] > 0
+    assert n[LOOP] == rep.loop_edges + rep.loop_outliers > 0 and c.rejected == rep.loop_rejected
+    e, _, _ = edge_errors(true, c.edges)
+    assert np.abs(e[c.kind == STEP]).max() < 1e-12
+    match = (c.kind == LOCAL) | (c.kind == LOOP)
+    assert np.hypot(*e[match, :2].T).max() < 0.02 and np.abs(e[match, 2]).max() < 0.01

@@ -3,14 +3,16 @@
 A particle filter only ever corrects the present: when a scan along an aisle finally sees structure
 mapped long before (the start area, an end wall), the pose jumps and the aisle behind it keeps the
 error it drifted by. Here the processed scans are drawn into submaps of ``submap_nodes`` consecutive
-scans at the filter's poses, and the graph has three kinds of constraint:
+scans at the filter's poses, and the graph has four kinds of constraint (:func:`constraints` builds it,
+:data:`KINDS` names them):
 
 - the filter's step between consecutive scans (``step_sigma``: it holds the chain along an aisle,
-  where the scans alone say little; the filter had the odometry and the whole map);
+  where the scans alone say little; the filter had the odometry and the whole map; its standard
+  deviations were set from the steps' errors against a simulation's truth, ``bench/smoother_edges.py``);
 - each scan matched again with PL-ICP against the submap before its own (it holds the heading and the
   position across an aisle where the filter's step jumped);
-- optionally (``prior_sigma``) each pose held weakly where the filter put it: the filter had the whole
-  map, which the submap matches do not, and a chain of them drifts where nothing else holds it;
+- each pose held weakly where the filter put it (``prior_sigma``, None: not held): the filter had the
+  whole map, which the submap matches do not, and a chain of them drifts where nothing else holds it;
 - each scan against up to ``loop_submaps`` submaps far away in the sequence but near in space, only
   where the match holds the scan in both directions (``loop_min_information``). Along an aisle such
   matches repeat the filter's own error with more noise (docs/RESULTS.md, "Twelfth session").
@@ -36,7 +38,7 @@ from ..matching.base import make_matcher
 from ..se2 import relative, wrap_angle
 from .graph import Edges, information_in_pose_frame, optimize
 
-__all__ = ["smooth", "SmoothReport"]
+__all__ = ["smooth", "constraints", "Constraints", "SmoothReport", "KINDS", "STEP", "LOCAL", "LOOP", "PRIOR"]
 
 
 @dataclass(frozen=True)
@@ -64,18 +66,60 @@ def _match_points(scan, config: Config) -> tuple[np.ndarray, np.ndarray]:
     return sensor, select_match_points(pts, hit, sensor, config.matcher)
 
 
+# the kinds of constraint (Constraints.kind)
+STEP, LOCAL, LOOP, PRIOR = 0, 1, 2, 3
+KINDS = ("step", "local", "loop", "prior")
+
+
+@dataclass(frozen=True)
+class Constraints:
+    """The smoother's graph before solving: its edges, each edge's kind (STEP, LOCAL, LOOP or PRIOR),
+    the loop matches turned away, and the number of submaps."""
+
+    edges: Edges
+    kind: np.ndarray  # int8 (E,)
+    rejected: int
+    submaps: int
+
+
 def smooth(scans: list, poses: np.ndarray, config: Config) -> tuple[np.ndarray, SmoothReport]:
     """The processed scans' poses after smoothing. ``scans``: (sensor, endpoints, hit) in the base frame
     for each processed scan, as the filter inserted them; ``poses`` float64 (n, 3) the filter's (best
     particle's) poses of them. Returns the new poses (n, 3) and a report."""
     sc = config.smoother
-    mc = config.map
     x0 = np.array(poses, dtype=np.float64)
+    n = x0.shape[0]
+    c = constraints(scans, x0, config)
+    if c.submaps < 2:
+        return x0, SmoothReport(n, c.submaps, 0, 0, 0, 0, 0, 0.0, 0.0, 0.0)
+    edges = c.edges
+    is_loop = c.kind == LOOP
+    n_prior = int((c.kind == PRIOR).sum())
+    n_local = int((~is_loop).sum()) - n_prior
+    sol = optimize(x0, edges, iterations=sc.iterations, huber=sc.huber)
+    outliers = is_loop & (sol.chi2 > sc.outlier_chi2)
+    if outliers.any():  # solve again without the loop constraints the solution disagrees with
+        edges = edges.subset(~outliers)
+        is_loop = is_loop[~outliers]
+        sol = optimize(x0, edges, iterations=sc.iterations, huber=sc.huber)
+    shift = float(np.hypot(*(sol.poses[:, :2] - x0[:, :2]).T).max())
+    report = SmoothReport(n, c.submaps, n_local, int(is_loop.sum()), c.rejected, int(outliers.sum()),
+                          sol.iterations, sol.cost_start, sol.cost_end, shift, n_prior)
+    return sol.poses, report
+
+
+def constraints(scans: list, poses: np.ndarray, config: Config) -> Constraints:
+    """The graph :func:`smooth` solves, over the processed scans at ``poses`` (the filter's), as
+    ``smooth`` takes them. With fewer than two submaps it has no edges."""
+    sc = config.smoother
+    mc = config.map
+    x0 = np.asarray(poses, dtype=np.float64)
     n = x0.shape[0]
     m = sc.submap_nodes
     n_sub = (n + m - 1) // m
     if n_sub < 2:
-        return x0, SmoothReport(n, n_sub, 0, 0, 0, 0, 0, 0.0, 0.0, 0.0)
+        return Constraints(Edges(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 3)),
+                                 np.zeros((0, 3, 3)), np.zeros(0, bool)), np.zeros(0, np.int8), 0, n_sub)
     maps = MapSet(n_sub, mc.resolution, mc.tile_size)
     for k in range(n):
         sensor, pts, hit = scans[k]
@@ -93,15 +137,15 @@ def smooth(scans: list, poses: np.ndarray, config: Config) -> tuple[np.ndarray, 
     local_theta = sc.max_correction_theta if sc.local_max_correction_theta is None else sc.local_max_correction_theta
     w = 1.0 / sc.match_sigma**2  # PL-ICP's information is per unit residual variance
     step_info = np.diag(1.0 / np.asarray(sc.step_sigma) ** 2)
-    a_l, b_l, z_l, i_l, loop_l = [], [], [], [], []
+    a_l, b_l, z_l, i_l, kind_l = [], [], [], [], []
     rejected = 0
 
-    def add(a: int, b: int, z: np.ndarray, info: np.ndarray, loop: bool) -> None:
+    def add(a: int, b: int, z: np.ndarray, info: np.ndarray, kind: int) -> None:
         a_l.append(a)
         b_l.append(b)
         z_l.append(z)
         i_l.append(info)
-        loop_l.append(loop)
+        kind_l.append(kind)
 
     def match(s: int, k: int, sensor: np.ndarray, pts: np.ndarray, max_theta: float):
         """Scan k matched against submap s from its filter pose: the pose and PL-ICP's information there
@@ -113,17 +157,17 @@ def smooth(scans: list, poses: np.ndarray, config: Config) -> tuple[np.ndarray, 
             return None
         return r.pose, plicp_information(maps.tables[s], maps.data, maps.geom, r.pose, sensor, pts, matcher.params)
 
-    def add_match(s: int, k: int, pose: np.ndarray, info: np.ndarray, loop: bool) -> None:
+    def add_match(s: int, k: int, pose: np.ndarray, info: np.ndarray, kind: int) -> None:
         """Scan k at ``pose`` in submap s: an edge from the submap's anchor, the information turned
         into the edge's frame and scaled to the residuals' variance."""
-        add(int(anchor[s]), k, relative(x0[anchor[s]], pose), w * information_in_pose_frame(info, pose[2]), loop)
+        add(int(anchor[s]), k, relative(x0[anchor[s]], pose), w * information_in_pose_frame(info, pose[2]), kind)
 
     for k in range(1, n):
         s_own = k // m
         sensor, pts = _match_points(scans[k], config)
         # the filter's step from the scan before: it holds the chain along an aisle, where the scans
         # alone say little (the filter had the odometry and the whole map)
-        add(k - 1, k, relative(x0[k - 1], x0[k]), step_info, False)
+        add(k - 1, k, relative(x0[k - 1], x0[k]), step_info, STEP)
         if pts.shape[0] < 3:
             continue
         # and the scan against the submap before its own: it holds the heading and the position across
@@ -132,7 +176,7 @@ def smooth(scans: list, poses: np.ndarray, config: Config) -> tuple[np.ndarray, 
             s = s_own - 1
             found = match(s, k, sensor, pts, local_theta)
             if found is not None:
-                add_match(s, k, *found, False)
+                add_match(s, k, *found, LOCAL)
         if k < m:
             continue
         # loops: submaps whose scans all lie at least min_gap_nodes away in the sequence, near in space
@@ -147,26 +191,13 @@ def smooth(scans: list, poses: np.ndarray, config: Config) -> tuple[np.ndarray, 
             if np.linalg.eigvalsh(found[1][:2, :2])[0] < sc.loop_min_information:
                 rejected += 1  # the submap holds the scan in one direction only (along an aisle): no loop
                 continue
-            add_match(s, k, *found, True)
-    n_prior = 0
+            add_match(s, k, *found, LOOP)
     if sc.prior_sigma is not None:  # node 0 is held fixed: an edge from it is a prior on the pose
         sxy, st = sc.prior_sigma
         prior_info = np.diag([1.0 / sxy**2, 1.0 / sxy**2, 1.0 / st**2])  # isotropic in xy: any frame
         for k in range(1, n):
-            add(0, k, relative(x0[0], x0[k]), prior_info, False)
-        n_prior = n - 1
-    is_loop = np.asarray(loop_l, bool)
-    n_local = int((~is_loop).sum()) - n_prior
+            add(0, k, relative(x0[0], x0[k]), prior_info, PRIOR)
     # every constraint is robust (Huber): a filter step can hold a jump, a match a wrong pairing
     edges = Edges(np.asarray(a_l, np.int64), np.asarray(b_l, np.int64), np.asarray(z_l), np.asarray(i_l),
                   np.ones(len(a_l), bool))
-    sol = optimize(x0, edges, iterations=sc.iterations, huber=sc.huber)
-    outliers = is_loop & (sol.chi2 > sc.outlier_chi2)
-    if outliers.any():  # solve again without the loop constraints the solution disagrees with
-        edges = edges.subset(~outliers)
-        is_loop = is_loop[~outliers]
-        sol = optimize(x0, edges, iterations=sc.iterations, huber=sc.huber)
-    shift = float(np.hypot(*(sol.poses[:, :2] - x0[:, :2]).T).max())
-    report = SmoothReport(n, n_sub, n_local, int(is_loop.sum()), rejected, int(outliers.sum()), sol.iterations,
-                          sol.cost_start, sol.cost_end, shift, n_prior)
-    return sol.poses, report
+    return Constraints(edges, np.asarray(kind_l, np.int8), rejected, n_sub)
