@@ -64,6 +64,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="house seeds (default 0 1 2)")
     ap.add_argument("--second", action="store_true", help="also the second house (first seed)")
+    ap.add_argument("--size", choices=["paper", "small", "tiny"], default="paper",
+                    help="the simulator's house (default paper; tiny: a quick check of this script)")
     ap.add_argument("--no-write", action="store_true", help="print only, leave docs/RESULTS.md alone")
     args = ap.parse_args(argv)
 
@@ -77,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
                                          "map": {"export_resolution": MAP_RESOLUTION,
                                                  "export_l_free": MAP_FREE_LOGODDS}})
     filter_only = config.updated({"smoother": {"enabled": False}})
-    houses = [("paper house", s, {}) for s in args.seeds]
+    houses = [(f"{args.size} house", s, {}) for s in args.seeds]
     if args.second:
         houses.append(("second house", args.seeds[0], SECOND))
     rows = ["| house | seed | edges | n | error sd: along, across (cm), heading (°) | claimed sd | mean error "
@@ -86,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="bench-smoother-edges-") as tmp:
         for h, (title, seed, change) in enumerate(houses):
-            base = SimulationParams.preset("paper").model_dump()
+            base = SimulationParams.preset(args.size if not change else "paper").model_dump()
             for section, values in change.items():
                 base[section].update(values)
             sim = simulate_henhouse(SimulationParams.model_validate(base), Path(tmp) / f"sim-{h}", seed)
