@@ -259,9 +259,11 @@ class SmootherConfig(_Section):
     """The pose graph over the processed scans that smooths the filter's trajectory afterwards
     (:mod:`coopslam.posegraph.smoother`); the exported map is then drawn from the smoothed poses.
     On in the improved preset since the thirteenth session, when a match's information was first put
-    into the edge's frame: on the paper hen house it lowers the preset's errors, on Intel the median
-    relations error is a little lower (0.0270 against 0.0274 m), on ACES higher (0.1010 against 0.0864
-    m, still below the gmapping preset's 0.1140 m); docs/RESULTS.md, "Thirteenth session"."""
+    into the edge's frame; since the fourteenth it holds each pose weakly where the filter put it
+    (``prior_sigma``) and weighs the filter's steps as measured (``step_sigma``). On the paper hen house
+    it lowers the preset's errors; the median relations error over seeds 0-2 is lower on Intel (0.0263
+    against 0.0274 m for the filter alone) and a little higher on ACES (0.0875 against 0.0864 m) and
+    MIT (0.0338 against 0.0337 m); docs/RESULTS.md, "Fourteenth session"."""
 
     enabled: bool = False
     submap_nodes: int = Field(10, ge=2)  # consecutive processed scans per submap
@@ -282,10 +284,10 @@ class SmootherConfig(_Section):
     # the filter's step between two processed scans, its standard deviations: along, across, heading (rad).
     # Against the truth of simulated hen-house runs (bench/smoother_edges.py) the improved preset's steps
     # are off by 0.6-0.9 cm along, 0.2-0.4 cm across and 0.02-0.03 degrees. (0.01, 0.005, 0.005) is that
-    # along and across, and 0.29 degrees in heading: a step that claims less leaves a filter's heading
-    # jump in place (2.3 degrees at 0.001 rad, tests/posegraph/test_smoother.py), the Huber cost of the
-    # two steps outweighing the scan's matches. The thirteenth session's (0.01, 0.05, 0.0175) let the
-    # matches against the previous submap bend the chain (docs/RESULTS.md, "Fourteenth session")
+    # along and across, and 0.29 degrees in heading: at 0.001 rad the 2.3 degree jump of
+    # tests/posegraph/test_smoother.py::test_a_jumped_pose_is_taken_back stayed in place, the Huber cost
+    # of the two steps outweighing the scan's matches. The thirteenth session's (0.01, 0.05, 0.0175)
+    # claimed ten to fifty times the error across and in heading (docs/RESULTS.md, "Fourteenth session")
     step_sigma: tuple[float, float, float] = (0.01, 0.005, 0.005)
     huber: float = Field(3.0, gt=0)  # robust kernel of the constraints, in units of chi
     outlier_chi2: float = Field(50.0, gt=0)  # loop constraints above this after solving are dropped
@@ -360,7 +362,7 @@ PRESETS: dict[str, dict] = {
         "filter": {"fill": "matched", "fill_smoothing": True},
         # and the pose-graph smoother afterwards (off: --no-smooth, the paper's method alone), each pose
         # held weakly where the filter put it: without that hold the smoother's ACES median was 0.1010 m
-        # (the filter alone 0.0864), with it 0.0874 m in the fourteenth session's scratch runs
+        # (the filter alone 0.0864), with it 0.0875 m (bench/run.py accuracy, fourteenth session)
         "smoother": {"enabled": True, "prior_sigma": (1.0, 0.05)},
     },
 }
