@@ -86,15 +86,15 @@ def test_too_few_scans_for_two_submaps_are_left_alone(scans):
 
 
 def test_a_wider_local_gate_takes_back_a_larger_jump(scans):
-    """With the thirteenth session's smoother (steps of 1 degree, no prior): at the default's 0.29 degrees the two
-    steps hold a 4 degree jump against the one match that the wider gate lets in (docs/RESULTS.md,
-    "Fourteenth session")."""
+    """With the thirteenth session's smoother (steps of 1 degree, no prior). At the default's 0.29
+    degrees the two steps hold a 4 degree jump against the one match that the wider gate lets in
+    (docs/RESULTS.md, "Fourteenth session")."""
     true = _laps()
     bad = true.copy()
     k = 30
     bad[k, 2] += 0.07  # 4 degrees: past max_correction_theta (0.05 rad), so no match of it counts
-    loose = _config().updated({"smoother": {**_config().smoother.model_dump(), "step_sigma": (0.01, 0.05, 0.0175),
-                                                             "prior_sigma": None}})
+    loose = _config().updated({"smoother": {**_config().smoother.model_dump(),
+                                            "step_sigma": (0.01, 0.05, 0.0175), "prior_sigma": None}})
     kept, _ = smooth(scans, bad, loose)
     assert abs(wrap_angle(kept[k, 2] - true[k, 2])) > 0.04
     wide = loose.updated({"smoother": {**loose.smoother.model_dump(), "local_max_correction_theta": 0.1}})
