@@ -28,10 +28,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
-from run import write_section  # noqa: E402  (the shared RESULTS.md section writer)
-
-SECOND = {"layout": {"house_length": 60.0, "row_length": 54.3, "rows": 5, "aisle_width": 1.0},
-          "odometry": {"scale_error": 0.015, "heading_drift_deg_per_m": 0.1}}  # as bench/henhouse.py's
+from henhouse import SECOND, cli  # noqa: E402  (the second house, and the CLI runner, of the hen-house bench)
+from run import stamp, write_section  # noqa: E402  (the shared RESULTS.md section writer)
 
 
 def edge_table(result, truth_traj, config) -> dict[str, dict]:
@@ -72,32 +70,30 @@ def main(argv: list[str] | None = None) -> int:
     from coopslam import pipeline
     from coopslam.config import preset
     from coopslam.evaluation.trajectory import read_tum
-    from coopslam.sim.params import MAP_FREE_LOGODDS, MAP_RESOLUTION, NO_RETURN_FREE, SimulationParams
-    from coopslam.sim.run import simulate_henhouse
+    from coopslam.sim.params import NO_RETURN_FREE
 
-    config = preset("improved").updated({"input": {"no_return_free": NO_RETURN_FREE},
-                                         "map": {"export_resolution": MAP_RESOLUTION,
-                                                 "export_l_free": MAP_FREE_LOGODDS}})
+    # the filter's input as bench/henhouse.py maps it (its export settings draw only the written map)
+    config = preset("improved").updated({"input": {"no_return_free": NO_RETURN_FREE}})
     filter_only = config.updated({"smoother": {"enabled": False}})
-    houses = [(f"{args.size} house", s, {}) for s in args.seeds]
+    houses = [(f"{args.size} house", s, ["--size", args.size]) for s in args.seeds]
     if args.second:
         houses.append(("second house", args.seeds[0], SECOND))
+
+    def cells(v):
+        return f"{100 * v[0]:.2f}, {100 * v[1]:.2f}, {np.degrees(v[2]):.3f}"
     rows = ["| house | seed | edges | n | error sd: along, across (cm), heading (°) | claimed sd | mean error "
             "| whitened sd |",
             "|---|---|---|---|---|---|---|---|"]
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="bench-smoother-edges-") as tmp:
-        for h, (title, seed, change) in enumerate(houses):
-            base = SimulationParams.preset(args.size if not change else "paper").model_dump()
-            for section, values in change.items():
-                base[section].update(values)
-            sim = simulate_henhouse(SimulationParams.model_validate(base), Path(tmp) / f"sim-{h}", seed)
-            result = pipeline.build_map(pipeline.open_dataset(sim.log, pipeline.dataset_options(filter_only)),
+        for h, (title, seed, extra) in enumerate(houses):
+            sim = Path(tmp) / f"sim-{h}"  # simulated as bench/henhouse.py simulates it
+            cli("simulate", "henhouse", "--out", str(sim), "--seed", str(seed), "--quiet", *extra)
+            log = sim / "henhouse.clf"
+            result = pipeline.build_map(pipeline.open_dataset(log, pipeline.dataset_options(filter_only)),
                                         filter_only, keep_scans=True)
             first = len(rows)
-            for name, r in edge_table(result, read_tum(sim.groundtruth), config).items():
-                def cells(v):
-                    return f"{100 * v[0]:.2f}, {100 * v[1]:.2f}, {np.degrees(v[2]):.3f}"
+            for name, r in edge_table(result, read_tum(sim / "groundtruth.tum"), config).items():
                 rows.append(f"| {title} | {seed} | {name} | {r['n']} | {cells(r['sd'])} | {cells(r['claimed'])} | "
                             f"{cells(r['mean'])} | {r['white'][0]:.2f}, {r['white'][1]:.2f}, {r['white'][2]:.2f} |")
             print("\n".join(rows[first:]), flush=True)
@@ -108,10 +104,10 @@ def main(argv: list[str] | None = None) -> int:
             "errors at the true poses in each edge's frame. Claimed sd: the median over the edges of the square "
             "roots of their covariance's diagonal. Whitened sd: of the error times the Cholesky factor of the "
             f"edge's information, 1 where an edge claims what it has. Total {time.perf_counter() - t0:.0f} s.\n"
-            f"Measured {time.strftime('%Y-%m-%d')} with `python bench/smoother_edges.py "
-            f"{' '.join(argv if argv is not None else sys.argv[1:])}`.\n")
-    print(text)
-    if not args.no_write:
+            + stamp(" ".join(["python bench/smoother_edges.py", *(argv if argv is not None else sys.argv[1:])])))
+    if args.no_write:
+        print(text)
+    else:  # write_section prints it too
         write_section("smoother-edges", "## The smoother's edges against the truth\n\n" + text)
     return 0
 

@@ -95,7 +95,7 @@ def smooth(scans: list, poses: np.ndarray, config: Config) -> tuple[np.ndarray, 
     edges = c.edges
     is_loop = c.kind == LOOP
     n_prior = int((c.kind == PRIOR).sum())
-    n_local = int((~is_loop).sum()) - n_prior
+    n_local = int(((c.kind == STEP) | (c.kind == LOCAL)).sum())
     sol = optimize(x0, edges, iterations=sc.iterations, huber=sc.huber)
     outliers = is_loop & (sol.chi2 > sc.outlier_chi2)
     if outliers.any():  # solve again without the loop constraints the solution disagrees with
