@@ -55,7 +55,7 @@ def main() -> int:
     from coopslam.filter.rbpf import voxel_subsample
     from coopslam.mapping.grid import MapSet
     from coopslam.matching.base import make_matcher
-    from coopslam.pipeline import _scan_arrays
+    from coopslam.scanpoints import scan_points
     from coopslam.sim.params import SimulationParams
     from coopslam.sim.run import simulate_henhouse
 
@@ -66,7 +66,7 @@ def main() -> int:
         scans = list(itertools.islice(CarmenLog(Path(tmp) / "henhouse.clf"), args.scans + 1))
     base = preset("improved")
     mc = base.map
-    arrays = [_scan_arrays(s, None)[:2] for s in scans]
+    arrays = [(sp.pts, sp.hit) for sp in map(scan_points, scans)]
     rows = ["| matching rules | " + " | ".join(f"start {s:+.2f} m" for s in args.starts) + " |",
             "| --- |" + " --- |" * len(args.starts)]
     for label, changes, margin in VARIANTS:

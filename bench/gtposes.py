@@ -8,7 +8,7 @@ itself does to the measured lengths, without any pose error.
                                                              # the same house under shifted grids
 
 The scans at the processed-scan rate of a run (after 1 m or 0.5 rad of true motion) are drawn as a run
-draws its exported map (``coopslam.pipeline.render_map``), with the improved preset's map settings, ``--no-return-free`` and ``--export-l-free`` as ``bench/henhouse.py`` uses them (a variant may set ``export_l_free`` too),
+draws its exported map (``coopslam.mapping.render.render_map``), with the improved preset's map settings, ``--no-return-free`` and ``--export-l-free`` as ``bench/henhouse.py`` uses them (a variant may set ``export_l_free`` too),
 written as map.pgm/map.yaml and read back (the trinary map that ``coopslam eval henhouse`` measures
 in a run), then measured with ``evaluate_henhouse``. The table goes into docs/RESULTS.md between
 ``<!-- bench:gtposes -->`` markers and is printed.
@@ -33,8 +33,9 @@ DEFAULT_VARIANTS = ["export_free_margin=0", "export_free_margin=0.03", "export_f
 
 
 def gt_map(log: Path, gt, cfg, no_return_free: float):
-    """The exported map (:func:`coopslam.pipeline.render_map`) of the log's scans at ``gt``'s poses."""
-    from coopslam import pipeline
+    """The exported map (:func:`coopslam.mapping.render.render_map`) of the log's scans at ``gt``'s poses."""
+    from coopslam.mapping.render import render_map
+    from coopslam.scanpoints import scan_points
     from coopslam.datasets.carmen import CarmenLog
     from coopslam.se2 import wrap_angle
 
@@ -46,10 +47,10 @@ def gt_map(log: Path, gt, cfg, no_return_free: float):
             d = p - poses[-1]
             if np.hypot(d[0], d[1]) < fc.linear_update and abs(wrap_angle(d[2])) < fc.angular_update:
                 continue
-        pts, hit, _, _ = pipeline._scan_arrays(scan, None, no_return_free)
-        scans.append((np.ascontiguousarray(scan.laser_offset[:2]), pts, hit))
+        sp = scan_points(scan, no_return_free=no_return_free)
+        scans.append((sp.sensor, sp.pts, sp.hit))
         poses.append(p)
-    return pipeline.render_map(scans, np.array(poses), cfg.map)
+    return render_map(scans, np.array(poses), cfg.map)
 
 
 def as_written(m, tmp: Path, mc):

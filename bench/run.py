@@ -234,6 +234,7 @@ def odometry(args, tmp: Path) -> None:
     from coopslam.evaluation.relations import evaluate_relations, read_relations
     from coopslam.evaluation.trajectory import Trajectory
     from coopslam.filter.laserodom import LaserOdometry
+    from coopslam.scanpoints import scan_points
 
     cfg = preset("improved")
     rel = read_relations(DATA / "intel.relations")
@@ -241,8 +242,8 @@ def odometry(args, tmp: Path) -> None:
     stamps, laser, wheel = [], [], []
     t0 = time.perf_counter()
     for scan in open_dataset(DATA / "intel.clf.gz", pipeline.dataset_options(cfg)):
-        pts, hit, _, _ = pipeline._scan_arrays(scan, None, None)
-        laser.append(lo.step(scan.stamp, pts, hit, np.ascontiguousarray(scan.laser_offset[:2])))
+        sp = scan_points(scan)
+        laser.append(lo.step(scan.stamp, sp.pts, sp.hit, sp.sensor))
         stamps.append(scan.stamp)
         wheel.append(scan.odom)
     wall = time.perf_counter() - t0

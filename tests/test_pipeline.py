@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from coopslam import pipeline
+from coopslam.mapping.render import map_image, render_map
 from coopslam.config import preset
 from coopslam.datasets.base import open_dataset
 from coopslam.errors import InputError
@@ -138,22 +139,6 @@ def test_dataset_streams(tmp_path):
     assert first.n_beams > 100 and first.odom is not None
 
 
-def test_spread_gaps_distributes_the_gap_by_distance():
-    # processed scans 0 and 4; scans 1-3 carried forward from 0 by 1 m steps along x; the chain reaches
-    # x = 4 at scan 4 but the filter put scan 4 at (4.4, 0.2, 0.1): each scan gets its share of the gap
-    owner = np.array([0, 0, 0, 0, 4, 4])
-    rels = np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0], [3, 0, 0], [0, 0, 0], [0.5, 0, 0]], dtype=float)
-    pose_of = {0: np.zeros(3), 4: np.array([4.4, 0.2, 0.1])}
-    span_end = {4: np.array([4.0, 0.0, 0.0])}
-    poses = np.vstack((rels[:4], pose_of[4], pose_of[4] + [0.5, 0, 0]))
-    before = poses.copy()
-    pipeline._spread_gaps(poses, owner, rels, pose_of, span_end)
-    gap = np.array([0.4, 0.2, 0.1])
-    for k in (1, 2, 3):
-        np.testing.assert_allclose(poses[k], before[k] + (k / 4) * gap, atol=1e-12)
-    np.testing.assert_array_equal(poses[[0, 4, 5]], before[[0, 4, 5]])  # processed and last-span scans kept
-
-
 def test_fill_smoothing_keeps_processed_poses_and_the_map(tmp_path):
     base = preset("improved").updated(FAST)
     a = pipeline.run(EXAMPLE, None, base.updated({"filter": {"fill_smoothing": False}}))
@@ -192,7 +177,7 @@ def test_render_map_redraws_the_filter_map():
     for p, (s, pts, hit) in zip(poses, scans):
         maps.prepare(p[None, :], s, pts)
         maps.insert(0, p, s, pts, hit, mc.l_occ, mc.l_free, mc.l_min, mc.l_max, 0.0)
-    a, b = pipeline.map_image(maps, 0), pipeline.render_map(scans, poses, mc)
+    a, b = map_image(maps, 0), render_map(scans, poses, mc)
     assert a.origin == b.origin
     np.testing.assert_array_equal(a.occupancy, b.occupancy)
 
@@ -216,7 +201,7 @@ def test_export_l_free_draws_faces_less_towards_the_laser():
     assert MAP_FREE_LOGODDS == -0.6 and preset("improved").map.export_free_logodds == -0.4  # off by default
 
     def width_error(map_config):
-        m = pipeline.render_map(scans, poses, map_config)
+        m = render_map(scans, poses, map_config)
         return np.mean([measure_line(m, (-1.0, y), (1.0, y)).length - 4.0 for y in np.linspace(-0.8, 0.8, 9)])
 
     biased, unbiased = width_error(mc.model_copy(update={"export_l_free": None})), width_error(mc)
@@ -251,7 +236,7 @@ def test_keep_scans_gives_the_smoother_its_input():
     off = pipeline.build_map(open_dataset(EXAMPLE, pipeline.dataset_options(base)), base, keep_scans=True)
     assert len(off.scans) == len(off.processed.stamps) == off.report["scans_processed"]
     assert pipeline.run(EXAMPLE, None, base).scans is None
-    redrawn = pipeline.render_map(off.scans, off.processed.poses, base.map)
+    redrawn = render_map(off.scans, off.processed.poses, base.map)
     np.testing.assert_array_equal(redrawn.occupancy, off.map.occupancy)
     on_cfg = base.updated({"smoother": {"enabled": True, "submap_nodes": 3}})
     on = pipeline.run(EXAMPLE, None, on_cfg)

@@ -75,7 +75,7 @@ class MapConfig(_Section):
     # The exported map (map.pgm) is drawn again from the best particle's trajectory when these differ
     # from the filter's own map settings: its cell size (None: resolution) and its free_margin (the
     # faces a person measures in it keep the cells that grazing beams would clear; the filter's
-    # matching does better without). See coopslam.pipeline.render_map.
+    # matching does better without). See coopslam.mapping.render.render_map.
     export_resolution: float | None = Field(None, gt=0.0, le=1.0)
     export_free_margin: float = Field(0.03, ge=0.0, le=1.0)
     # ... and its log-odds for a traversed cell (None: l_free). With l_free's -0.4 against l_occ's 0.85

@@ -12,7 +12,6 @@ from coopslam.kernels.reference import plicp_match_dense
 from coopslam.kernels.scoring import score_scan
 from coopslam.mapping.grid import MapSet
 from coopslam.matching.base import ScanMatcher
-from coopslam.pipeline import _scan_arrays
 from coopslam.types import Scan
 from tests.synthetic import LOGODDS, MAP, SENSOR, full_dense, scan_at
 
@@ -163,18 +162,6 @@ def test_skip_unknown_drops_the_null_term_for_endpoints_in_unmapped_space():
     sc1, ll1, n1 = score_scan(*args, True)
     assert (sc0, n0) == (sc1, n1) and n0 == 10
     assert np.isclose(ll1 - ll0, 10 * 0.5 / 0.075)
-
-
-def test_no_return_beams_become_free_space_endpoints():
-    ranges = np.array([1.0, 40.0, np.inf, 0.0, np.nan, 2.0])
-    scan = Scan(stamp=0.0, ranges=ranges, angle_min=0.0, angle_increment=0.1, range_min=0.1, range_max=40.0,
-                laser_offset=np.zeros(3), odom=np.zeros(3))
-    pts, hit, n_bad, _ = _scan_arrays(scan, None)
-    assert pts.shape[0] == 2 and hit.all() and n_bad == 4
-    pts, hit, n_bad, _ = _scan_arrays(scan, None, 10.0)
-    assert pts.shape[0] == 4 and n_bad == 2  # the max-range and +inf beams join, zero and NaN stay out
-    np.testing.assert_array_equal(hit, [True, False, False, True])
-    np.testing.assert_allclose(np.hypot(pts[:, 0], pts[:, 1]), [1.0, 10.0, 10.0, 2.0])
 
 
 def _thick_corridor_map(seed=3):

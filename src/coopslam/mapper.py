@@ -1,0 +1,272 @@
+"""Streaming SLAM: a :class:`Mapper` takes scans one at a time, gives its map at any time, and its
+trajectory, map and run report at the end.
+
+For every scan: its beams become endpoints (:mod:`.scanpoints`); the odometry comes from the scan (wheel)
+or from the laser itself (:class:`~coopslam.filter.laserodom.LaserOdometry`); a scan is *processed* by
+the particle filter (:class:`~coopslam.filter.rbpf.RBPF`) once the robot moved ``filter.linear_update``
+or turned ``filter.angular_update`` since the last one (GMapping's rule), and every other scan only moves
+the particles by its odometry (and, with ``filter.fill: matched``, is located against the best map).
+At the end the best particle's trajectory may be smoothed (:mod:`coopslam.posegraph`), every scan gets
+its pose (:mod:`.scanposes`), and the exported map is drawn (:mod:`coopslam.mapping.render`).
+"""
+
+from __future__ import annotations
+
+import logging
+import resource
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import Config
+from .errors import InputError
+from .evaluation.trajectory import Trajectory
+from .filter.laserodom import LaserOdometry
+from .filter.rbpf import RBPF
+from .mapping.io import MapImage
+from .mapping.render import map_image, render_map, renders_export
+from .scanpoints import scan_points
+from .scanposes import ScanPoses
+from .se2 import compose, relative
+from .types import ReadStats, Scan
+
+__all__ = ["Mapper", "MappingResult", "warm_up"]
+
+log = logging.getLogger("coopslam.mapper")
+
+
+@dataclass
+class MappingResult:
+    map: MapImage
+    trajectory: Trajectory  # one pose per input scan
+    processed: Trajectory  # the best particle's poses at the processed scans (after the smoother, if on)
+    report: dict
+    config: Config
+    odometry: np.ndarray | None = None  # (n, 3) wheel odometry per input scan, None with laser odometry
+    # with keep_scans: the processed scans as the filter inserted them, (sensor, endpoints float32, hit) in
+    # the base frame, one per row of ``processed``
+    scans: list | None = None
+
+
+def warm_up(config: Config) -> float:
+    """Compile (or load from numba's cache) every kernel the run will use; returns the seconds spent."""
+    t0 = time.perf_counter()
+    cfg = config.updated({"filter": {"particles": 2}})
+    f = RBPF(cfg, np.random.default_rng(0))
+    a = np.linspace(-np.pi, np.pi, 32, endpoint=False)
+    pts = np.column_stack((2 * np.cos(a), 2 * np.sin(a)))
+    hit = np.ones(len(pts), bool)
+    for i in range(3):
+        f.process(i, np.array([0.1 * i, 0.0, 0.0]), np.zeros(2), pts, hit)
+    f.maps.dense(0)
+    return time.perf_counter() - t0
+
+
+def _peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+class Mapper:
+    """SLAM over a stream of scans (see the module docstring).
+
+    ``name`` labels the input in messages and the report; ``keep_scans``: the result also holds the
+    processed scans (:attr:`MappingResult.scans`), e.g. to smooth or draw them again."""
+
+    def __init__(self, config: Config, name: str = "input", keep_scans: bool = False):
+        self.config = config
+        self.name = name
+        self.compile_seconds = warm_up(config)
+        self.filter = RBPF(config, np.random.default_rng(config.filter.seed))
+        self._laser = config.input.odometry == "laser"
+        self._laser_odometry: LaserOdometry | None = None
+        self._scans = ScanPoses()
+        self._odoms: list[np.ndarray] = []
+        # the processed scans (float32 endpoints) for drawing the exported map again: they grow with the
+        # processed scans, like the trajectory (the paper hen house: 396 scans of 720 beams, 2.6 MB)
+        self._render = renders_export(config.map) or config.smoother.enabled  # a smoothed trajectory needs its own map
+        self._keep = self._render or keep_scans
+        self._keep_scans = keep_scans
+        self._kept: dict[int, tuple] = {}
+        self.notes: list[str] = []
+        self._k_last = -1  # index of the last processed scan
+        self._rel = np.zeros(3)  # the current scan's pose relative to the best particle's at k_last
+        self._prev_odom: np.ndarray | None = None
+        self._moved = self._turned = 0.0
+        self._last_update_stamp = -np.inf
+        self._invalid = self._clipped = 0
+        self._n_tracked = 0
+        self._t = {"filter": 0.0, "tracking": 0.0, "laser": 0.0}
+        self._finished = False
+        self._t_start = time.perf_counter()
+
+    @property
+    def scans_added(self) -> int:
+        return len(self._scans)
+
+    def add_scan(self, scan: Scan) -> np.ndarray:
+        """Take the next scan (stamps in order); returns its pose estimate now (x, y, theta), map frame.
+        Raises InputError where the scan cannot be used (no odometry where wheel odometry is required)."""
+        if self._finished:
+            raise RuntimeError("Mapper.add_scan after finish()")
+        f, fc = self.filter, self.config.filter
+        i = len(self._scans)
+        if scan.odom is None and not self._laser:
+            if self.config.input.odometry == "wheel" or self._prev_odom is not None:
+                raise InputError(scan.source or self.name, "scan has no odometry (wheel odometry is required "
+                                 "here; --odometry laser maps from the laser alone)")
+            self._laser = True
+            self.notes.append("no wheel odometry in the input: laser odometry (scan-to-local-map PL-ICP) used instead")
+            log.warning("%s: %s", self.name, self.notes[-1])
+        sp = scan_points(scan, self.config.input.usable_range, self.config.input.no_return_free)
+        usable = sp.hits >= 3
+        odom = self._odometry(scan, sp)
+        # the motion noise factor: laser odometry's, or the wheel odometry's (1)
+        noise_scale = self.config.motion.laser_scale if self._laser else None
+        self._odoms.append(odom)
+        step = np.zeros(3)
+        if self._k_last >= 0:
+            guess = compose(self._rel, relative(self._prev_odom, odom))
+            if fc.fill == "matched" and usable:
+                t0 = time.perf_counter()
+                new_rel = f.track(guess, sp.sensor, f.match_points(sp.pts, sp.hit, sp.sensor))
+                self._t["tracking"] += time.perf_counter() - t0
+                self._n_tracked += 1
+            else:
+                new_rel = guess
+            step = relative(self._rel, new_rel)
+            self._moved += float(np.hypot(step[0], step[1]))
+            self._turned += abs(float(step[2]))
+            self._rel = new_rel
+        elif odom is not None:
+            self._scans.first_odoms.append(odom)
+        self._prev_odom = odom
+        due = self._k_last < 0 or self._moved >= fc.linear_update or self._turned >= fc.angular_update or (
+            fc.temporal_update > 0 and scan.stamp - self._last_update_stamp >= fc.temporal_update)
+        t0 = time.perf_counter()
+        if due and usable:
+            if self._k_last >= 0:
+                self._scans.span_end[i] = self._rel.copy()  # this scan's pose from the last processed one
+            self._invalid += sp.invalid
+            self._clipped += sp.clipped
+            if self._keep:
+                self._kept[i] = (sp.sensor, sp.pts.astype(np.float32), sp.hit)
+            if self._k_last < 0:
+                f.process(i, odom, sp.sensor, sp.pts, sp.hit)
+            else:
+                f.process(i, odom, sp.sensor, sp.pts, sp.hit, scale=noise_scale)
+            self._k_last = i
+            self._rel = np.zeros(3)
+            self._moved = self._turned = 0.0
+            self._last_update_stamp = scan.stamp
+        elif self._k_last >= 0:
+            f.predict(odom=odom, scale=noise_scale)
+        self._t["filter"] += time.perf_counter() - t0
+        self._scans.add(scan.stamp, self._k_last, self._rel)
+        if self._k_last < 0:
+            return np.zeros(3)
+        return compose(f.anchor[f.best], self._rel)
+
+    def _odometry(self, scan: Scan, sp) -> np.ndarray:
+        if not self._laser:
+            return np.asarray(scan.odom, dtype=np.float64)
+        if self._laser_odometry is None:
+            fc = self.config.filter
+            self._laser_odometry = LaserOdometry(self.config.matcher, self.config.map, gate_xy=fc.laser_search_radius,
+                                                 search_xy=fc.laser_window_xy, search_theta=fc.laser_window_theta)
+        t0 = time.perf_counter()
+        odom = self._laser_odometry.step(scan.stamp, sp.pts, sp.hit, sp.sensor)
+        self._t["laser"] += time.perf_counter() - t0
+        return odom
+
+    def map(self) -> MapImage:
+        """The best particle's map as it stands (the filter's map, at its resolution)."""
+        if self._finished:
+            raise RuntimeError("Mapper.map after finish(): the result holds the map")
+        return map_image(self.filter.maps, self.filter.best)
+
+    def finish(self, read_stats: ReadStats | None = None) -> MappingResult:
+        """The run's result: every scan's pose, the exported map and the report (``read_stats``: the
+        reader's, for the report). Raises InputError if no scan could be mapped."""
+        if self._finished:
+            raise RuntimeError("Mapper.finish called twice")
+        f, config = self.filter, self.config
+        if not len(self._scans):
+            raise InputError(self.name, "no laser scans")
+        if f.stats.updates == 0:
+            raise InputError(self.name, "no scan had enough valid beams to map")
+        self._finished = True
+        idx, best = f.best_path()
+        smoothed = None
+        if config.smoother.enabled:
+            from .posegraph.smoother import smooth  # scipy.sparse: only for a run that smooths
+
+            t0 = time.perf_counter()
+            best, report = smooth([self._kept[int(k)] for k in idx], best, config)
+            smoothed = {**report.as_dict(), "seconds": time.perf_counter() - t0}
+        pose_of = {int(k): p for k, p in zip(idx, best)}
+        stamps = np.asarray(self._scans.stamps)
+        poses = self._scans.poses(pose_of, int(idx[0]), config.filter.fill_smoothing)
+        best_tiles = int((f.maps.tables[f.best] >= 0).sum())
+        tiles_peak, tile_bytes = f.maps.peak_tiles, f.maps.tile_bytes
+        t0 = time.perf_counter()
+        scans = [self._kept[int(k)] for k in idx] if self._keep else None
+        if self._render:
+            f.release_maps()  # the particles' maps are done with: free them before drawing the export
+            m = render_map(scans, best, config.map)
+        else:
+            m = map_image(f.maps, f.best)
+        t_render = time.perf_counter() - t0
+        wall = time.perf_counter() - self._t_start  # reading, filtering and drawing the map
+        report = self._report(read_stats or ReadStats(), stamps, wall, m, smoothed, t_render, best_tiles,
+                              tiles_peak, tile_bytes)
+        if read_stats is not None and (read_stats.skipped_backwards_stamps or read_stats.skipped_duplicate_stamps):
+            log.warning("%s: skipped %d backwards and %d duplicate stamps", self.name,
+                        read_stats.skipped_backwards_stamps, read_stats.skipped_duplicate_stamps)
+        odometry = np.asarray(self._odoms) if not self._laser and len(self._odoms) == len(stamps) else None
+        return MappingResult(map=m, trajectory=Trajectory(stamps, poses), processed=Trajectory(stamps[idx], best),
+                             report=report, config=config, odometry=odometry,
+                             scans=scans if self._keep_scans else None)
+
+    def _report(self, stats: ReadStats, stamps: np.ndarray, wall: float, m: MapImage, smoothed, t_render: float,
+                best_tiles: int, tiles_peak: int, tile_bytes: int) -> dict:
+        f, config, fc = self.filter, self.config, self.config.filter
+        duration = float(stamps[-1] - stamps[0]) if len(stamps) > 1 else 0.0
+        lo = self._laser_odometry
+        return {
+            "input": str(self.name),
+            "preset": config.preset,
+            "matcher": config.matcher.kind,
+            "resampler": config.resampler.kind,
+            "particles": fc.particles,
+            "seed": fc.seed,
+            "scans_read": len(stamps),
+            "scans_processed": f.stats.updates,
+            "read": stats.as_dict(),
+            "beams_no_hit_at_processed_scans": self._invalid,
+            "beams_clipped_to_usable_range": self._clipped,
+            "filter": f.stats.summary(fc.particles),
+            "compile_seconds": self.compile_seconds,
+            "wall_seconds": wall,
+            "filter_seconds": self._t["filter"],
+            "ms_per_processed_scan": 1000.0 * self._t["filter"] / max(f.stats.updates, 1),
+            "scans_tracked": self._n_tracked,
+            "odometry": "laser" if self._laser else "wheel",
+            "notes": list(self.notes),
+            "tracking_seconds": self._t["tracking"],
+            "laser_odometry": None if lo is None else {**vars(lo.stats), "seconds": self._t["laser"]},
+            "data_duration_seconds": duration,
+            "real_time_factor": duration / wall if wall > 0 else None,
+            "peak_rss_mb": _peak_rss_mb(),
+            "map_tiles_peak": tiles_peak,
+            "map_tile_bytes": tile_bytes,
+            "map_memory_peak_mb": tiles_peak * tile_bytes / 2**20,
+            "map_tiles_best": best_tiles,
+            "map_tiles_best_mb": best_tiles * tile_bytes / 2**20,
+            "map_size_cells": list(m.shape),
+            "map_resolution": m.resolution,
+            "map_drawn_from_trajectory": self._render,
+            "smoother": smoothed,
+            "map_render_seconds": t_render,
+            "map_area_m2_known": float(np.isfinite(m.occupancy).sum() * m.resolution**2),
+        }

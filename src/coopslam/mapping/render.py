@@ -1,0 +1,50 @@
+"""Occupancy images from maps: a filter's map as probabilities, and the exported map drawn again from a
+trajectory with the export settings."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..config import MapConfig
+from .grid import MapSet
+from .io import MapImage
+
+__all__ = ["map_image", "renders_export", "render_map"]
+
+
+def map_image(maps: MapSet, k: int) -> MapImage:
+    """Map k of ``maps`` as occupancy probabilities (NaN where never observed)."""
+    lo, origin = maps.dense(k, 0)
+    unknown = np.abs(lo) < 1e-6
+    unknown &= maps.dense(k, 3)[0] == 0
+    p = np.empty(lo.shape, np.float64)  # computed in place: a hen house at 2 cm is millions of cells
+    np.negative(lo, out=lo)
+    np.exp(lo, out=lo)
+    lo += 1.0
+    np.divide(1.0, lo, out=p)
+    p[unknown] = np.nan
+    return MapImage(occupancy=p, resolution=maps.resolution, origin=(origin[0], origin[1], 0.0))
+
+
+def renders_export(mc: MapConfig) -> bool:
+    """Whether the exported map differs from the filter's own (and is drawn again by :func:`render_map`)."""
+    return (mc.export_cell_size != mc.resolution or mc.export_free_margin != mc.free_margin
+            or mc.export_free_logodds != mc.l_free)
+
+
+def render_map(scans, poses: np.ndarray, mc: MapConfig) -> MapImage:
+    """The exported map: ``scans`` ((sensor, endpoints, hit) in the base frame, as the filter inserted
+    them) drawn into one fresh map at ``poses`` with the export settings (cell size, free margin, the
+    log-odds of a traversed cell).
+
+    The filter's maps serve its matching: there a free margin hurts (thicker faces pull the matches).
+    What a person measures is different: beams that graze a wire-mesh face on their way down an aisle
+    clear the face's cells, and a margin that grows at grazing incidence keeps them (``bench/gtposes.py``).
+    GMapping's ROS node draws its published map the same way, from the best particle's trajectory."""
+    maps = MapSet(1, mc.export_cell_size, mc.tile_size)
+    for (sensor, pts, hit), pose in zip(scans, np.asarray(poses, dtype=np.float64)):
+        pts = np.ascontiguousarray(pts, dtype=np.float64)
+        maps.prepare(pose[None, :], sensor, pts)
+        maps.insert(0, pose, sensor, pts, hit, mc.l_occ, mc.export_free_logodds, mc.l_min, mc.l_max,
+                    mc.export_free_margin)
+    return map_image(maps, 0)
