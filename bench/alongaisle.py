@@ -29,9 +29,6 @@ CENSI = {"line_points": 2, "voxel": None}  # two nearest means, every endpoint
 VARIANTS = [
     ("two nearest, trimming 10 % (the default)", {**CENSI, "trim_fraction": 0.1}, 0.0),
     ("two nearest, no trimming", {**CENSI, "trim_fraction": 0.0}, 0.0),
-    ("two nearest, no trimming, visibility probe", {**CENSI, "trim_fraction": 0.0, "visibility_probe": 1.5}, 0.0),
-    ("two nearest, no trimming, visibility probe, free margin 3 cm (surface rules)",
-     {**CENSI, "trim_fraction": 0.0, "visibility_probe": 1.5}, 0.03),
     ("5 cm voxels, trimming 10 %", {"line_points": 2, "voxel": 0.05, "trim_fraction": 0.1}, 0.0),
     ("fitted lines (5 means), trimming 10 %", {"line_points": 5, "voxel": None, "trim_fraction": 0.1}, 0.0),
     ("5 cm voxels, fitted lines (5 means), trimming 10 % (improved preset)",

@@ -37,7 +37,7 @@ SENSOR = np.array([0.12, 0.03])  # laser origin in the robot base frame (m), off
 MAP = MapConfig()  # resolution 0.05, tile 16, GMapping log-odds increments
 LOGODDS = (MAP.l_occ, MAP.l_free, MAP.l_min, MAP.l_max)
 # the twin's dense grids, in the order of the tile pool's channels (coopslam.kernels)
-CHANNEL_NAMES = ("logodds", "mean_dx", "mean_dy", "hits", "dir_x", "dir_y")
+CHANNEL_NAMES = ("logodds", "mean_dx", "mean_dy", "hits")
 
 
 def cast(origin: np.ndarray, angles: np.ndarray, segments: np.ndarray = ROOM) -> np.ndarray:

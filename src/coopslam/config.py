@@ -110,20 +110,14 @@ class MapConfig(_Section):
 
 class MatcherConfig(_Section):
     kind: Literal["hillclimb", "icp", "plicp"] = "plicp"
-    # endpoints farther than this from the laser are inserted but not matched or weighted (None: all)
-    match_range: float | None = Field(None, gt=0)
     # endpoints thinned to the first one per square voxel this wide (m) before matching and weighting, as
     # kiss-icp does (None: all). Without it the dense near-range hits (a post beside the robot gets
     # dozens) outweigh the far scene and pull the match; with it every surface counts by its extent
     voxel: float | None = Field(None, gt=0)
-    # ... for matching only: the weights (the scan's likelihood) come from every endpoint, as GMapping's
-    weigh_all_points: bool = False
     # likelihood (weighting and hillclimb score): GMapping's sigma, lsigma, kernelSize, lskip
     score_sigma: float = Field(0.05, gt=0)  # GMapping 'sigma': score term exp(-d^2 / score_sigma)
     likelihood_sigma: float = Field(0.075, gt=0)  # GMapping 'lsigma': log-likelihood -d^2 / likelihood_sigma
     null_likelihood: float = -0.5  # GMapping nullLikelihood: log term for a beam with no match (/ lsigma)
-    # ... except for a beam ending in never-observed space, which then adds nothing (GMapping: the null term)
-    skip_unknown: bool = False
     kernel_size: int = Field(1, ge=0, le=5)  # cells searched around each endpoint for scoring
     likelihood_skip: int = Field(0, ge=0)  # use every (skip+1)-th beam
     # hillclimb
@@ -141,34 +135,7 @@ class MatcherConfig(_Section):
     epsilon_theta: float = Field(1e-4, gt=0)  # rad
     min_correspondences: int = Field(20, ge=3)
     coarse_refinements: int = Field(0, ge=0, le=10)  # plicp: hill-climbing halvings before PL-ICP (0: none)
-    coarse_heading_only: bool = False  # ... searching the heading only
     coarse_max_shift: float = Field(0.2, gt=0)  # m: the coarse search moves the pose at most this far
-    coarse_max_along: float | None = Field(None, ge=0)  # ... of which at most this along the heading (None: same)
-    coarse_compete: bool = False  # ... and PL-ICP from the prediction competes: the likelier result is kept
-    # ... climbing on the endpoints the score matches at the prediction only (all if fewer than half do):
-    # else its score rises by sliding back, the endpoints that saw unmapped ground falling onto mapped cells.
-    # Off: on the placed hen house the maps then read long and 2 of 6 seeds broke (docs/RESULTS.md)
-    coarse_fixed_points: bool = False
-    # plicp: a line must have been seen from the laser's side: the cell this many cells off it towards the
-    # laser must be free (0: no check). Stops far-side points of small objects pulling onto the near side
-    visibility_probe: float = Field(0.0, ge=0.0, le=10.0)
-    # plicp: a line across the robot's heading (normal within 45 degrees of it) must have been seen from
-    # the side the point's beam comes from, by the mean direction from its cells' hits to the laser
-    # (coopslam.kernels.icp._seen_direction; the maps then keep two more channels): a pair is dropped
-    # where that mean lies more than this (a cosine along the line's normal) on the line's other side.
-    # Drops the backs of posts and hens paired with their fronts, without needing free space as
-    # visibility_probe does (None: no check). Off in both presets: on the placed hen house it broke 2 of
-    # 6 seeds and did not take away the backward slide along the aisles (docs/RESULTS.md, "Eleventh session")
-    direction_gate: float | None = Field(None, ge=0.0, le=1.0)
-    # ... only where the point lies farther than this (m) from the line: a thin wall seen from its other
-    # side (a partition between two aisles) puts its points on the line and keeps them, on both sides of
-    # it alike; the back of a post or a hen lies its thickness behind its front
-    direction_gate_distance: float = Field(0.0, ge=0.0)
-
-    @property
-    def uses_directions(self) -> bool:
-        """Whether the maps must keep their cells' mean directions to the laser (``direction_gate``)."""
-        return self.direction_gate is not None
     # plicp: a point must project onto the segment between its two map points (the span of the means a
     # fitted line runs through) or at most this many cells beyond its ends (past the end of a mapped
     # surface the line is a guess); in every iteration

@@ -246,7 +246,7 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False, keep_sca
             guess = compose(rel, relative(prev_odom, odom))
             if (fc.fill == "matched" or fc.proposal == "matched") and usable_scan:
                 t0 = time.perf_counter()
-                new_rel = f.track(guess, sensor, f.match_points(pts, hit, sensor))
+                new_rel = f.track(guess, sensor, f.match_points(pts, hit))
                 t_track += time.perf_counter() - t0
                 n_tracked += 1
             else:

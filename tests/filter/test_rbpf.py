@@ -123,7 +123,7 @@ def test_voxel_thins_dense_near_hits_and_keeps_sparse_far_ones():
     # a scan of the synthetic room: 1-degree beams are dense near the laser and sparse far from it
     pts, hit = scan_at(TRUTH[0], n_beams=360, usable_range=4.0)
     pf = RBPF(preset("improved").updated({"matcher": {"voxel": 0.05}}), np.random.default_rng(0))
-    thin = pf.match_points(pts, hit, SENSOR)
+    thin = pf.match_points(pts, hit)
     full = pts[hit]
     rng_full, rng_thin = np.hypot(*full.T), np.hypot(*thin.T)
     near, far = np.median(rng_full) * 0.7, np.median(rng_full) * 1.3

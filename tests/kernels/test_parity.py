@@ -34,7 +34,7 @@ def _random_scans(rng, n_scans):
 def _assert_maps_equal(maps: MapSet, k: int, twin: dict):
     """MapSet.dense(k) equals the twin over the written tiles, and the twin is empty elsewhere."""
     res, t = maps.resolution, maps.tile_size
-    for ch, key in enumerate(CHANNEL_NAMES[: maps.channels]):
+    for ch, key in enumerate(CHANNEL_NAMES):
         dense, origin = maps.dense(k, ch)
         c0 = round((origin[0] - maps.geom[0]) / res)
         r0 = round((origin[1] - maps.geom[1]) / res)
@@ -46,13 +46,12 @@ def _assert_maps_equal(maps: MapSet, k: int, twin: dict):
         assert not outside.any(), f"{key}: the twin wrote outside MapSet.dense's crop"
 
 
-@pytest.mark.parametrize("tile_size,margin,directions", [(8, 0.0, False), (16, 0.0, True), (16, 0.03, True)])
-def test_insert_scan_matches_dense_twin(tile_size, margin, directions):
+@pytest.mark.parametrize("tile_size,margin", [(8, 0.0), (16, 0.0), (16, 0.03)])
+def test_insert_scan_matches_dense_twin(tile_size, margin):
     rng = np.random.default_rng(7 + tile_size)
     poses, scans = _random_scans(rng, 6)
     assert sum(int((~hit).sum()) for _, hit in scans) > 50  # clipped non-hit beams are exercised
-    maps = MapSet(2, MAP.resolution, tile_size, directions=directions)
-    assert maps.data.shape[-1] == (6 if directions else 4)
+    maps = MapSet(2, MAP.resolution, tile_size)
     for p, (pts, _) in zip(poses, scans):
         maps.prepare(p[None, :], SENSOR, pts)
     assert maps.geom[0] < -3.0 and maps.geom[1] < -2.0  # negative world coordinates, cells >= 0
@@ -92,8 +91,8 @@ def random_map():
     return maps
 
 
-@pytest.mark.parametrize("kernel,step,skip_unknown", [(0, 1, False), (1, 1, False), (2, 3, False), (1, 1, True)])
-def test_score_scan_matches_dense_twin(random_map, kernel, step, skip_unknown):
+@pytest.mark.parametrize("kernel,step", [(0, 1), (1, 1), (2, 3)])
+def test_score_scan_matches_dense_twin(random_map, kernel, step):
     maps = random_map
     grid = full_dense(maps, 0)
     rng = np.random.default_rng(kernel * 10 + step)
@@ -101,7 +100,7 @@ def test_score_scan_matches_dense_twin(random_map, kernel, step, skip_unknown):
         pts, _ = scan_at(pose, n_beams=180, max_range=4.0)
         for dp in ([0.0, 0.0, 0.0], [0.04, -0.03, 0.02], [-0.1, 0.07, -0.05]):
             p = compose(pose, dp)
-            args = (SENSOR, pts, kernel, 0.0, 0.05, 0.075, -0.5, step, skip_unknown)
+            args = (SENSOR, pts, kernel, 0.0, 0.05, 0.075, -0.5, step)
             got = score_scan(maps.tables[0], maps.data, maps.geom, p, *args)
             want = score_scan_dense(grid, maps.geom[:2], maps.resolution, p, *args)
             assert got[2] == want[2]
@@ -147,31 +146,24 @@ def test_window_lines_match_dense_twin(random_map, radius, k, window):
     assert (count > k).sum() > 20 and (count == 0).sum() > 50  # window fits of more than k cells, and misses
 
 
-def _gate(prm):
-    """The twin's direction_gate from the kernel's parameter (above 1: off)."""
-    g = prm[P["direction_gate"]]
-    return None if g > 1.0 else g
-
-
 def _plicp_twin(maps, grid, pose0, pts, prm):
     """plicp_match_dense with the kernel's parameter vector unpacked."""
     return plicp_match_dense(
         grid, maps.geom[:2], maps.resolution, pose0, pts, prm[P["occ"]], int(prm[P["max_iterations"]]),
         int(prm[P["search_radius_cells"]]), int(prm[P["final_radius_cells"]]), prm[P["max_distance"]],
         prm[P["trim_fraction"]], prm[P["epsilon_xy"]], prm[P["epsilon_theta"]], prm[P["min_correspondences"]],
-        prm[P["prior_xy"]], prm[P["prior_theta"]], SENSOR, prm[P["visibility_probe"]], prm[P["line_extension"]],
-        int(prm[P["line_points"]]), int(prm[P["line_window"]]), _gate(prm))
+        prm[P["prior_xy"]], prm[P["prior_theta"]], prm[P["line_extension"]], int(prm[P["line_points"]]),
+        int(prm[P["line_window"]]))
 
 
-@pytest.mark.parametrize("trim,prior,probe,extension,points,window", [
-    (0.1, 1.0, 0.0, 1000.0, 2, 0), (0.0, 0.0, 0.0, 1000.0, 2, 0), (0.3, 50.0, 0.0, 1000.0, 2, 0),
-    (0.0, 1.0, 1.5, 1.0, 2, 0), (0.1, 1.0, 0.0, 1000.0, 5, 0), (0.0, 1.0, 1.5, 1.0, 4, 0),
-    (0.1, 1.0, 0.0, 1000.0, 5, 2), (0.0, 1.0, 1.5, 1.0, 5, 1)])
-def test_plicp_match_matches_dense_twin(random_map, trim, prior, probe, extension, points, window):
+@pytest.mark.parametrize("trim,prior,extension,points,window", [
+    (0.1, 1.0, 1000.0, 2, 0), (0.0, 0.0, 1000.0, 2, 0), (0.3, 50.0, 1000.0, 2, 0), (0.0, 1.0, 1.0, 2, 0),
+    (0.1, 1.0, 1000.0, 5, 0), (0.0, 1.0, 1.0, 4, 0), (0.1, 1.0, 1000.0, 5, 2), (0.0, 1.0, 1.0, 5, 1)])
+def test_plicp_match_matches_dense_twin(random_map, trim, prior, extension, points, window):
     maps = random_map
     grid = full_dense(maps, 0)
     cfg = MatcherConfig(kind="plicp", trim_fraction=trim, prior_weight_xy=prior, prior_weight_theta=prior,
-                        visibility_probe=probe, line_extension=extension, line_points=points, line_window=window)
+                        line_extension=extension, line_points=points, line_window=window)
     prm = ScanMatcher(cfg, MAP).params
     rng = np.random.default_rng(int(trim * 10 + prior))
     cases = 0
@@ -179,7 +171,7 @@ def test_plicp_match_matches_dense_twin(random_map, trim, prior, probe, extensio
         pts, _ = scan_at(pose, n_beams=180, max_range=4.0, sigma=0.01, rng=rng)
         for dp in ([0.1, -0.05, 0.03], [-0.12, 0.08, -0.05], [0.0, 0.15, 0.0]):
             pose0 = compose(pose, dp)
-            got, it, conv, n_used, _ = plicp_match(maps.tables[0], maps.data, maps.geom, pose0, SENSOR, pts, prm)
+            got, it, conv, n_used, _ = plicp_match(maps.tables[0], maps.data, maps.geom, pose0, pts, prm)
             want, it_t, conv_t, n_t = _plicp_twin(maps, grid, pose0, pts, prm)
             assert (it, conv, n_used) == (it_t, conv_t, n_t)
             np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
@@ -203,7 +195,7 @@ def test_plicp_parity_in_a_featureless_corridor():
     pts = np.ascontiguousarray(scan_at(truth, n_beams=360, max_range=3.0, segments=corridor)[0])
     for dp in ([0.1, -0.05, 0.03], [0.0, 0.1, 0.0]):
         pose0 = compose(truth, dp)
-        got, it, conv, n_used, _ = plicp_match(maps.tables[0], maps.data, maps.geom, pose0, SENSOR, pts, prm)
+        got, it, conv, n_used, _ = plicp_match(maps.tables[0], maps.data, maps.geom, pose0, pts, prm)
         want, it_t, conv_t, n_t = _plicp_twin(maps, grid, pose0, pts, prm)
         assert (it, conv, n_used) == (it_t, conv_t, n_t)
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
@@ -216,8 +208,7 @@ def _information_twin(maps, grid, pose, pts, prm):
     return plicp_information_dense(
         grid, maps.geom[:2], maps.resolution, pose, pts, prm[P["occ"]], int(prm[P["final_radius_cells"]]),
         prm[P["max_distance"]], prm[P["trim_fraction"]], prm[P["min_correspondences"]], prm[P["prior_xy"]],
-        prm[P["prior_theta"]], SENSOR, prm[P["visibility_probe"]], prm[P["line_extension"]],
-        int(prm[P["line_points"]]), int(prm[P["line_window"]]), _gate(prm))
+        prm[P["prior_theta"]], prm[P["line_extension"]], int(prm[P["line_points"]]), int(prm[P["line_window"]]))
 
 
 @pytest.mark.parametrize("trim,prior,extension,points,window", [
@@ -233,7 +224,7 @@ def test_plicp_information_matches_dense_twin(random_map, trim, prior, extension
         pts, _ = scan_at(pose, n_beams=180, max_range=4.0, sigma=0.01, rng=rng)
         for dp in ([0.0, 0.0, 0.0], [0.03, -0.02, 0.01]):
             p = compose(pose, dp)
-            got = plicp_information(maps.tables[0], maps.data, maps.geom, p, SENSOR, pts, prm)
+            got = plicp_information(maps.tables[0], maps.data, maps.geom, p, pts, prm)
             want = _information_twin(maps, grid, p, pts, prm)
             np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-9)
             assert got[0, 0] > 10 * max(prior, 1.0) and got[1, 1] > 10 * max(prior, 1.0)  # a room holds x and y
@@ -255,7 +246,7 @@ def test_plicp_information_in_a_corridor_is_the_prior_along_it():
     # noisy ranges: with exact ones many residuals tie at the trim threshold, and rounding picks among them
     pts = np.ascontiguousarray(scan_at(truth, n_beams=360, max_range=3.0, segments=corridor, sigma=0.005,
                                        rng=np.random.default_rng(5))[0])
-    h = plicp_information(maps.tables[0], maps.data, maps.geom, truth, SENSOR, pts, prm)
+    h = plicp_information(maps.tables[0], maps.data, maps.geom, truth, pts, prm)
     np.testing.assert_allclose(h, _information_twin(maps, full_dense(maps, 0), truth, pts, prm), rtol=1e-12,
                                atol=1e-9)
     assert h[0, 0] == pytest.approx(3.0, abs=0.5)  # along the walls: the prior, and little else

@@ -116,37 +116,3 @@ def test_radius_in_cells_is_not_inflated_by_rounding():
     m = ScanMatcher(MatcherConfig(search_radius=0.14, final_radius=0.28), MapConfig(resolution=0.02))
     v = dict(zip(PARAMS, m.params))
     assert (v["search_radius_cells"], v["final_radius_cells"]) == (7, 14)
-
-
-def test_coarse_compete_keeps_the_likelier_of_the_two_starts(room_map, queries):
-    # with the coarse hill-climbing start, PL-ICP from the prediction competes: never a less likely result
-    coarse = dict(coarse_refinements=3, coarse_max_shift=0.2)
-    alone = _run("plicp", room_map, queries, **coarse)
-    both = _run("plicp", room_map, queries, coarse_compete=True, **coarse)
-    ll_alone = np.array([r.loglik for *_, r in alone])
-    ll_both = np.array([r.loglik for *_, r in both])
-    assert np.all(ll_both >= ll_alone - 1e-9)
-    it_alone = np.array([r.iterations for *_, r in alone])
-    it_both = np.array([r.iterations for *_, r in both])
-    assert np.all(it_both >= it_alone) and np.any(it_both > it_alone)  # the second start did run
-
-
-def test_match_all_scores_on_the_given_points(room_map, queries):
-    # matching on a thinned scan, weighting on all of it: the poses are those of the thinned match, the
-    # score and n_matched those of the full scan at those poses
-    from coopslam.filter.rbpf import voxel_subsample
-    from coopslam.kernels.icp import _scored
-
-    t, pts = queries[1]
-    thin = voxel_subsample(pts, 0.2)
-    assert len(thin) < 0.8 * len(pts)
-    poses = np.array([compose(t, o) for o in OFFSETS[:2]])
-    tables = np.ascontiguousarray(np.repeat(room_map.tables[:1], 2, axis=0))
-    m = make_matcher(MatcherConfig(kind="plicp"), MAP)
-    same = m.match_all(tables, room_map.data, room_map.geom, poses, SENSOR, thin)
-    full = m.match_all(tables, room_map.data, room_map.geom, poses, SENSOR, thin, score_pts=pts)
-    np.testing.assert_array_equal(same.poses, full.poses)
-    for k in range(2):
-        sc, ll, nm = _scored(tables[k], room_map.data, room_map.geom, full.poses[k], SENSOR, pts, m.params)
-        assert (full.score[k], full.loglik[k], full.n_matched[k]) == (sc, ll, nm)
-        assert full.n_matched[k] > same.n_matched[k]

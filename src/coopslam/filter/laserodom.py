@@ -102,7 +102,6 @@ class LaserOdometry:
         self.grid: tuple[np.ndarray, np.ndarray] | None = None  # likelihood grid of the local map, origin
         self.map_config = map_config
         self.voxel = matcher.voxel
-        self.directions = matcher.uses_directions
         self.keys: deque[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = deque(maxlen=int(window))
         self.key_distance, self.key_angle = float(key_distance), float(key_angle)
         self.gate_xy, self.gate_theta = float(gate_xy), float(gate_theta)
@@ -200,7 +199,7 @@ class LaserOdometry:
                           np.ascontiguousarray(sensor, dtype=np.float64)))
         self.stats.keyframes += 1
         mc = self.map_config
-        maps = MapSet(1, mc.resolution, mc.tile_size, directions=self.directions)
+        maps = MapSet(1, mc.resolution, mc.tile_size)
         for pose, p, h, s in self.keys:
             maps.prepare(pose[None, :], s, p)
         for pose, p, h, s in self.keys:

@@ -33,16 +33,9 @@ def voxel_subsample(pts: np.ndarray, voxel: float | None) -> np.ndarray:
     return np.ascontiguousarray(pts[np.sort(first)])
 
 
-def select_match_points(pts: np.ndarray, hit: np.ndarray, sensor: np.ndarray, config: MatcherConfig,
-                        thin: bool = True) -> np.ndarray:
-    """The endpoints scan matching and weighting use: the hits within ``config.match_range`` of the
-    laser if that is set (farther ones are only inserted: the map then reaches well past every matched
-    endpoint, so no endpoint falls off its far edge, which pulls a match backwards), then, with
-    ``thin``, one per ``config.voxel`` if that is set."""
-    pts = np.asarray(pts, dtype=np.float64)
-    r = config.match_range
-    keep = hit if r is None else hit & (np.hypot(pts[:, 0] - sensor[0], pts[:, 1] - sensor[1]) <= r)
-    return voxel_subsample(pts[keep], config.voxel if thin else None)
+def select_match_points(pts: np.ndarray, hit: np.ndarray, config: MatcherConfig) -> np.ndarray:
+    """The endpoints scan matching and weighting use: the hits, one per ``config.voxel`` if that is set."""
+    return voxel_subsample(np.asarray(pts, dtype=np.float64)[hit], config.voxel)
 
 
 def sample_proposal(poses: np.ndarray, info: np.ndarray, ok: np.ndarray, sigma: float,
@@ -117,7 +110,7 @@ class RBPF:
         self.motion = OdometryMotionModel(config.motion)
         self.matcher = matcher or make_matcher(config.matcher, config.map)
         self.resampler = resampler or make_resampler(config.resampler)
-        self.maps = MapSet(n, config.map.resolution, config.map.tile_size, directions=config.matcher.uses_directions)
+        self.maps = MapSet(n, config.map.resolution, config.map.tile_size)
         self.poses = np.zeros((n, 3))
         self.logw = np.zeros(n)
         self.nodes: list[TrajectoryNode | None] = [None] * n
@@ -172,15 +165,12 @@ class RBPF:
             self._odom = None if odom is None else np.array(odom, dtype=np.float64)
         else:
             self.predict(odom, delta, scale)
-            match_pts = self.match_points(pts, hit, sensor)
+            match_pts = self.match_points(pts, hit)
             if match_pts.shape[0] >= 3:
                 # each particle moved by the noise-free motion
                 expected = compose(self.anchor, self._scaled(self._since))
-                weigh = None
-                if self.config.matcher.weigh_all_points:
-                    weigh = self.match_points(pts, hit, sensor, thin=False)
                 r = self.matcher.match_all(self.maps.tables, self.maps.data, self.maps.geom, self.poses, sensor,
-                                           match_pts, expected, weigh)
+                                           match_pts, expected)
                 self.poses = r.poses
                 self.logw += r.loglik
                 self._observe_scale(r.poses, r.used_match)
@@ -253,8 +243,7 @@ class RBPF:
 
     def release_maps(self) -> None:
         """Free the particles' maps (an empty map set takes their place): for after the last scan."""
-        self.maps = MapSet(self.n, self.config.map.resolution, self.config.map.tile_size,
-                           directions=self.config.matcher.uses_directions)
+        self.maps = MapSet(self.n, self.config.map.resolution, self.config.map.tile_size)
 
     def _replace(self, parents: np.ndarray) -> None:
         """Particle k becomes a copy of particle ``parents[k]``: pose, trajectory node and map (shared tiles)."""
@@ -264,9 +253,9 @@ class RBPF:
         self.nodes = [self.nodes[p] for p in parents]
         self.maps.resample(parents)
 
-    def match_points(self, pts: np.ndarray, hit: np.ndarray, sensor: np.ndarray, thin: bool = True) -> np.ndarray:
+    def match_points(self, pts: np.ndarray, hit: np.ndarray) -> np.ndarray:
         """:func:`select_match_points` with this filter's matcher settings."""
-        return select_match_points(pts, hit, sensor, self.config.matcher, thin)
+        return select_match_points(pts, hit, self.config.matcher)
 
     def track(self, guess: np.ndarray, sensor: np.ndarray, pts: np.ndarray) -> np.ndarray:
         """Locate a scan that is not processed: scan-match it against the best particle's map, starting

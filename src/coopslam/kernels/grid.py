@@ -7,9 +7,8 @@ from numba import njit
 
 __all__ = ["CHANNELS", "cell_logodds", "cell_mean", "insert_scan"]
 
-# per-cell channels of ``data`` (layout in :mod:`coopslam.kernels`); a pool of the first 4 only keeps no
-# directions
-CHANNELS = 6
+# per-cell channels of ``data`` (layout in :mod:`coopslam.kernels`)
+CHANNELS = 4
 
 
 @njit(cache=True, inline="always")
@@ -111,8 +110,7 @@ def insert_scan(table, data, stamp, refcount, free_ids, n_free, geom, pose, sens
     pose: float64 (3,) robot pose in the world. sensor: float64 (2,) laser origin in the base frame.
     pts: float64 (m, 2) beam endpoints in the base frame; hit: bool (m,), False for beams clipped at the
     usable range (free space only). marker: int32 > every earlier marker of this map (update marker).
-    Hit cells first (log-odds += l_occ once, endpoint mean and mean direction to the laser updated for
-    every endpoint), then the free
+    Hit cells first (log-odds += l_occ once, endpoint mean updated for every endpoint), then the free
     cells of every ray by Bresenham, endpoint cell excluded, skipping cells already updated in this scan.
     A free cell already at ``l_min`` is left alone (the update would not change it), so a ray through
     saturated free space in a tile shared with other maps does not copy that tile: in mapped areas most
@@ -164,12 +162,6 @@ def insert_scan(table, data, stamp, refcount, free_ids, n_free, geom, pose, sens
         dy = wy - (oy + (iy + 0.5) * res)
         data[t, cy, cx, 1] += (dx - data[t, cy, cx, 1]) / n
         data[t, cy, cx, 2] += (dy - data[t, cy, cx, 2]) / n
-        vx = sx - wx
-        vy = sy - wy
-        vn = np.sqrt(vx * vx + vy * vy)
-        if vn > 0.0 and data.shape[3] >= CHANNELS:
-            data[t, cy, cx, 4] += (vx / vn - data[t, cy, cx, 4]) / n
-            data[t, cy, cx, 5] += (vy / vn - data[t, cy, cx, 5]) / n
     for i in range(m):
         x1 = ex[i]
         y1 = ey[i]

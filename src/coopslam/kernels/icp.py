@@ -11,30 +11,23 @@ import numpy as np
 from numba import njit, prange
 
 from .correspond import nearest_line, nearest_two
-from .grid import CHANNELS, cell_logodds, occupied_tile
 from .scoring import score_scan
 
 __all__ = ["plicp_match", "plicp_information", "icp_match", "hillclimb_match", "match_all", "information_all", "PARAMS",
            "KIND_CODES"]
 
 KIND_CODES = {"hillclimb": 0, "icp": 1, "plicp": 2}
-# matcher.direction_gate checks lines whose normal lies within 45 degrees of the robot's heading only
-ACROSS_HEADING = 0.7071
 # Order of the float64 parameter vector passed to the kernels.
 PARAMS = (
     "occ", "max_iterations", "search_radius_cells", "final_radius_cells", "max_distance", "trim_fraction",
     "epsilon_xy", "epsilon_theta", "min_correspondences", "prior_xy", "prior_theta",
     "kernel", "score_sigma", "likelihood_sigma", "null_likelihood", "step",
-    "linear_step", "angular_step", "refinements", "minimum_score", "coarse_refinements", "coarse_heading_only", "coarse_max_shift",
-    "visibility_probe", "line_extension", "skip_unknown", "coarse_compete", "coarse_max_along", "line_points", "line_window",
-    "coarse_fixed_points", "direction_gate", "direction_gate_distance",
+    "linear_step", "angular_step", "refinements", "minimum_score", "coarse_refinements", "coarse_max_shift",
+    "line_extension", "line_points", "line_window",
 )
 P = {name: i for i, name in enumerate(PARAMS)}
 _OCC, _MAXIT, _R0, _R1, _MAXD, _TRIM, _EXY, _ET, _MINC, _PXY, _PT = range(11)
-_KER, _SS, _LS, _NL, _STEP, _LSTEP, _ASTEP, _REF, _MINS, _COARSE, _CHEAD, _CMAX, _VIS, _EXT, _UNK, _CCOMP, _CALONG, _LPTS, _LWIN = range(11, 30)
-_CFIX = 30
-_DIRG = 31
-_DIRD = 32
+_KER, _SS, _LS, _NL, _STEP, _LSTEP, _ASTEP, _REF, _MINS, _COARSE, _CMAX, _EXT, _LPTS, _LWIN = range(11, 25)
 
 
 @njit(cache=True)
@@ -53,79 +46,23 @@ def _trim_threshold(err, n, trim):
 
 
 @njit(cache=True)
-def plicp_match(table, data, geom, pose0, sensor, pts, prm):
+def plicp_match(table, data, geom, pose0, pts, prm):
     """PL-ICP from pose0 with the prior at pose0 (see :func:`plicp_match_from`)."""
-    return plicp_match_from(table, data, geom, start=pose0, pose0=pose0, sensor=sensor, pts=pts, prm=prm)
+    return plicp_match_from(table, data, geom, start=pose0, pose0=pose0, pts=pts, prm=prm)
 
 
 @njit(cache=True)
-def _seen_side(table, data, geom, ax, ay, bx, by, nx, ny, lx, ly, probe):
-    """Whether the laser at (lx, ly) looks at the line a-b (unit normal n) from a side the map has seen:
-    the cell ``probe`` cells off the segment's middle towards the laser must be free (log-odds < 0).
-    A surface seen so far from one side only (the front of a hen, a post) then gives no correspondence
-    to points on its far side, which would otherwise pull the scan onto the near side."""
-    mx = 0.5 * (ax + bx)
-    my = 0.5 * (ay + by)
-    side = 1.0 if nx * (lx - mx) + ny * (ly - my) >= 0.0 else -1.0
-    d = side * probe * geom[2]
-    ix = int(np.floor((mx + d * nx - geom[0]) / geom[2]))
-    iy = int(np.floor((my + d * ny - geom[1]) / geom[2]))
-    return cell_logodds(table, data, int(geom[3]), ix, iy) < 0.0
-
-
-@njit(cache=True)
-def _seen_direction(table, data, geom, occ, fx, fy, nx, ny, vx, vy, gate):
-    """Whether a point whose beam looks back along (vx, vy) (towards the laser) sees the line with unit
-    normal n from the side the map's hits on it came from: the hit-weighted mean of the cells' mean
-    directions to the laser (``data`` channels 4, 5) over the 3 x 3 occupied cells around the foot point
-    (fx, fy) must not lie more than ``gate`` (a cosine, along n) on the other side of the line from the
-    beam. A post or a hen seen so far from the front only then gives no pairs to points on its back;
-    a thin divider seen from both sides (its mean direction short along n) keeps them, and so does a
-    line with no direction recorded. Its caller, :func:`_plicp_pairs`, asks only for lines across the
-    robot's heading: a partition seen from a second aisle, its other side, is a line along it, and
-    dropping those bent the map (docs/RESULTS.md, "Eleventh session")."""
-    if data.shape[3] < CHANNELS:  # a map without directions
-        return True
-    ox, oy, res, shift = geom[0], geom[1], geom[2], int(geom[3])
-    msk = (1 << shift) - 1
-    ix = int(np.floor((fx - ox) / res))
-    iy = int(np.floor((fy - oy) / res))
-    sx = 0.0
-    sy = 0.0
-    sw = 0.0
-    for yy in range(iy - 1, iy + 2):
-        for xx in range(ix - 1, ix + 2):
-            t = occupied_tile(table, data, shift, msk, xx, yy, occ)
-            if t < 0:
-                continue
-            w = data[t, yy & msk, xx & msk, 3]
-            sx += w * data[t, yy & msk, xx & msk, 4]
-            sy += w * data[t, yy & msk, xx & msk, 5]
-            sw += w
-    if sw <= 0.0:
-        return True
-    side_map = (nx * sx + ny * sy) / sw
-    side_beam = 1.0 if nx * vx + ny * vy >= 0.0 else -1.0
-    return side_map * side_beam >= -gate
-
-
-@njit(cache=True)
-def _plicp_pairs(table, data, geom, pose, sensor, pts, prm, radius, e, ae, jac):
+def _plicp_pairs(table, data, geom, pose, pts, prm, radius, e, ae, jac):
     """One correspondence pass of PL-ICP at ``pose`` with search radius ``radius`` (cells; the window's
     lines at the final radius): each kept point's signed distance to its line into ``e`` (``ae``: its
     absolute value) and its Jacobian row into ``jac``. Returns how many were kept."""
     occ = prm[_OCC]
     maxd = prm[_MAXD]
     res = geom[2]
-    probe = prm[_VIS]
-    dgate = prm[_DIRG]
-    dgate_d = prm[_DIRD]
     ext = prm[_EXT] * res
     npts = int(prm[_LPTS])
     lwin = int(prm[_LWIN]) if radius == int(prm[_R1]) else 0
     c, s = np.cos(pose[2]), np.sin(pose[2])
-    lx = pose[0] + c * sensor[0] - s * sensor[1]
-    ly = pose[1] + s * sensor[0] + c * sensor[1]
     k = 0
     for i in range(pts.shape[0]):
         px = pts[i, 0]
@@ -147,14 +84,6 @@ def _plicp_pairs(table, data, geom, pose, sensor, pts, prm, radius, e, ae, jac):
             continue
         if abs(ny * (wx - ax) - nx * (wy - ay) - 0.5 * un) > 0.5 * un + ext:
             continue  # beyond the end of the mapped surface: the line is extrapolated
-        if probe > 0.0 and not _seen_side(table, data, geom, ax, ay, bx, by, nx, ny, lx, ly, probe):
-            continue
-        # the direction check, for lines across the heading (the structure that holds a match along its
-        # travel) and points off them
-        if (dgate <= 1.0 and abs(r) > dgate_d and abs(nx * c + ny * s) > ACROSS_HEADING
-                and not _seen_direction(table, data, geom, occ, wx - r * nx, wy - r * ny, nx, ny, lx - wx, ly - wy,
-                                        dgate)):
-            continue
         e[k] = r
         ae[k] = abs(r)
         jac[k, 0] = nx
@@ -185,7 +114,7 @@ def _normal_equations(e, ae, jac, k, thr):
 
 
 @njit(cache=True)
-def plicp_information(table, data, geom, pose, sensor, pts, prm):
+def plicp_information(table, data, geom, pose, pts, prm):
     """PL-ICP's information about ``pose`` (a match's result): J^T J over the pairs its last iteration
     uses (final search radius, trimmed) plus the prior's diagonal, in units of one pair's residual
     variance; float64 (3, 3) over (x, y, theta). Fewer pairs than min_correspondences: the prior alone.
@@ -194,7 +123,7 @@ def plicp_information(table, data, geom, pose, sensor, pts, prm):
     e = np.empty(m)
     ae = np.empty(m)
     jac = np.empty((m, 3))
-    k = _plicp_pairs(table, data, geom, pose, sensor, pts, prm, int(prm[_R1]), e, ae, jac)
+    k = _plicp_pairs(table, data, geom, pose, pts, prm, int(prm[_R1]), e, ae, jac)
     if k >= prm[_MINC]:
         h, _, _, _ = _normal_equations(e, ae, jac, k, _trim_threshold(ae, k, prm[_TRIM]))
     else:
@@ -206,17 +135,17 @@ def plicp_information(table, data, geom, pose, sensor, pts, prm):
 
 
 @njit(cache=True, parallel=True)
-def information_all(tables, data, geom, poses, sensor, pts, prm):
+def information_all(tables, data, geom, poses, pts, prm):
     """:func:`plicp_information` for every particle k at ``poses[k]`` in its map ``tables[k]``; (N, 3, 3)."""
     n = poses.shape[0]
     out = np.empty((n, 3, 3))
     for k in prange(n):
-        out[k] = plicp_information(tables[k], data, geom, poses[k], sensor, pts, prm)
+        out[k] = plicp_information(tables[k], data, geom, poses[k], pts, prm)
     return out
 
 
 @njit(cache=True)
-def plicp_match_from(table, data, geom, start, pose0, sensor, pts, prm):
+def plicp_match_from(table, data, geom, start, pose0, pts, prm):
     """Point-to-line ICP (Censi's PL-ICP metric on the map's cell means), Gauss-Newton on SE(2).
 
     Each endpoint is paired with the two nearest occupied cell means (with line_points > 2: the line
@@ -227,9 +156,8 @@ def plicp_match_from(table, data, geom, start, pose0, sensor, pts, prm):
     k nearest's lines capture, the window's refine). A weak prior (prior_xy, prior_theta) holds directions the scan
     does not constrain (a featureless corridor) at the predicted pose. The search radius shrinks from
     search_radius_cells to final_radius_cells once a step moves less than half a cell. A point must
-    project onto the segment a-b or at most line_extension cells beyond its ends; with
-    visibility_probe > 0 the line must have been seen from the laser's side (:func:`_seen_side`).
-    Iterations start at ``start``; the prior holds ``pose0``; ``sensor`` is the laser in the base frame.
+    project onto the segment a-b or at most line_extension cells beyond its ends.
+    Iterations start at ``start``; the prior holds ``pose0``.
     Returns (pose, iterations, converged, n_used, rms residual).
     """
     m = pts.shape[0]
@@ -244,7 +172,7 @@ def plicp_match_from(table, data, geom, start, pose0, sensor, pts, prm):
     rms = np.nan
     r_final = int(prm[_R1])
     for it in range(1, int(prm[_MAXIT]) + 1):
-        k = _plicp_pairs(table, data, geom, pose, sensor, pts, prm, radius, e, ae, jac)
+        k = _plicp_pairs(table, data, geom, pose, pts, prm, radius, e, ae, jac)
         if k < prm[_MINC]:
             n_used = k
             break
@@ -363,45 +291,21 @@ def icp_match(table, data, geom, pose0, pts, prm):
 def _scored(table, data, geom, pose, sensor, pts, prm):
     """score_scan with the parameter vector's settings: (score, loglik, n_matched)."""
     return score_scan(table, data, geom, pose, sensor, pts, int(prm[_KER]), prm[_OCC], prm[_SS], prm[_LS],
-                      prm[_NL], int(prm[_STEP]), prm[_UNK] > 0)
+                      prm[_NL], int(prm[_STEP]))
 
 
 @njit(cache=True)
 def _score(table, data, geom, pose, sensor, pts, prm):
-    sc, _, _ = _scored(table, data, geom, pose, sensor, pts, prm)  # the score ignores skip_unknown
+    sc, _, _ = _scored(table, data, geom, pose, sensor, pts, prm)
     return sc
 
 
 @njit(cache=True)
-def _matched_at(table, data, geom, pose, sensor, pts, prm):
-    """The endpoints that the score matches at ``pose`` (an occupied cell within the kernel), or all of
-    them when fewer than half match (a prediction too far off to judge by). Climbing on these alone,
-    the score cannot rise by sliding endpoints that saw unmapped ground back onto mapped cells."""
-    m = pts.shape[0]
-    keep = np.zeros(m, np.bool_)
-    n = 0
-    for i in range(m):
-        _, _, nm = _scored(table, data, geom, pose, sensor, pts[i:i + 1], prm)
-        if nm > 0:
-            keep[i] = True
-            n += 1
-    if 2 * n < m:
-        return pts
-    out = np.empty((n, 2))
-    k = 0
-    for i in range(m):
-        if keep[i]:
-            out[k, 0] = pts[i, 0]
-            out[k, 1] = pts[i, 1]
-            k += 1
-    return out
-
-
-@njit(cache=True)
-def hillclimb_match(table, data, geom, pose0, sensor, pts, prm, refinements=-1, rotation_only=False):
+def hillclimb_match(table, data, geom, pose0, sensor, pts, prm, refinements=-1):
     """GMapping's ``ScanMatcher::optimize``: from the pose, try the six moves (+-x, +-y, +-theta) of the
     current step, go to the best if it scores higher, else halve the steps; stop after ``refinements``
-    halvings without gain. Returns (pose, evaluations, converged, 0, best score)."""
+    halvings without gain (``refinements`` < 0: the parameter vector's). Returns (pose, evaluations,
+    converged, 0, best score)."""
     cur = pose0.copy()
     cur_score = _score(table, data, geom, cur, sensor, pts, prm)
     ldelta = prm[_LSTEP]
@@ -417,7 +321,7 @@ def hillclimb_match(table, data, geom, pose0, sensor, pts, prm, refinements=-1, 
             adelta *= 0.5
         best_score = cur_score
         best_local = cur.copy()
-        for move in range(4 if rotation_only else 0, 6):
+        for move in range(6):
             trial[0] = cur[0]
             trial[1] = cur[1]
             trial[2] = cur[2]
@@ -446,13 +350,12 @@ def hillclimb_match(table, data, geom, pose0, sensor, pts, prm, refinements=-1, 
 
 
 @njit(cache=True)
-def match_one(kind, table, data, geom, pose0, sensor, pts, prm, prior=None, score_pts=None):
+def match_one(kind, table, data, geom, pose0, sensor, pts, prm, prior=None):
     """Match one scan with the matcher ``kind`` (KIND_CODES), then score it at the result.
     Falls back to pose0 when the matcher found too little to hold on to. For plicp, ``coarse_refinements``
-    > 0 first runs GMapping's hill climbing (that many step halvings; over the heading only with
-    ``coarse_heading_only``) and starts PL-ICP from its result, a wider capture range; the PL-ICP prior
-    stays at ``prior`` (default pose0: e.g. the noise-free odometry prediction of a sampled pose0).
-    The result is scored on ``score_pts`` when given (all endpoints, where ``pts`` were thinned).
+    > 0 first runs GMapping's hill climbing (that many step halvings) and starts PL-ICP from its result,
+    at most ``coarse_max_shift`` from pose0: a wider capture range. The PL-ICP prior stays at ``prior``
+    (default pose0: e.g. the noise-free odometry prediction of a sampled pose0).
     Returns (pose, iterations, converged, used_match, score, loglik, n_matched)."""
     if kind == 0:
         pose, it, conv, _, sc = hillclimb_match(table, data, geom, pose0, sensor, pts, prm)
@@ -463,9 +366,7 @@ def match_one(kind, table, data, geom, pose0, sensor, pts, prm, prior=None, scor
     else:
         start = pose0
         if prm[_COARSE] > 0:  # a coarse likelihood search first widens the capture range of PL-ICP
-            climb = _matched_at(table, data, geom, pose0, sensor, pts, prm) if prm[_CFIX] > 0 else pts
-            start, _, _, _, _ = hillclimb_match(table, data, geom, pose0, sensor, climb, prm, int(prm[_COARSE]),
-                                                prm[_CHEAD] > 0)
+            start, _, _, _, _ = hillclimb_match(table, data, geom, pose0, sensor, pts, prm, int(prm[_COARSE]))
             dx = start[0] - pose0[0]
             dy = start[1] - pose0[1]
             d = np.sqrt(dx * dx + dy * dy)
@@ -473,45 +374,19 @@ def match_one(kind, table, data, geom, pose0, sensor, pts, prm, prior=None, scor
                 start = start.copy()
                 start[0] = pose0[0] + dx * prm[_CMAX] / d
                 start[1] = pose0[1] + dy * prm[_CMAX] / d
-            # ... and moves along the robot's heading at most coarse_max_along: GMapping's score rises
-            # towards where the robot came from (the map behind it was seen from closer, more cells match)
-            hx, hy = np.cos(pose0[2]), np.sin(pose0[2])
-            along = (start[0] - pose0[0]) * hx + (start[1] - pose0[1]) * hy
-            if abs(along) > prm[_CALONG]:
-                cut = along - np.sign(along) * prm[_CALONG]
-                start = start.copy()
-                start[0] -= cut * hx
-                start[1] -= cut * hy
         anchor = pose0 if prior is None else prior
-        pose, it, conv, n, _ = plicp_match_from(table, data, geom, start, anchor, sensor, pts, prm)
+        pose, it, conv, n, _ = plicp_match_from(table, data, geom, start, anchor, pts, prm)
         ok = n >= prm[_MINC]
-        moved = abs(start[0] - pose0[0]) + abs(start[1] - pose0[1]) + abs(start[2] - pose0[2])
-        if prm[_CCOMP] > 0 and moved > 1e-9:
-            # the coarse start competes with the predicted one: keep the PL-ICP result of higher likelihood
-            # (the coarse search's score rewards sliding back along an aisle onto mapped ground)
-            p2, it2, conv2, n2, _ = plicp_match_from(table, data, geom, pose0, anchor, sensor, pts, prm)
-            if n2 >= prm[_MINC]:
-                if not ok:
-                    pose, it, conv, n, ok = p2, it2, conv2, n2, True
-                else:
-                    _, ll1, _ = _scored(table, data, geom, pose, sensor, pts, prm)
-                    _, ll2, _ = _scored(table, data, geom, p2, sensor, pts, prm)
-                    if ll2 > ll1:
-                        pose, conv, n = p2, conv2, n2
-                    it += it2
     if not ok:
         pose = pose0.copy()
-    if score_pts is None:
-        sc, ll, nm = _scored(table, data, geom, pose, sensor, pts, prm)
-    else:
-        sc, ll, nm = _scored(table, data, geom, pose, sensor, score_pts, prm)
+    sc, ll, nm = _scored(table, data, geom, pose, sensor, pts, prm)
     return pose, it, conv, ok, sc, ll, nm
 
 
 @njit(cache=True, parallel=True)
-def match_all(kind, tables, data, geom, poses, sensor, pts, prm, priors, score_pts):
+def match_all(kind, tables, data, geom, poses, sensor, pts, prm, priors):
     """``match_one`` for every particle k: its map ``tables[k]``, its predicted pose ``poses[k]``, the
-    prior ``priors[k]`` (float64 (N, 3)); results scored on ``score_pts`` (pass ``pts`` for the same).
+    prior ``priors[k]`` (float64 (N, 3)).
     Returns poses float64 (N, 3), iterations int64 (N,), converged bool (N,), used_match bool (N,),
     score, loglik float64 (N,), n_matched int64 (N,)."""
     n = poses.shape[0]
@@ -523,8 +398,7 @@ def match_all(kind, tables, data, geom, poses, sensor, pts, prm, priors, score_p
     loglik = np.zeros(n)
     nmatch = np.zeros(n, np.int64)
     for k in prange(n):
-        p, it, cv, ok, sc, ll, nm = match_one(kind, tables[k], data, geom, poses[k], sensor, pts, prm, priors[k],
-                                              score_pts)
+        p, it, cv, ok, sc, ll, nm = match_one(kind, tables[k], data, geom, poses[k], sensor, pts, prm, priors[k])
         out[k, 0] = p[0]
         out[k, 1] = p[1]
         out[k, 2] = p[2]

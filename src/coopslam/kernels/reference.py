@@ -9,7 +9,6 @@ from __future__ import annotations
 import numpy as np
 
 from .correspond import ELONGATION
-from .icp import ACROSS_HEADING
 
 __all__ = ["bresenham", "insert_scan_dense", "score_scan_dense", "correspondences_dense", "plicp_match_dense",
            "likelihood_grid_dense", "correlative_scores_dense"]
@@ -55,9 +54,8 @@ def _incidence_sine(pts, hit, sensor, i) -> float:
 
 def insert_scan_dense(grid: dict, origin, res, pose, sensor, pts, hit, l_occ, l_free, l_min, l_max, margin=0.0) -> None:
     """Twin of :func:`coopslam.kernels.grid.insert_scan` on a dict of dense arrays (keys logodds,
-    mean_dx, mean_dy, hits, dir_x, dir_y), in place."""
+    mean_dx, mean_dy, hits), in place."""
     lo, mdx, mdy, nh = grid["logodds"], grid["mean_dx"], grid["mean_dy"], grid["hits"]
-    ddx, ddy = grid["dir_x"], grid["dir_y"]
     touched = np.zeros(lo.shape, bool)
     w = _world(pose, pts)
     s = _world(pose, np.asarray(sensor, float).reshape(1, 2))[0]
@@ -74,11 +72,6 @@ def insert_scan_dense(grid: dict, origin, res, pose, sensor, pts, hit, l_occ, l_
         cy = origin[1] + (iy + 0.5) * res
         mdx[iy, ix] += ((wx - cx) - mdx[iy, ix]) / nh[iy, ix]
         mdy[iy, ix] += ((wy - cy) - mdy[iy, ix]) / nh[iy, ix]
-        v = s - (wx, wy)
-        vn = np.hypot(*v)
-        if vn > 0.0:
-            ddx[iy, ix] += (v[0] / vn - ddx[iy, ix]) / nh[iy, ix]
-            ddy[iy, ix] += (v[1] / vn - ddy[iy, ix]) / nh[iy, ix]
     for i, ((ix, iy), (wx, wy), h) in enumerate(zip(cells, w, hit)):
         if h and margin > 0.0:
             length = np.hypot(wx - s[0], wy - s[1])
@@ -106,8 +99,7 @@ def _cell_means(grid, origin, res, ix, iy):
     return lo, mx, my
 
 
-def score_scan_dense(grid, origin, res, pose, sensor, pts, kernel, occ, score_sigma, lik_sigma, null_lik, step,
-                     skip_unknown=False):
+def score_scan_dense(grid, origin, res, pose, sensor, pts, kernel, occ, score_sigma, lik_sigma, null_lik, step):
     """Twin of :func:`coopslam.kernels.scoring.score_scan`."""
     pts = pts[::step]
     w = _world(pose, pts)
@@ -128,14 +120,7 @@ def score_scan_dense(grid, origin, res, pose, sensor, pts, kernel, occ, score_si
             best = np.minimum(best, d2)
     found = np.isfinite(best)
     score = float(np.exp(-best[found] / score_sigma).sum())
-    penalized = ~found
-    if skip_unknown:
-        h, wd = grid["logodds"].shape
-        inside = (cell[:, 0] >= 0) & (cell[:, 1] >= 0) & (cell[:, 0] < wd) & (cell[:, 1] < h)
-        jx, jy = np.clip(cell[:, 0], 0, wd - 1), np.clip(cell[:, 1], 0, h - 1)
-        known = inside & ((grid["logodds"][jy, jx] != 0.0) | (grid["hits"][jy, jx] > 0))
-        penalized &= known
-    loglik = float((-best[found] / lik_sigma).sum() + penalized.sum() * null_lik / lik_sigma)
+    loglik = float((-best[found] / lik_sigma).sum() + (~found).sum() * null_lik / lik_sigma)
     return score, loglik, int(found.sum())
 
 
@@ -244,38 +229,12 @@ def _fitted_segments(qx, qy, valid, count, a, b):
     return a, b, count
 
 
-def _seen_direction_dense(grid, origin, res, occ, foot, n, v, gate):
-    """Twin of :func:`coopslam.kernels.icp._seen_direction`, for every pair: foot points, normals and
-    directions to the laser (k, 2); True where the pair is kept."""
-    cell = np.floor((foot - origin) / res)
-    cell = np.where(np.isfinite(cell), cell, -10**6).astype(int)
-    h, wd = grid["logodds"].shape
-    sx = np.zeros(len(foot))
-    sy = np.zeros(len(foot))
-    sw = np.zeros(len(foot))
-    for yy in (-1, 0, 1):
-        for xx in (-1, 0, 1):
-            ix, iy = cell[:, 0] + xx, cell[:, 1] + yy
-            inside = (ix >= 0) & (iy >= 0) & (ix < wd) & (iy < h)
-            jx, jy = np.clip(ix, 0, wd - 1), np.clip(iy, 0, h - 1)
-            occupied = inside & (grid["logodds"][jy, jx] > occ)
-            w = np.where(occupied, grid["hits"][jy, jx], 0.0)
-            sx += w * grid["dir_x"][jy, jx]
-            sy += w * grid["dir_y"][jy, jx]
-            sw += w
-    with np.errstate(invalid="ignore", divide="ignore"):
-        side_map = (n[:, 0] * sx + n[:, 1] * sy) / sw
-    side_beam = np.where(np.sum(n * v, axis=1) >= 0.0, 1.0, -1.0)
-    return (sw <= 0.0) | (side_map * side_beam >= -gate)
-
-
-def _plicp_pairs_dense(grid, origin, res, pose, pts, radius, occ, max_distance, trim, sensor, probe, extension,
-                       line_points, line_window, direction_gate=None, direction_gate_distance=0.0):
+def _plicp_pairs_dense(grid, origin, res, pose, pts, radius, occ, max_distance, trim, extension, line_points,
+                       line_window):
     """One correspondence pass of the twin at ``pose`` (the window's lines when line_window > 0): the
     trimmed pairs' residuals (k,), Jacobian rows (k, 3), and how many pairs there were before trimming."""
     c, s = np.cos(pose[2]), np.sin(pose[2])
     w = _world(pose, pts)
-    laser = _world(pose, np.asarray(sensor, float).reshape(1, 2))[0]
     count, a, b, d2a = correspondences_dense(grid, origin, res, w, radius, occ, line_points, nearest_d2=True,
                                               window=line_window)
     u = b - a
@@ -286,20 +245,6 @@ def _plicp_pairs_dense(grid, origin, res, pose, pts, radius, occ, max_distance, 
         along = n[:, 1] * (w[:, 0] - a[:, 0]) - n[:, 0] * (w[:, 1] - a[:, 1]) - 0.5 * un
         ok = (count >= 2) & (d2a <= 4 * max_distance**2) & (un >= 0.2 * res) & (np.abs(r) <= max_distance)
         ok &= np.abs(along) <= 0.5 * un + extension * res
-    if probe > 0:
-        mid = 0.5 * (a + b)
-        side = np.where(np.sum(n * (laser - mid), axis=1) >= 0.0, 1.0, -1.0)
-        q = np.floor((mid + (side * probe * res)[:, None] * n - origin) / res)
-        q = np.where(np.isfinite(q), q, -1).astype(int)
-        lo_probe, _, _ = _cell_means(grid, origin, res, q[:, 0], q[:, 1])
-        ok &= lo_probe < 0.0
-    if direction_gate is not None:
-        with np.errstate(invalid="ignore"):
-            across = np.abs(n[:, 0] * c + n[:, 1] * s) > ACROSS_HEADING
-            idx = np.flatnonzero(ok & (np.abs(r) > direction_gate_distance) & across)
-        keep = _seen_direction_dense(grid, origin, res, occ, w[idx] - r[idx, None] * n[idx], n[idx], laser - w[idx],
-                                     direction_gate)
-        ok[idx[~keep]] = False
     k = int(ok.sum())
     r, n, p = r[ok], n[ok], pts[ok]
     if trim > 0 and k > 0:
@@ -311,16 +256,14 @@ def _plicp_pairs_dense(grid, origin, res, pose, pts, radius, occ, max_distance, 
 
 
 def plicp_match_dense(grid, origin, res, pose0, pts, occ, max_iterations, r0, r1, max_distance, trim, eps_xy,
-                      eps_theta, min_corr, prior_xy, prior_theta, sensor=(0.0, 0.0), probe=0.0, extension=1000.0,
-                      line_points=2, line_window=0, direction_gate=None, direction_gate_distance=0.0):
+                      eps_theta, min_corr, prior_xy, prior_theta, extension=1000.0, line_points=2, line_window=0):
     """Twin of :func:`coopslam.kernels.icp.plicp_match`: the same algorithm, vectorized over points."""
     pose = np.array(pose0, dtype=float)
     radius = r0
     it, conv, n_used = 0, False, 0
     for it in range(1, max_iterations + 1):
-        r, j, k = _plicp_pairs_dense(grid, origin, res, pose, pts, radius, occ, max_distance, trim, sensor, probe,
-                                     extension, line_points, line_window if radius == r1 else 0, direction_gate,
-                                     direction_gate_distance)
+        r, j, k = _plicp_pairs_dense(grid, origin, res, pose, pts, radius, occ, max_distance, trim, extension,
+                                     line_points, line_window if radius == r1 else 0)
         if k < min_corr:
             n_used = k
             break
@@ -342,12 +285,10 @@ def plicp_match_dense(grid, origin, res, pose0, pts, occ, max_iterations, r0, r1
 
 
 def plicp_information_dense(grid, origin, res, pose, pts, occ, r1, max_distance, trim, min_corr, prior_xy,
-                            prior_theta, sensor=(0.0, 0.0), probe=0.0, extension=1000.0, line_points=2,
-                            line_window=0, direction_gate=None, direction_gate_distance=0.0):
+                            prior_theta, extension=1000.0, line_points=2, line_window=0):
     """Twin of :func:`coopslam.kernels.icp.plicp_information`: J^T J of one final-radius pass plus the prior."""
     _, j, k = _plicp_pairs_dense(grid, origin, res, np.asarray(pose, float), pts, r1, occ, max_distance, trim,
-                                 sensor, probe, extension, line_points, line_window, direction_gate,
-                                 direction_gate_distance)
+                                 extension, line_points, line_window)
     h = j.T @ j if k >= min_corr else np.zeros((3, 3))
     return h + np.diag([prior_xy, prior_xy, prior_theta])
 

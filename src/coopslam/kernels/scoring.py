@@ -5,14 +5,13 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .grid import occupied_tile, tile_id
+from .grid import occupied_tile
 
 __all__ = ["score_scan"]
 
 
 @njit(cache=True)
-def score_scan(table, data, geom, pose, sensor, pts, kernel, occ, score_sigma, lik_sigma, null_lik, step,
-               skip_unknown=False):
+def score_scan(table, data, geom, pose, sensor, pts, kernel, occ, score_sigma, lik_sigma, null_lik, step):
     """GMapping's ``likelihoodAndScore`` for one scan at one pose.
 
     For every ``step``-th endpoint (float64 (m, 2), base frame) the cells within ``kernel`` cells of its
@@ -20,10 +19,7 @@ def score_scan(table, data, geom, pose, sensor, pts, kernel, occ, score_sigma, l
     (about 1.4 cells towards the sensor) is not occupied; d is the distance from the endpoint to the
     nearest such cell's mean endpoint. Returns (score, loglik, n_matched) with
     score = sum exp(-d^2 / score_sigma) and loglik = sum(-d^2 / lik_sigma), or null_lik / lik_sigma for an
-    endpoint without a match. ``skip_unknown``: an unmatched endpoint in a never-observed cell (no tile,
-    or log-odds 0 and no hit) adds nothing instead: unknown space says nothing about the pose, while a
-    null penalty there favours poses that keep the scan inside the mapped area (lagging behind along a
-    corridor whose far end is not yet mapped).
+    endpoint without a match.
     """
     ox, oy, res, shift = geom[0], geom[1], geom[2], int(geom[3])
     msk = (1 << shift) - 1
@@ -67,10 +63,6 @@ def score_scan(table, data, geom, pose, sensor, pts, kernel, occ, score_sigma, l
             score += np.exp(-best / score_sigma)
             loglik += -best / lik_sigma
             nmatch += 1
-        elif skip_unknown:
-            t = tile_id(table, shift, ix, iy)
-            if t >= 0 and (data[t, iy & msk, ix & msk, 0] != 0.0 or data[t, iy & msk, ix & msk, 3] > 0.0):
-                loglik += no_hit
         else:
             loglik += no_hit
     return score, loglik, nmatch

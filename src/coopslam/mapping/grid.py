@@ -5,8 +5,7 @@ map is a table of tile ids. Resampling copies tables (references), and a map's f
 shares copies that one tile (see :func:`coopslam.kernels.grid.insert_scan`). Memory therefore grows with
 the area mapped plus the tiles particles changed since they last shared an ancestor, not with
 particles × area. Cell contents: log-odds occupancy, the mean offset of the endpoints that hit the cell
-from its centre (sub-cell accuracy for matching), the hit count, and the mean unit vector from those
-endpoints back to the laser (the side the cell's surface was seen from).
+from its centre (sub-cell accuracy for matching), and the hit count.
 """
 
 from __future__ import annotations
@@ -19,11 +18,9 @@ __all__ = ["MapSet"]
 
 
 class MapSet:
-    """N maps of one geometry: resolution (m/cell) and tile_size (cells, a power of two); with
-    ``directions`` the cells also keep the mean direction of their hits to the laser."""
+    """N maps of one geometry: resolution (m/cell) and tile_size (cells, a power of two)."""
 
-    def __init__(self, n_maps: int, resolution: float, tile_size: int = 16, capacity: int = 64, margin_tiles: int = 4,
-                 directions: bool = False):
+    def __init__(self, n_maps: int, resolution: float, tile_size: int = 16, capacity: int = 64, margin_tiles: int = 4):
         if tile_size <= 0 or tile_size & (tile_size - 1):
             raise ValueError("tile_size must be a power of two")
         self.n_maps = int(n_maps)
@@ -35,9 +32,7 @@ class MapSet:
         self.tables = np.full((self.n_maps, 0, 0), -1, dtype=np.int32)
         self._empty = True
         t = self.tile_size
-        # the mean direction channels (4, 5) only where a matcher reads them (matcher.direction_gate)
-        self.channels = CHANNELS if directions else CHANNELS - 2
-        self.data = np.zeros((capacity, t, t, self.channels), dtype=np.float32)
+        self.data = np.zeros((capacity, t, t, CHANNELS), dtype=np.float32)
         self.stamp = np.zeros((capacity, t, t), dtype=np.int32)
         self.refcount = np.zeros(capacity, dtype=np.int32)
         self.free_ids = np.arange(capacity - 1, -1, -1, dtype=np.int32)
@@ -102,7 +97,7 @@ class MapSet:
         # cleared or copied over when it is handed out), and copying it would make all of it resident
         live = np.flatnonzero(self.refcount[:old])
         used = int(live[-1]) + 1 if live.size else 0
-        data = np.zeros((new_cap, t, t, self.channels), dtype=np.float32)
+        data = np.zeros((new_cap, t, t, CHANNELS), dtype=np.float32)
         data[:used] = self.data[:used]
         stamp = np.zeros((new_cap, t, t), dtype=np.int32)
         stamp[:used] = self.stamp[:used]
@@ -160,9 +155,8 @@ class MapSet:
 
     # -- reading ----------------------------------------------------------------------------------
     def dense(self, k: int, channel: int = 0) -> tuple[np.ndarray, tuple[float, float]]:
-        """Map k's channel (0 log-odds, 1/2 mean offsets, 3 hits, 4/5 mean direction to the laser, where
-        kept) as a dense float32 (H, W) array cropped to the written tiles (row 0 = min y), and the world
-        (x, y) of its lower-left corner."""
+        """Map k's channel (0 log-odds, 1/2 mean offsets, 3 hits) as a dense float32 (H, W) array cropped to
+        the written tiles (row 0 = min y), and the world (x, y) of its lower-left corner."""
         table = self.tables[k]
         t = self.tile_size
         if table.size == 0 or (table < 0).all():

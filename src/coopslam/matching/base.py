@@ -70,18 +70,10 @@ class ScanMatcher:
             "refinements": config.refinements,
             "minimum_score": config.minimum_score,
             "coarse_refinements": config.coarse_refinements,
-            "coarse_heading_only": float(config.coarse_heading_only),
             "coarse_max_shift": config.coarse_max_shift,
-            "visibility_probe": config.visibility_probe,
             "line_extension": config.line_extension,
-            "skip_unknown": float(config.skip_unknown),
-            "coarse_compete": float(config.coarse_compete),
-            "coarse_max_along": config.coarse_max_shift if config.coarse_max_along is None else config.coarse_max_along,
             "line_points": config.line_points,
             "line_window": config.line_window,
-            "coarse_fixed_points": float(config.coarse_fixed_points),
-            "direction_gate": 2.0 if config.direction_gate is None else config.direction_gate,  # 2: off
-            "direction_gate_distance": config.direction_gate_distance,
         }
         self.params = np.array([float(values[name]) for name in PARAMS])
 
@@ -94,16 +86,12 @@ class ScanMatcher:
                            used_match=bool(ok))
 
     def match_all(self, tables: np.ndarray, data: np.ndarray, geom: np.ndarray, poses: np.ndarray,
-                  sensor: np.ndarray, pts: np.ndarray, priors: np.ndarray | None = None,
-                  score_pts: np.ndarray | None = None) -> BatchMatch:
+                  sensor: np.ndarray, pts: np.ndarray, priors: np.ndarray | None = None) -> BatchMatch:
         """Match every particle k against its own map ``tables[k]`` from ``poses[k]`` (in parallel);
-        ``priors[k]`` is where the PL-ICP prior holds it (default: ``poses[k]``); the results are scored
-        (weights) on ``score_pts`` (default: ``pts``)."""
+        ``priors[k]`` is where the PL-ICP prior holds it (default: ``poses[k]``)."""
         poses = np.ascontiguousarray(poses, dtype=np.float64)
         priors = poses if priors is None else np.ascontiguousarray(priors, dtype=np.float64)
-        out = match_all(self.code, tables, data, geom, poses, sensor, pts, self.params, priors,
-                        pts if score_pts is None else score_pts)
-        return BatchMatch(*out)
+        return BatchMatch(*match_all(self.code, tables, data, geom, poses, sensor, pts, self.params, priors))
 
     def information_all(self, tables: np.ndarray, data: np.ndarray, geom: np.ndarray, poses: np.ndarray,
                         sensor: np.ndarray, pts: np.ndarray) -> np.ndarray:
@@ -111,8 +99,7 @@ class ScanMatcher:
         ``poses[k]`` in its map ``tables[k]``: float64 (N, 3, 3) (:func:`~coopslam.kernels.icp.plicp_information`)."""
         if self.kind != "plicp":
             raise ValueError(f"the match information is PL-ICP's; this matcher is {self.kind}")
-        return information_all(tables, data, geom, np.ascontiguousarray(poses, dtype=np.float64), sensor, pts,
-                               self.params)
+        return information_all(tables, data, geom, np.ascontiguousarray(poses, dtype=np.float64), pts, self.params)
 
 
 def make_matcher(config: MatcherConfig, map_config: MapConfig) -> ScanMatcher:

@@ -63,7 +63,7 @@ def _match_points(scan, config: Config) -> tuple[np.ndarray, np.ndarray]:
     """A kept scan's laser origin and the endpoints the filter matched (float64)."""
     sensor, pts, hit = scan
     sensor = np.ascontiguousarray(sensor, dtype=np.float64)
-    return sensor, select_match_points(pts, hit, sensor, config.matcher)
+    return sensor, select_match_points(pts, hit, config.matcher)
 
 
 # the kinds of constraint (Constraints.kind)
@@ -155,7 +155,7 @@ def constraints(scans: list, poses: np.ndarray, config: Config) -> Constraints:
         if (not r.used_match or np.hypot(moved[0], moved[1]) > sc.max_correction_xy
                 or abs(wrap_angle(moved[2])) > max_theta):
             return None
-        return r.pose, plicp_information(maps.tables[s], maps.data, maps.geom, r.pose, sensor, pts, matcher.params)
+        return r.pose, plicp_information(maps.tables[s], maps.data, maps.geom, r.pose, pts, matcher.params)
 
     def add_match(s: int, k: int, pose: np.ndarray, info: np.ndarray, kind: int) -> None:
         """Scan k at ``pose`` in submap s: an edge from the submap's anchor, the information turned
