@@ -49,14 +49,10 @@ class MotionConfig(_Section):
     rot_from_trans: float = Field(0.2, ge=0)  # rad of heading noise per m travelled
     rot_from_rot: float = Field(0.2, ge=0)  # rad of heading noise per rad turned
     lateral_factor: float = Field(0.3, ge=0)  # GMapping's sxy = 0.3 * srr (cross-coupling)
-    matched_scale: float = Field(0.25, ge=0)  # noise of scan-matched increments, as a fraction of the above
     # noise of laser-odometry increments (--odometry laser), as a fraction of the above. The laser
     # odometry's errors are small but heavy-tailed (a slip along a corridor); on Intel 2 mapped best of
     # 0.5 / 1 / 2 / 3 / 4 (docs/RESULTS.md, "Laser odometry")
     laser_scale: float = Field(2.0, ge=0)
-    # "scan": one draw per odometry reading, noise adding up step by step (GMapping); "update": one draw of
-    # the whole motion between processed scans (a wider spread)
-    draw: Literal["scan", "update"] = "scan"
 
 
 class MapConfig(_Section):
@@ -176,43 +172,12 @@ class FilterConfig(_Section):
     temporal_update: float = Field(-1.0)  # s; <= 0 disables
     obs_gain: float = Field(3.0, gt=0)  # GMapping ogain: weights = exp((l - lmax) / (obs_gain * N))
     seed: int = 0
-    # between resamplings, a particle whose normalized weight fell below cull_weight and that lies more
-    # than cull_distance (m) or cull_angle (rad) from the best one is replaced by a copy of the best (0:
-    # off). Without it a particle lost in a turn lives on until the Neff test next fires, keeps matching
-    # its own misplaced scans, and can climb back to the top. Particles near the best are left to
-    # resampling: culling those too cost ACES accuracy, and a 0.5 m / 0.17 rad radius broke
-    # Intel seed 0. Off in both presets: 1e-6 maps the 2 Hz 3D bag but broke intel.bag on seeds 0 and 2
-    # (measured, docs/RESULTS.md)
-    cull_weight: float = Field(0.0, ge=0.0, lt=1.0)
-    cull_distance: float = Field(1.0, ge=0.0)
-    cull_angle: float = Field(0.35, ge=0.0)
     # poses of the scans between processed ones: "odometry" carries the last processed pose forward by
     # odometry (GMapping); "matched" also scan-matches each of them against the best particle's map
     fill: Literal["odometry", "matched"] = "odometry"
     # then spread the gap between the carried-forward pose and the next processed pose over the scans
     # between, in proportion to the distance travelled (a smoother for the trajectory; the map is the same)
     fill_smoothing: bool = False
-    # motion input of the filter: "odometry" (GMapping) or "matched": the increment found by scan-matching
-    # every scan against the best particle's map, starting from the odometry (wheel or laser) increment
-    proposal: Literal["odometry", "matched"] = "odometry"
-    # the prior's prediction (matcher.prior_weight_xy) scales the odometry's translation by the ratio of
-    # matched to odometry distance so far (steps of at least 0.2 m turning under 0.1 rad, once
-    # min_distance metres of them are known; clipped to 1 +- max_error): a wheel odometry's scale error
-    # then no longer pulls the matches along a featureless aisle, where the prior holds them. Off in both
-    # presets: on the placed hen house the improved preset's matches slide back along the aisles, and its
-    # +0.5 % odometry error pulling forward is what offsets that (docs/RESULTS.md, "Tenth session")
-    odometry_scale: bool = False
-    odometry_scale_min_distance: float = Field(5.0, ge=0.0)
-    odometry_scale_max_error: float = Field(0.05, ge=0.0, le=0.5)
-    # draw each particle's pose from its match's Gaussian, Grisetti et al.'s improved proposal: mean the
-    # PL-ICP result, covariance proposal_sigma^2 (J^T J + prior)^-1 of its last iteration (m: one point's
-    # residual). Matching every particle to the same optimum takes away the spread in directions the scan
-    # hardly constrains (along a featureless aisle), so a later loop closure has nothing to choose from;
-    # this keeps that spread there and adds next to nothing where the scan holds (0: off; plicp only).
-    # Off in both presets: at 0.02 or 0.05 m the placed hen house mapped worse (docs/RESULTS.md, "Ninth session")
-    proposal_sigma: float = Field(0.0, ge=0.0, le=1.0)
-    # ... and each particle's trajectory records the match (the draw's mean), not the draw
-    proposal_record_mean: bool = True
     # a tracked scan's match is rejected (the prediction kept) if it moves the pose farther than this
     track_gate_xy: float = Field(0.15, gt=0)  # m
     track_gate_theta: float = Field(0.1, gt=0)  # rad

@@ -237,14 +237,13 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False, keep_sca
             t_laser += time.perf_counter() - t0
         else:
             odom = np.asarray(scan.odom, dtype=np.float64)
-        matched_motion = fc.proposal == "matched"
-        # the motion noise factor: scan-matched increments, laser odometry, or wheel odometry (1)
-        noise_scale = config.motion.matched_scale if matched_motion else config.motion.laser_scale if laser else None
+        # the motion noise factor: laser odometry, or wheel odometry (1)
+        noise_scale = config.motion.laser_scale if laser else None
         stamps.append(scan.stamp)
         odoms.append(odom)
         if k_last >= 0:
             guess = compose(rel, relative(prev_odom, odom))
-            if (fc.fill == "matched" or fc.proposal == "matched") and usable_scan:
+            if fc.fill == "matched" and usable_scan:
                 t0 = time.perf_counter()
                 new_rel = f.track(guess, sensor, f.match_points(pts, hit))
                 t_track += time.perf_counter() - t0
@@ -271,21 +270,15 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False, keep_sca
             if k_last < 0:
                 f.process(i, odom, sensor, pts, hit)
             else:
-                per_scan = config.motion.draw == "scan"
-                move = step if per_scan else rel  # the last step, or the whole motion since the last update
-                f.process(i, None if matched_motion else odom, sensor, pts, hit,
-                          delta=move if matched_motion else None, scale=noise_scale)
+                f.process(i, odom, sensor, pts, hit, scale=noise_scale)
             t_proc += time.perf_counter() - t0
             k_last = i
             rel = np.zeros(3)
             moved = turned = 0.0
             last_update_stamp = scan.stamp
-        elif k_last >= 0 and config.motion.draw == "scan":
+        elif k_last >= 0:
             t0 = time.perf_counter()
-            if matched_motion:
-                f.predict(delta=step, scale=noise_scale)
-            else:
-                f.predict(odom=odom, scale=noise_scale)
+            f.predict(odom=odom, scale=noise_scale)
             t_proc += time.perf_counter() - t0
         owner.append(k_last)
         rels.append(rel.copy())
@@ -351,7 +344,7 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False, keep_sca
         "read": stats.as_dict(),
         "beams_no_hit_at_processed_scans": invalid_beams,
         "beams_clipped_to_usable_range": clipped_beams,
-        "filter": {**f.stats.summary(fc.particles), "odometry_scale": f.odometry_scale if fc.odometry_scale else None},
+        "filter": f.stats.summary(fc.particles),
         "compile_seconds": compile_s,
         "wall_seconds": wall,
         "filter_seconds": t_proc,

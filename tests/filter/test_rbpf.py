@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from coopslam.config import preset
-from coopslam.filter.rbpf import RBPF, sample_proposal
+from coopslam.filter.rbpf import RBPF
 from coopslam.filter.tree import chain
 from coopslam.se2 import compose, relative, wrap_angle
 from tests.synthetic import SENSOR, scan_at
@@ -131,101 +131,3 @@ def test_voxel_thins_dense_near_hits_and_keeps_sparse_far_ones():
     assert (rng_thin > far).sum() > 0.9 * (rng_full > far).sum()
     cells = np.floor(thin / 0.05).astype(int)
     assert len(np.unique(cells, axis=0)) == len(thin)  # one per voxel
-
-
-@pytest.mark.parametrize("cull, far", [(0.0, True), (1e-6, True), (1e-6, False)])
-def test_a_lost_particle_is_culled_between_resamplings(cull, far):
-    """A particle whose weight fell to nothing and that lies far from the best one is replaced by a copy
-    of the best at the next update when the Neff test does not fire (filter.cull_weight); with culling
-    off, or near the best, it lives on."""
-    pf = run_filter("improved", steps=len(TRUTH) - 1, filter={"particles": 12, "cull_weight": cull})
-    k0 = (pf.best + 1) % pf.n
-    pf.logw[k0] = pf.logw.max() - 1e5  # no weight left
-    if far:  # 2 m and 1 rad off: out of the matcher's reach
-        pf.poses[k0] = compose(pf.poses[k0], [2.0, 0.0, 1.0])
-    resamplings, culled = pf.stats.resamplings, pf.stats.culled
-    odom, scans = drive()
-    pf.process(INDICES[-1], odom[-1], SENSOR, *scans[-1])
-    assert pf.stats.resamplings == resamplings  # the Neff test did not fire: 11 of 12 particles carry weight
-    if cull == 0.0 or not far:
-        assert pf.stats.culled == culled and pf.weights[k0] < 1e-9
-        return
-    assert pf.stats.culled == culled + 1
-    assert pf.weights.min() > 1e-3
-    siblings = [k for k in range(pf.n) if k != k0 and pf.nodes[k].parent is pf.nodes[k0].parent]
-    assert siblings  # the culled particle now continues another particle's history
-    np.testing.assert_array_equal(pf.nodes[k0].pose, pf.poses[k0])
-    assert all(pf.nodes[k0] is not pf.nodes[k] for k in siblings)
-
-
-def test_sample_proposal_draws_from_the_match_covariance():
-    # information of a corridor along x: weak along it (3 = the prior), strong across it and in heading
-    info = np.diag([3.0, 400.0, 900.0])
-    n = 4000
-    poses = np.tile([1.0, 2.0, 3.1], (n, 1))  # near +pi: drawn headings wrap
-    ok = np.ones(n, bool)
-    ok[:10] = False
-    drawn, spread = sample_proposal(poses, np.broadcast_to(info, (n, 3, 3)), ok, 0.05, np.random.default_rng(0))
-    np.testing.assert_array_equal(drawn[:10], poses[:10])  # a failed match stays where it is
-    assert np.all(spread[:10] == 0.0)
-    d = drawn[10:] - poses[10:]
-    d[:, 2] = wrap_angle(d[:, 2])
-    want = 0.05 / np.sqrt(np.diag(info))
-    np.testing.assert_allclose(d.std(axis=0), want, rtol=0.05)
-    assert abs(np.corrcoef(d[:, 0], d[:, 1])[0, 1]) < 0.05
-    np.testing.assert_allclose(spread[10:], want[0])
-    assert np.all(np.abs(drawn[:, 2]) <= np.pi)
-    again, _ = sample_proposal(poses, np.broadcast_to(info, (n, 3, 3)), ok, 0.05, np.random.default_rng(0))
-    np.testing.assert_array_equal(again, drawn)  # seeded
-
-
-def test_proposal_sigma_spreads_the_particles_and_stays_seeded():
-    off = run_filter("improved")
-    on = run_filter("improved", filter={"particles": 12, "proposal_sigma": 0.02})
-    assert len(on.stats.proposal_spread) == on.stats.updates - 1 and not off.stats.proposal_spread
-    assert all(0.0 < s < 0.05 for s in on.stats.proposal_spread)  # a room holds the pose: a small spread
-    assert not np.array_equal(on.poses, off.poses)
-    dist = np.hypot(*(on.poses[on.best, :2] - TRUTH[-1, :2]))
-    assert dist < 0.05
-    again = run_filter("improved", filter={"particles": 12, "proposal_sigma": 0.02})
-    np.testing.assert_array_equal(again.poses, on.poses)
-
-
-def straight_run(odometry_scale: bool, prior: float = 3.0, scale: float = 1.05, steps: int = 16):
-    """A straight drive along y = -1.5 through the room, 0.3 m per processed scan, the odometry reporting
-    ``scale`` times the distance; returns the filter and the true last pose."""
-    truth = np.array([[-2.5 + 0.3 * i, -1.5, 0.0] for i in range(steps)])
-    cfg = preset("improved").updated({
-        "filter": {"particles": 8, "linear_update": 0.2, "odometry_scale": odometry_scale,
-                   "odometry_scale_min_distance": 1.0},
-        "matcher": {"prior_weight_xy": prior}})
-    pf = RBPF(cfg, np.random.default_rng(3))
-    rng = np.random.default_rng(4)
-    odom = ODOM0.copy()
-    for i, t in enumerate(truth):
-        if i:
-            odom = compose(odom, relative(truth[i - 1], t) * [scale, scale, 1.0])
-        pts, hit = scan_at(t, n_beams=180, usable_range=4.0, sigma=0.01, rng=rng)
-        pf.process(i, odom, SENSOR, pts, hit, initial_pose=truth[0])
-    return pf, truth[-1]
-
-
-def test_odometry_scale_learns_the_odometry_error_and_unbiases_the_prior():
-    off, _ = straight_run(False)
-    on, _ = straight_run(True)
-    assert off.odometry_scale == 1.0  # off: never estimated
-    assert on.odometry_scale == pytest.approx(1 / 1.05, abs=0.01)
-    # a strong prior holds the match near the odometry's prediction, which runs 5 % long without the
-    # estimate (the estimate itself then learns slowly: the matches it learns from lean on the prior)
-    off, last = straight_run(False, prior=20.0)
-    on, _ = straight_run(True, prior=20.0)
-    err_off = abs(off.poses[off.best, 0] - last[0])
-    err_on = abs(on.poses[on.best, 0] - last[0])
-    assert err_off > 0.04 and err_on < 0.6 * err_off
-
-
-def test_odometry_scale_waits_for_its_minimum_distance_and_is_clipped():
-    pf, _ = straight_run(True, steps=3)  # 0.6 m travelled: below the 1 m minimum
-    assert pf.odometry_scale == 1.0
-    pf, _ = straight_run(True, scale=1.5)
-    assert pf.odometry_scale == pytest.approx(1 - pf.config.filter.odometry_scale_max_error)

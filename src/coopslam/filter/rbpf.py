@@ -13,13 +13,13 @@ import numpy as np
 
 from ..config import Config, MatcherConfig
 from ..mapping.grid import MapSet
-from ..se2 import compose, relative, wrap_angle
+from ..se2 import compose, relative
 from ..matching.base import ScanMatcher, make_matcher
 from .motion import OdometryMotionModel
 from .resampling import Resampler, make_resampler, neff
 from .tree import TrajectoryNode, chain
 
-__all__ = ["RBPF", "FilterStats", "voxel_subsample", "select_match_points", "sample_proposal"]
+__all__ = ["RBPF", "FilterStats", "voxel_subsample", "select_match_points"]
 
 
 def voxel_subsample(pts: np.ndarray, voxel: float | None) -> np.ndarray:
@@ -38,31 +38,6 @@ def select_match_points(pts: np.ndarray, hit: np.ndarray, config: MatcherConfig)
     return voxel_subsample(np.asarray(pts, dtype=np.float64)[hit], config.voxel)
 
 
-def sample_proposal(poses: np.ndarray, info: np.ndarray, ok: np.ndarray, sigma: float,
-                    rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """Draw each pose from the Gaussian around it with covariance ``sigma``^2 ``info[k]``^-1 (the
-    improved proposal of Grisetti et al. 2007, around a scan match); a pose whose match failed
-    (``ok[k]`` False) stays. Draws 3 N normals whatever ``ok`` is. Returns the poses float64 (N, 3) and
-    each one's largest position standard deviation (m; 0 where it stayed)."""
-    n = poses.shape[0]
-    z = rng.standard_normal((n, 3))
-    out = np.array(poses, dtype=np.float64)
-    spread = np.zeros(n)
-    for k in range(n):
-        if not ok[k]:
-            continue
-        try:
-            cov = sigma * sigma * np.linalg.inv(info[k])
-            cov = 0.5 * (cov + cov.T)
-            chol = np.linalg.cholesky(cov)
-        except np.linalg.LinAlgError:
-            continue  # no prior and a degenerate scan: nothing to draw from
-        out[k] += chol @ z[k]
-        out[k, 2] = wrap_angle(out[k, 2])
-        spread[k] = float(np.sqrt(np.linalg.eigvalsh(cov[:2, :2])[-1]))
-    return out, spread
-
-
 @dataclass
 class FilterStats:
     updates: int = 0
@@ -73,8 +48,6 @@ class FilterStats:
     match_converged: list[float] = field(default_factory=list)  # fraction of particles, per update
     match_used: list[float] = field(default_factory=list)  # fraction of particles whose match was kept
     track_rejected: int = 0  # tracked scans whose match moved too far from the prediction
-    culled: int = 0  # particles replaced between resamplings (filter.cull_weight)
-    proposal_spread: list[float] = field(default_factory=list)  # median largest position sd drawn (m), per update
 
     def summary(self, n_particles: int) -> dict:
         def stats(v):
@@ -86,7 +59,6 @@ class FilterStats:
         return {
             "updates": self.updates,
             "resamplings": self.resamplings,
-            "culled": self.culled,
             "neff_over_n": stats(self.neff),
             "distinct_parents_at_resampling": stats(self.diversity),
             "distinct_parents_fraction": None if not self.diversity else float(np.mean(self.diversity) / n_particles),
@@ -94,7 +66,6 @@ class FilterStats:
             "match_converged_fraction": stats(self.match_converged),
             "match_used_fraction": stats(self.match_used),
             "tracked_matches_rejected": self.track_rejected,
-            "proposal_spread_m": stats(self.proposal_spread),
         }
 
 
@@ -118,8 +89,6 @@ class RBPF:
         self._odom: np.ndarray | None = None  # odometry at the last prediction
         self.anchor = self.poses.copy()  # poses at the last processed scan (tracking refers to them)
         self._since = np.zeros(3)  # noise-free motion since the last processed scan
-        self._recorded: np.ndarray | None = None  # with proposal draws: the matches, which the trajectory keeps
-        self._scale_sums = np.zeros(2)  # filter.odometry_scale: matched and odometry distance of straight steps
 
     @property
     def weights(self) -> np.ndarray:
@@ -132,56 +101,40 @@ class RBPF:
     def best(self) -> int:
         return int(np.argmax(self.logw))
 
-    def predict(self, odom: np.ndarray | None = None, delta: np.ndarray | None = None, scale: float | None = None) -> None:
+    def predict(self, odom: np.ndarray | None, scale: float | None = None) -> None:
         """Move every particle by one motion step, drawn from the motion model: from the last odometry
-        reading to ``odom`` (3,), or by the scan-matched increment ``delta`` (3,) with the smaller noise
-        of ``motion.matched_scale`` (``scale``, if given, replaces the noise factor of either: 1 for
-        odometry). Like GMapping, called for every odometry reading (every input scan), so the noise adds
-        up step by step, not in one draw per processed scan."""
+        reading to ``odom`` (3,), with the noise times ``scale`` (None: 1). Like GMapping, called for
+        every odometry reading (every input scan), so the noise adds up step by step, not in one draw per
+        processed scan."""
         if self.stats.updates == 0:  # before the first processed scan the particles stay at the start
             self._odom = None if odom is None else np.array(odom, dtype=np.float64)
             return
-        if delta is not None:
-            self._since = compose(self._since, delta)
-            scale = self.config.motion.matched_scale if scale is None else scale
-            self.poses = self.motion.sample_increment(self.poses, delta, self.rng, scale)
-        elif odom is not None:
+        if odom is not None:
             if self._odom is not None:
                 self._since = compose(self._since, relative(self._odom, odom))
                 self.poses = self.motion.sample(self.poses, self._odom, odom, self.rng, 1.0 if scale is None else scale)
             self._odom = np.array(odom, dtype=np.float64)
 
     def process(self, index: int, odom: np.ndarray | None, sensor: np.ndarray, pts: np.ndarray, hit: np.ndarray,
-                delta: np.ndarray | None = None, initial_pose: np.ndarray | None = None,
-                scale: float | None = None) -> None:
+                initial_pose: np.ndarray | None = None, scale: float | None = None) -> None:
         """Process one scan: endpoints ``pts`` float64 (m, 2) in the base frame (``hit`` False where only
         free space is known), laser origin ``sensor`` (2,). First the last motion step is predicted
-        (:meth:`predict` with ``odom`` or ``delta``; both None: already predicted)."""
+        (:meth:`predict` with ``odom`` and ``scale``; ``odom`` None: already predicted)."""
         mc = self.config.map
-        self._recorded = None
         if self.stats.updates == 0:  # first scan: every particle starts at the origin (or a given pose)
             if initial_pose is not None:
                 self.poses[:] = initial_pose
             self._odom = None if odom is None else np.array(odom, dtype=np.float64)
         else:
-            self.predict(odom, delta, scale)
+            self.predict(odom, scale)
             match_pts = self.match_points(pts, hit)
             if match_pts.shape[0] >= 3:
                 # each particle moved by the noise-free motion
-                expected = compose(self.anchor, self._scaled(self._since))
+                expected = compose(self.anchor, self._since)
                 r = self.matcher.match_all(self.maps.tables, self.maps.data, self.maps.geom, self.poses, sensor,
                                            match_pts, expected)
                 self.poses = r.poses
                 self.logw += r.loglik
-                self._observe_scale(r.poses, r.used_match)
-                sigma = self.config.filter.proposal_sigma
-                if sigma > 0.0 and self.matcher.kind == "plicp":
-                    info = self.matcher.information_all(self.maps.tables, self.maps.data, self.maps.geom,
-                                                        self.poses, sensor, match_pts)
-                    if self.config.filter.proposal_record_mean:
-                        self._recorded = self.poses
-                    self.poses, spread = sample_proposal(self.poses, info, r.used_match, sigma, self.rng)
-                    self.stats.proposal_spread.append(float(np.median(spread)))
                 self.stats.match_iterations.append(float(r.iterations.mean()))
                 self.stats.match_converged.append(float(r.converged.mean()))
                 self.stats.match_used.append(float(r.used_match.mean()))
@@ -193,53 +146,14 @@ class RBPF:
                 self.stats.diversity.append(int(np.unique(parents).size))
                 self._replace(parents)
                 self.logw = np.zeros(self.n)
-            elif self.config.filter.cull_weight > 0.0:
-                fc = self.config.filter
-                d = relative(self.poses[self.best], self.poses)  # (N, 3) each particle seen from the best
-                far = (np.hypot(d[:, 0], d[:, 1]) > fc.cull_distance) | (np.abs(d[:, 2]) > fc.cull_angle)
-                lost = (w < fc.cull_weight) & far
-                if lost.any():
-                    parents = np.arange(self.n)
-                    parents[lost] = self.best
-                    self.stats.culled += int(lost.sum())
-                    self._replace(parents)
-                    self.logw = self.logw[parents]
         self.maps.prepare(self.poses, sensor, pts)
         for k in range(self.n):
             self.maps.insert(k, self.poses[k], sensor, pts, hit, mc.l_occ, mc.l_free, mc.l_min, mc.l_max,
                              mc.free_margin)
-            # the trajectory keeps the match, the draw's mean: the map is inserted at the draw (the
-            # particle's state), but the written trajectory and map should not carry its jitter
-            at = self.poses[k] if self._recorded is None else self._recorded[k]
-            self.nodes[k] = TrajectoryNode(at.copy(), index, self.nodes[k])
+            self.nodes[k] = TrajectoryNode(self.poses[k].copy(), index, self.nodes[k])
         self.anchor = self.poses.copy()
         self._since = np.zeros(3)
         self.stats.updates += 1
-
-    @property
-    def odometry_scale(self) -> float:
-        """filter.odometry_scale's estimate: matched over odometry distance (1 until enough is known)."""
-        fc = self.config.filter
-        matched, odom = self._scale_sums
-        if not fc.odometry_scale or odom < max(fc.odometry_scale_min_distance, 1e-9):
-            return 1.0
-        return float(np.clip(matched / odom, 1.0 - fc.odometry_scale_max_error, 1.0 + fc.odometry_scale_max_error))
-
-    def _scaled(self, step: np.ndarray) -> np.ndarray:
-        k = self.odometry_scale
-        return step if k == 1.0 else np.array([k * step[0], k * step[1], step[2]])
-
-    def _observe_scale(self, matched: np.ndarray, used: np.ndarray) -> None:
-        """Adds a straight step's distances to the scale estimate: the odometry's, and the matches' along
-        it (mean over the particles whose match was kept)."""
-        if not self.config.filter.odometry_scale:
-            return
-        d = float(np.hypot(self._since[0], self._since[1]))
-        if d < 0.2 or abs(self._since[2]) > 0.1 or not used.any():
-            return
-        rel = relative(self.anchor[used], matched[used])
-        along = (rel[:, 0] * self._since[0] + rel[:, 1] * self._since[1]) / d
-        self._scale_sums += (float(along.mean()), d)
 
     def release_maps(self) -> None:
         """Free the particles' maps (an empty map set takes their place): for after the last scan."""
@@ -248,8 +162,6 @@ class RBPF:
     def _replace(self, parents: np.ndarray) -> None:
         """Particle k becomes a copy of particle ``parents[k]``: pose, trajectory node and map (shared tiles)."""
         self.poses = self.poses[parents]
-        if self._recorded is not None:
-            self._recorded = self._recorded[parents]
         self.nodes = [self.nodes[p] for p in parents]
         self.maps.resample(parents)
 

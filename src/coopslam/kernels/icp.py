@@ -13,8 +13,7 @@ from numba import njit, prange
 from .correspond import nearest_line, nearest_two
 from .scoring import score_scan
 
-__all__ = ["plicp_match", "plicp_information", "icp_match", "hillclimb_match", "match_all", "information_all", "PARAMS",
-           "KIND_CODES"]
+__all__ = ["plicp_match", "plicp_information", "icp_match", "hillclimb_match", "match_all", "PARAMS", "KIND_CODES"]
 
 KIND_CODES = {"hillclimb": 0, "icp": 1, "plicp": 2}
 # Order of the float64 parameter vector passed to the kernels.
@@ -132,16 +131,6 @@ def plicp_information(table, data, geom, pose, pts, prm):
     h[1, 1] += prm[_PXY]
     h[2, 2] += prm[_PT]
     return h
-
-
-@njit(cache=True, parallel=True)
-def information_all(tables, data, geom, poses, pts, prm):
-    """:func:`plicp_information` for every particle k at ``poses[k]`` in its map ``tables[k]``; (N, 3, 3)."""
-    n = poses.shape[0]
-    out = np.empty((n, 3, 3))
-    for k in prange(n):
-        out[k] = plicp_information(tables[k], data, geom, poses[k], pts, prm)
-    return out
 
 
 @njit(cache=True)

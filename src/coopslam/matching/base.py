@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import MapConfig, MatcherConfig
-from ..kernels.icp import KIND_CODES, PARAMS, information_all, match_all, match_one
+from ..kernels.icp import KIND_CODES, PARAMS, match_all, match_one, plicp_information
 
 __all__ = ["MatchResult", "BatchMatch", "ScanMatcher", "make_matcher"]
 
@@ -93,13 +93,13 @@ class ScanMatcher:
         priors = poses if priors is None else np.ascontiguousarray(priors, dtype=np.float64)
         return BatchMatch(*match_all(self.code, tables, data, geom, poses, sensor, pts, self.params, priors))
 
-    def information_all(self, tables: np.ndarray, data: np.ndarray, geom: np.ndarray, poses: np.ndarray,
-                        sensor: np.ndarray, pts: np.ndarray) -> np.ndarray:
-        """PL-ICP's information (J^T J + prior, per unit residual variance) about each particle's pose
-        ``poses[k]`` in its map ``tables[k]``: float64 (N, 3, 3) (:func:`~coopslam.kernels.icp.plicp_information`)."""
+    def information(self, tables_k: np.ndarray, data: np.ndarray, geom: np.ndarray, pose: np.ndarray,
+                    pts: np.ndarray) -> np.ndarray:
+        """PL-ICP's information (J^T J + prior, per unit residual variance) about ``pose`` in one map (its
+        table ``tables_k``): float64 (3, 3) (:func:`~coopslam.kernels.icp.plicp_information`)."""
         if self.kind != "plicp":
             raise ValueError(f"the match information is PL-ICP's; this matcher is {self.kind}")
-        return information_all(tables, data, geom, np.ascontiguousarray(poses, dtype=np.float64), pts, self.params)
+        return plicp_information(tables_k, data, geom, np.asarray(pose, dtype=np.float64), pts, self.params)
 
 
 def make_matcher(config: MatcherConfig, map_config: MapConfig) -> ScanMatcher:

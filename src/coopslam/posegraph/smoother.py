@@ -32,7 +32,6 @@ import numpy as np
 
 from ..config import Config
 from ..filter.rbpf import select_match_points
-from ..kernels.icp import plicp_information
 from ..mapping.grid import MapSet
 from ..matching.base import make_matcher
 from ..se2 import relative, wrap_angle
@@ -155,7 +154,7 @@ def constraints(scans: list, poses: np.ndarray, config: Config) -> Constraints:
         if (not r.used_match or np.hypot(moved[0], moved[1]) > sc.max_correction_xy
                 or abs(wrap_angle(moved[2])) > max_theta):
             return None
-        return r.pose, plicp_information(maps.tables[s], maps.data, maps.geom, r.pose, pts, matcher.params)
+        return r.pose, matcher.information(maps.tables[s], maps.data, maps.geom, r.pose, pts)
 
     def add_match(s: int, k: int, pose: np.ndarray, info: np.ndarray, kind: int) -> None:
         """Scan k at ``pose`` in submap s: an edge from the submap's anchor, the information turned
