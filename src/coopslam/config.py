@@ -204,12 +204,6 @@ class SmootherConfig(_Section):
     loop_submaps: int = Field(4, ge=0)  # at most this many loop submaps per scan, nearest first
     max_correction_xy: float = Field(0.3, gt=0)  # m: a match moving the scan farther is no constraint
     max_correction_theta: float = Field(0.05, gt=0)  # rad
-    # ... for the match against the submap before its own (None: the same). At 0.1 rad house seed 2 /
-    # filter seed 1 of the paper hen house no longer breaks (row length 22.9 cm off, was 18 m): one scan
-    # 3.5 degrees off is taken back; the other eight of the nine maps came out the same (docs/RESULTS.md,
-    # "Twelfth session"). Not the default: measured on those nine maps only, and with the twelfth
-    # session's smoother, whose match information was not yet turned into the edge's frame
-    local_max_correction_theta: float | None = Field(None, gt=0)
     iterations: int = Field(20, ge=1)
     loop_min_information: float = Field(25.0, ge=0)  # a loop match's smallest xy information (PL-ICP's J^T J)
     match_sigma: float = Field(0.05, gt=0)  # m: a PL-ICP pair's residual, scales a match's J^T J to information

@@ -85,21 +85,20 @@ def test_too_few_scans_for_two_submaps_are_left_alone(scans):
     assert rep.submaps == 1 and rep.loop_edges == 0
 
 
-def test_a_wider_local_gate_takes_back_a_larger_jump(scans):
-    """With the thirteenth session's smoother (steps of 1 degree, no prior). At the default's 0.29
-    degrees the two steps hold a 4 degree jump against the one match that the wider gate lets in
-    (docs/RESULTS.md, "Fourteenth session")."""
+def test_a_jump_past_the_heading_gate_stays(scans):
+    """A pose turned 4 degrees, past max_correction_theta (0.05 rad): no match of its scan counts, and
+    the filter's steps and the prior keep it where the filter put it; the other poses stay right."""
     true = _laps()
     bad = true.copy()
     k = 30
-    bad[k, 2] += 0.07  # 4 degrees: past max_correction_theta (0.05 rad), so no match of it counts
-    loose = _config().updated({"smoother": {**_config().smoother.model_dump(),
-                                            "step_sigma": (0.01, 0.05, 0.0175), "prior_sigma": None}})
-    kept, _ = smooth(scans, bad, loose)
-    assert abs(wrap_angle(kept[k, 2] - true[k, 2])) > 0.04
-    wide = loose.updated({"smoother": {**loose.smoother.model_dump(), "local_max_correction_theta": 0.1}})
-    new, _ = smooth(scans, bad, wide)
-    assert abs(wrap_angle(new[k, 2] - true[k, 2])) < 0.005
+    bad[k, 2] += 0.07
+    c = constraints(scans, bad, _config())
+    matched = (c.kind == LOCAL) | (c.kind == LOOP)
+    assert matched.any() and not (matched & (c.edges.b == k)).any()
+    new, _ = smooth(scans, bad, _config())
+    assert abs(wrap_angle(new[k, 2] - true[k, 2])) > 0.04
+    others = np.arange(len(true)) != k
+    assert np.hypot(*(new[others, :2] - true[others, :2]).T).max() < 0.015
 
 
 def test_constraints_are_the_graph_smooth_solves(scans):

@@ -133,7 +133,6 @@ def constraints(scans: list, poses: np.ndarray, config: Config) -> Constraints:
     anchor = np.minimum(np.arange(n_sub) * m + m - 1, n - 1)  # a submap's pose: its last scan's
     members = [np.arange(s * m, min((s + 1) * m, n)) for s in range(n_sub)]
     centres = np.array([x0[mem, :2].mean(axis=0) for mem in members])
-    local_theta = sc.max_correction_theta if sc.local_max_correction_theta is None else sc.local_max_correction_theta
     w = 1.0 / sc.match_sigma**2  # PL-ICP's information is per unit residual variance
     step_info = np.diag(1.0 / np.asarray(sc.step_sigma) ** 2)
     a_l, b_l, z_l, i_l, kind_l = [], [], [], [], []
@@ -146,13 +145,13 @@ def constraints(scans: list, poses: np.ndarray, config: Config) -> Constraints:
         i_l.append(info)
         kind_l.append(kind)
 
-    def match(s: int, k: int, sensor: np.ndarray, pts: np.ndarray, max_theta: float):
+    def match(s: int, k: int, sensor: np.ndarray, pts: np.ndarray):
         """Scan k matched against submap s from its filter pose: the pose and PL-ICP's information there
         (world frame), or None where the match failed or moved the scan past the gates."""
         r = matcher.match(maps.tables[s], maps.data, maps.geom, x0[k], sensor, pts)
         moved = r.pose - x0[k]
         if (not r.used_match or np.hypot(moved[0], moved[1]) > sc.max_correction_xy
-                or abs(wrap_angle(moved[2])) > max_theta):
+                or abs(wrap_angle(moved[2])) > sc.max_correction_theta):
             return None
         return r.pose, matcher.information(maps.tables[s], maps.data, maps.geom, r.pose, pts)
 
@@ -173,7 +172,7 @@ def constraints(scans: list, poses: np.ndarray, config: Config) -> Constraints:
         # an aisle where the filter's step jumped (a particle that snapped back onto old structure)
         if s_own >= 1:
             s = s_own - 1
-            found = match(s, k, sensor, pts, local_theta)
+            found = match(s, k, sensor, pts)
             if found is not None:
                 add_match(s, k, *found, LOCAL)
         if k < m:
@@ -183,7 +182,7 @@ def constraints(scans: list, poses: np.ndarray, config: Config) -> Constraints:
         far = [s for s in np.argsort(d) if d[s] <= sc.radius
                and min(abs(int(members[s][0]) - k), abs(int(members[s][-1]) - k)) >= sc.min_gap_nodes]
         for s in far[: sc.loop_submaps]:
-            found = match(s, k, sensor, pts, sc.max_correction_theta)
+            found = match(s, k, sensor, pts)
             if found is None:
                 rejected += 1
                 continue
