@@ -9,7 +9,7 @@ import pytest
 
 from coopslam.config import MatcherConfig, preset
 from coopslam.filter.laserodom import LaserOdometry
-from coopslam.kernels.icp import P
+from coopslam.kernels.params import Param
 from coopslam.se2 import compose, relative, wrap_angle
 from tests.synthetic import SENSOR, scan_at
 
@@ -103,5 +103,5 @@ def test_laser_odometry_does_not_limit_lines_to_the_mapped_part():
     cfg = preset("improved")
     assert cfg.matcher.line_extension == 1.0
     odo = LaserOdometry(cfg.matcher, cfg.map)
-    assert odo.matcher.params[P["line_extension"]] == MatcherConfig().line_extension
-    assert odo.matcher.params[P["line_window"]] == cfg.matcher.line_window  # the rest as configured
+    assert odo.matcher.params[Param.line_extension] == MatcherConfig().line_extension
+    assert odo.matcher.params[Param.line_window] == cfg.matcher.line_window  # the rest as configured

@@ -7,7 +7,8 @@ import pytest
 
 from coopslam.config import MatcherConfig
 from coopslam.kernels.correspond import correspondences
-from coopslam.kernels.icp import P, plicp_information, plicp_match
+from coopslam.kernels.params import Param
+from coopslam.kernels.plicp import plicp_information, plicp_match
 from coopslam.kernels.reference import (
     correspondences_dense,
     insert_scan_dense,
@@ -149,11 +150,11 @@ def test_window_lines_match_dense_twin(random_map, radius, k, window):
 def _plicp_twin(maps, grid, pose0, pts, prm):
     """plicp_match_dense with the kernel's parameter vector unpacked."""
     return plicp_match_dense(
-        grid, maps.geom[:2], maps.resolution, pose0, pts, prm[P["occ"]], int(prm[P["max_iterations"]]),
-        int(prm[P["search_radius_cells"]]), int(prm[P["final_radius_cells"]]), prm[P["max_distance"]],
-        prm[P["trim_fraction"]], prm[P["epsilon_xy"]], prm[P["epsilon_theta"]], prm[P["min_correspondences"]],
-        prm[P["prior_xy"]], prm[P["prior_theta"]], prm[P["line_extension"]], int(prm[P["line_points"]]),
-        int(prm[P["line_window"]]))
+        grid, maps.geom[:2], maps.resolution, pose0, pts, prm[Param.occ], int(prm[Param.max_iterations]),
+        int(prm[Param.search_radius_cells]), int(prm[Param.final_radius_cells]), prm[Param.max_distance],
+        prm[Param.trim_fraction], prm[Param.epsilon_xy], prm[Param.epsilon_theta], prm[Param.min_correspondences],
+        prm[Param.prior_xy], prm[Param.prior_theta], prm[Param.line_extension], int(prm[Param.line_points]),
+        int(prm[Param.line_window]))
 
 
 @pytest.mark.parametrize("trim,prior,extension,points,window", [
@@ -206,9 +207,9 @@ def test_plicp_parity_in_a_featureless_corridor():
 
 def _information_twin(maps, grid, pose, pts, prm):
     return plicp_information_dense(
-        grid, maps.geom[:2], maps.resolution, pose, pts, prm[P["occ"]], int(prm[P["final_radius_cells"]]),
-        prm[P["max_distance"]], prm[P["trim_fraction"]], prm[P["min_correspondences"]], prm[P["prior_xy"]],
-        prm[P["prior_theta"]], prm[P["line_extension"]], int(prm[P["line_points"]]), int(prm[P["line_window"]]))
+        grid, maps.geom[:2], maps.resolution, pose, pts, prm[Param.occ], int(prm[Param.final_radius_cells]),
+        prm[Param.max_distance], prm[Param.trim_fraction], prm[Param.min_correspondences], prm[Param.prior_xy],
+        prm[Param.prior_theta], prm[Param.line_extension], int(prm[Param.line_points]), int(prm[Param.line_window]))
 
 
 @pytest.mark.parametrize("trim,prior,extension,points,window", [

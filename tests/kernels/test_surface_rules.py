@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from coopslam.config import MatcherConfig
-from coopslam.kernels.icp import plicp_match
+from coopslam.kernels.plicp import plicp_match
 from coopslam.mapping.grid import MapSet
 from coopslam.matching.base import ScanMatcher
 from coopslam.pipeline import _scan_arrays

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from coopslam.config import MapConfig, MatcherConfig
-from coopslam.kernels.icp import PARAMS, P
+from coopslam.kernels.params import MatchParams, Param
 from coopslam.mapping.grid import MapSet
 from coopslam.matching.base import ScanMatcher, make_matcher
 from coopslam.se2 import compose, relative
@@ -104,15 +104,15 @@ def test_params_vector_packs_the_config():
     cfg = MatcherConfig(kind="icp", search_radius=0.3, final_radius=0.1, likelihood_skip=2, max_iterations=17,
                         trim_fraction=0.25, prior_weight_theta=3.0, kernel_size=2)
     m = ScanMatcher(cfg, MapConfig(resolution=0.05, occupied_logodds=0.4))
-    assert m.code == 1 and m.params.shape == (len(PARAMS),)
-    v = dict(zip(PARAMS, m.params))
-    assert v["search_radius_cells"] == 6 and v["final_radius_cells"] == 2
-    assert v["step"] == 3 and v["max_iterations"] == 17 and v["kernel"] == 2
-    assert v["trim_fraction"] == 0.25 and v["prior_theta"] == 3.0 and v["occ"] == 0.4
-    assert m.params[P["score_sigma"]] == cfg.score_sigma
+    assert m.code == 1 and m.params.shape == (len(MatchParams._fields),) and m.params.dtype == np.float64
+    v = MatchParams(*m.params)
+    assert v.search_radius_cells == 6 and v.final_radius_cells == 2
+    assert v.step == 3 and v.max_iterations == 17 and v.kernel == 2
+    assert v.trim_fraction == 0.25 and v.prior_theta == 3.0 and v.occ == 0.4
+    assert m.params[Param.score_sigma] == cfg.score_sigma
 
 
 def test_radius_in_cells_is_not_inflated_by_rounding():
     m = ScanMatcher(MatcherConfig(search_radius=0.14, final_radius=0.28), MapConfig(resolution=0.02))
-    v = dict(zip(PARAMS, m.params))
-    assert (v["search_radius_cells"], v["final_radius_cells"]) == (7, 14)
+    v = MatchParams(*m.params)
+    assert (v.search_radius_cells, v.final_radius_cells) == (7, 14)

@@ -1,6 +1,6 @@
 """Odometry from the laser alone: scan-to-local-map point-to-line ICP.
 
-Each scan is matched (PL-ICP, :mod:`coopslam.kernels.icp`) against a small occupancy map built from the
+Each scan is matched (PL-ICP, :mod:`coopslam.kernels.plicp`) against a small occupancy map built from the
 last ``window`` key scans. A scan becomes a key scan when the pose moved ``key_distance`` metres or
 turned ``key_angle`` radians since the last one; the local map is then rebuilt from the window, so it
 forgets what lies behind and the odometry drifts smoothly instead of jumping when the robot comes back

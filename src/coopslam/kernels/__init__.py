@@ -1,5 +1,12 @@
 """The hot path: numba functions on plain arrays, each with a plain-NumPy twin in :mod:`.reference`.
 
+- :mod:`.grid`: cell access and scan insertion; :mod:`.scoring`: GMapping's scan likelihood;
+  :mod:`.correspond`: the nearest cell means and lines ICP pairs points with.
+- One module per scan matcher: :mod:`.plicp` (point-to-line ICP), :mod:`.icp` (point-to-point),
+  :mod:`.hillclimb` (GMapping's); :mod:`.match` runs the one a matcher's code names, for one map or
+  for every particle at once; :mod:`.params` names the entries of their parameter vector.
+- :mod:`.correlative`: the correlative window search of the laser odometry.
+
 Tiled grid layout shared by all kernels (see :mod:`coopslam.mapping.grid`):
 
 - ``table``: int32 (ny_tiles, nx_tiles), tile id per tile of one particle's map, -1 = never written.

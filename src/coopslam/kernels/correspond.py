@@ -1,4 +1,5 @@
-"""Correspondence search for ICP: the nearest occupied cell means around a point."""
+"""Correspondence search for ICP: the nearest occupied cell means around a point, and the trimming of the
+pairs' residuals."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ from numba import njit
 
 from .grid import occupied_tile
 
-__all__ = ["nearest_two", "nearest_line", "correspondences", "ELONGATION"]
+__all__ = ["nearest_two", "nearest_line", "correspondences", "trim_threshold", "ELONGATION"]
 
 # a fitted line needs its points spread along it: across-variance at most this fraction of the along-variance
 ELONGATION = 0.25
@@ -219,3 +220,13 @@ def correspondences(table, data, geom, world_pts, radius, occ, k=2, window=0):
         b[i, 0] = bx
         b[i, 1] = by
     return count, a, b
+
+
+@njit(cache=True)
+def trim_threshold(err, n, trim):
+    """|error| at or below which the best (1 - trim) of the first n entries lie."""
+    if trim <= 0.0 or n == 0:
+        return np.inf
+    srt = np.sort(err[:n])
+    keep = max(1, int(np.ceil((1.0 - trim) * n)))
+    return srt[keep - 1]

@@ -257,7 +257,7 @@ def _plicp_pairs_dense(grid, origin, res, pose, pts, radius, occ, max_distance, 
 
 def plicp_match_dense(grid, origin, res, pose0, pts, occ, max_iterations, r0, r1, max_distance, trim, eps_xy,
                       eps_theta, min_corr, prior_xy, prior_theta, extension=1000.0, line_points=2, line_window=0):
-    """Twin of :func:`coopslam.kernels.icp.plicp_match`: the same algorithm, vectorized over points."""
+    """Twin of :func:`coopslam.kernels.plicp.plicp_match`: the same algorithm, vectorized over points."""
     pose = np.array(pose0, dtype=float)
     radius = r0
     it, conv, n_used = 0, False, 0
@@ -286,7 +286,7 @@ def plicp_match_dense(grid, origin, res, pose0, pts, occ, max_iterations, r0, r1
 
 def plicp_information_dense(grid, origin, res, pose, pts, occ, r1, max_distance, trim, min_corr, prior_xy,
                             prior_theta, extension=1000.0, line_points=2, line_window=0):
-    """Twin of :func:`coopslam.kernels.icp.plicp_information`: J^T J of one final-radius pass plus the prior."""
+    """Twin of :func:`coopslam.kernels.plicp.plicp_information`: J^T J of one final-radius pass plus the prior."""
     _, j, k = _plicp_pairs_dense(grid, origin, res, np.asarray(pose, float), pts, r1, occ, max_distance, trim,
                                  extension, line_points, line_window)
     h = j.T @ j if k >= min_corr else np.zeros((3, 3))

@@ -6,8 +6,9 @@ import numpy as np
 from numba import njit
 
 from .grid import occupied_tile
+from .params import Param
 
-__all__ = ["score_scan"]
+__all__ = ["score_scan", "score_with_params"]
 
 
 @njit(cache=True)
@@ -66,3 +67,12 @@ def score_scan(table, data, geom, pose, sensor, pts, kernel, occ, score_sigma, l
         else:
             loglik += no_hit
     return score, loglik, nmatch
+
+
+@njit(cache=True)
+def score_with_params(table, data, geom, pose, sensor, pts, prm):
+    """:func:`score_scan` with the settings of the parameter vector ``prm`` (:mod:`.params`):
+    (score, loglik, n_matched)."""
+    return score_scan(table, data, geom, pose, sensor, pts, int(prm[Param.kernel]), prm[Param.occ],
+                      prm[Param.score_sigma], prm[Param.likelihood_sigma], prm[Param.null_likelihood],
+                      int(prm[Param.step]))

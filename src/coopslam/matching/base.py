@@ -1,8 +1,10 @@
 """The scan-matcher interface. Every matcher takes an initial robot pose, the scan's endpoints in the
 base frame and a map, and returns the matched pose, its score and whether it converged.
 
-All three matchers run in :mod:`coopslam.kernels.icp`; the classes here only hold their parameters
-(validated once in :class:`~coopslam.config.MatcherConfig`) and pack them for the kernels.
+The matchers run as numba kernels, one module each (:mod:`coopslam.kernels.plicp`, :mod:`~coopslam.kernels.icp`,
+:mod:`~coopslam.kernels.hillclimb`) behind :mod:`coopslam.kernels.match`; the class here holds their settings
+(validated once in :class:`~coopslam.config.MatcherConfig`), packed into the kernels' parameter vector
+(:class:`~coopslam.kernels.params.MatchParams`).
 """
 
 from __future__ import annotations
@@ -12,7 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import MapConfig, MatcherConfig
-from ..kernels.icp import KIND_CODES, PARAMS, match_all, match_one, plicp_information
+from ..kernels.match import KIND_CODES, match_all, match_one
+from ..kernels.params import MatchParams
+from ..kernels.plicp import plicp_information
 
 __all__ = ["MatchResult", "BatchMatch", "ScanMatcher", "make_matcher"]
 
@@ -48,34 +52,34 @@ class ScanMatcher:
         self.kind = config.kind
         self.code = KIND_CODES[config.kind]
         res = map_config.resolution
-        values = {
-            "occ": map_config.occupied_logodds,
-            "max_iterations": config.max_iterations,
-            "search_radius_cells": max(1, int(np.ceil(config.search_radius / res - 1e-9))),
-            "final_radius_cells": max(1, int(np.ceil(config.final_radius / res - 1e-9))),
-            "max_distance": config.max_distance,
-            "trim_fraction": config.trim_fraction,
-            "epsilon_xy": config.epsilon_xy,
-            "epsilon_theta": config.epsilon_theta,
-            "min_correspondences": config.min_correspondences,
-            "prior_xy": config.prior_weight_xy,
-            "prior_theta": config.prior_weight_theta,
-            "kernel": config.kernel_size,
-            "score_sigma": config.score_sigma,
-            "likelihood_sigma": config.likelihood_sigma,
-            "null_likelihood": config.null_likelihood,
-            "step": config.likelihood_skip + 1,
-            "linear_step": config.linear_step,
-            "angular_step": config.angular_step,
-            "refinements": config.refinements,
-            "minimum_score": config.minimum_score,
-            "coarse_refinements": config.coarse_refinements,
-            "coarse_max_shift": config.coarse_max_shift,
-            "line_extension": config.line_extension,
-            "line_points": config.line_points,
-            "line_window": config.line_window,
-        }
-        self.params = np.array([float(values[name]) for name in PARAMS])
+        packed = MatchParams(
+            occ=map_config.occupied_logodds,
+            max_iterations=config.max_iterations,
+            search_radius_cells=max(1, int(np.ceil(config.search_radius / res - 1e-9))),
+            final_radius_cells=max(1, int(np.ceil(config.final_radius / res - 1e-9))),
+            max_distance=config.max_distance,
+            trim_fraction=config.trim_fraction,
+            epsilon_xy=config.epsilon_xy,
+            epsilon_theta=config.epsilon_theta,
+            min_correspondences=config.min_correspondences,
+            prior_xy=config.prior_weight_xy,
+            prior_theta=config.prior_weight_theta,
+            kernel=config.kernel_size,
+            score_sigma=config.score_sigma,
+            likelihood_sigma=config.likelihood_sigma,
+            null_likelihood=config.null_likelihood,
+            step=config.likelihood_skip + 1,
+            linear_step=config.linear_step,
+            angular_step=config.angular_step,
+            refinements=config.refinements,
+            minimum_score=config.minimum_score,
+            coarse_refinements=config.coarse_refinements,
+            coarse_max_shift=config.coarse_max_shift,
+            line_extension=config.line_extension,
+            line_points=config.line_points,
+            line_window=config.line_window,
+        )
+        self.params = np.array([float(v) for v in packed])  # float64, in MatchParams' order
 
     def match(self, tables_k: np.ndarray, data: np.ndarray, geom: np.ndarray, pose: np.ndarray,
               sensor: np.ndarray, pts: np.ndarray) -> MatchResult:
@@ -96,7 +100,7 @@ class ScanMatcher:
     def information(self, tables_k: np.ndarray, data: np.ndarray, geom: np.ndarray, pose: np.ndarray,
                     pts: np.ndarray) -> np.ndarray:
         """PL-ICP's information (J^T J + prior, per unit residual variance) about ``pose`` in one map (its
-        table ``tables_k``): float64 (3, 3) (:func:`~coopslam.kernels.icp.plicp_information`)."""
+        table ``tables_k``): float64 (3, 3) (:func:`~coopslam.kernels.plicp.plicp_information`)."""
         if self.kind != "plicp":
             raise ValueError(f"the match information is PL-ICP's; this matcher is {self.kind}")
         return plicp_information(tables_k, data, geom, np.asarray(pose, dtype=np.float64), pts, self.params)
