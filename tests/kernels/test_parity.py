@@ -7,10 +7,14 @@ import pytest
 
 from coopslam.config import MatcherConfig
 from coopslam.kernels.correspond import correspondences
+from coopslam.kernels.hillclimb import hillclimb_match
+from coopslam.kernels.icp import icp_match
 from coopslam.kernels.params import Param
 from coopslam.kernels.plicp import plicp_information, plicp_match
 from coopslam.kernels.reference import (
     correspondences_dense,
+    hillclimb_match_dense,
+    icp_match_dense,
     insert_scan_dense,
     plicp_information_dense,
     plicp_match_dense,
@@ -254,3 +258,46 @@ def test_plicp_information_in_a_corridor_is_the_prior_along_it():
     assert h[1, 1] > 100.0  # across them: every point
     cov = np.linalg.inv(h)
     assert np.sqrt(cov[0, 0]) > 5 * np.sqrt(cov[1, 1])  # the spread a draw keeps lies along the corridor
+
+
+@pytest.mark.parametrize("trim", [0.0, 0.1, 0.3])
+def test_icp_match_matches_dense_twin(random_map, trim):
+    maps = random_map
+    grid = full_dense(maps, 0)
+    prm = ScanMatcher(MatcherConfig(kind="icp", trim_fraction=trim), MAP).params
+    rng = np.random.default_rng(20 + int(trim * 10))
+    cases = 0
+    for pose in free_poses(rng, 3):
+        pts, _ = scan_at(pose, n_beams=180, max_range=4.0, sigma=0.01, rng=rng)
+        for dp in ([0.1, -0.05, 0.03], [-0.12, 0.08, -0.05]):
+            pose0 = compose(pose, dp)
+            got, it, conv, n_used, _ = icp_match(maps.tables[0], maps.data, maps.geom, pose0, pts, prm)
+            want, it_t, conv_t, n_t = icp_match_dense(
+                grid, maps.geom[:2], maps.resolution, pose0, pts, prm[Param.occ], int(prm[Param.max_iterations]),
+                int(prm[Param.search_radius_cells]), int(prm[Param.final_radius_cells]), prm[Param.max_distance],
+                prm[Param.trim_fraction], prm[Param.epsilon_xy], prm[Param.epsilon_theta],
+                prm[Param.min_correspondences])
+            assert (it, conv, n_used) == (it_t, conv_t, n_t)
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+            cases += it > 2
+    assert cases >= 4  # real multi-iteration runs, not early exits
+
+
+@pytest.mark.parametrize("kernel,refinements", [(1, 5), (0, 2)])
+def test_hillclimb_match_matches_dense_twin(random_map, kernel, refinements):
+    maps = random_map
+    grid = full_dense(maps, 0)
+    prm = ScanMatcher(MatcherConfig(kind="hillclimb", kernel_size=kernel, refinements=refinements), MAP).params
+    rng = np.random.default_rng(30 + kernel)
+    for pose in free_poses(rng, 3):
+        pts, _ = scan_at(pose, n_beams=180, max_range=4.0, sigma=0.01, rng=rng)
+        for dp in ([0.06, -0.04, 0.03], [-0.1, 0.05, -0.04]):
+            pose0 = compose(pose, dp)
+            got, evals, _, _, best = hillclimb_match(maps.tables[0], maps.data, maps.geom, pose0, SENSOR, pts, prm)
+            want, evals_t, best_t = hillclimb_match_dense(
+                grid, maps.geom[:2], maps.resolution, pose0, SENSOR, pts, int(prm[Param.kernel]), prm[Param.occ],
+                prm[Param.score_sigma], prm[Param.likelihood_sigma], prm[Param.null_likelihood], int(prm[Param.step]),
+                prm[Param.linear_step], prm[Param.angular_step], int(prm[Param.refinements]))
+            assert evals == evals_t and evals > 6 * (refinements + 1)  # every halving tried its six moves
+            np.testing.assert_array_equal(got, want)  # the same moves: the same sums, to the bit
+            assert best == pytest.approx(best_t, rel=1e-12)

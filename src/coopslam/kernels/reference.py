@@ -11,7 +11,8 @@ import numpy as np
 from .correspond import ELONGATION
 
 __all__ = ["bresenham", "insert_scan_dense", "score_scan_dense", "correspondences_dense", "plicp_match_dense",
-           "likelihood_grid_dense", "correlative_scores_dense"]
+           "plicp_information_dense", "icp_match_dense", "hillclimb_match_dense", "likelihood_grid_dense",
+           "correlative_scores_dense"]
 
 
 def bresenham(x0: int, y0: int, x1: int, y1: int) -> list[tuple[int, int]]:
@@ -291,6 +292,82 @@ def plicp_information_dense(grid, origin, res, pose, pts, occ, r1, max_distance,
                                  extension, line_points, line_window)
     h = j.T @ j if k >= min_corr else np.zeros((3, 3))
     return h + np.diag([prior_xy, prior_xy, prior_theta])
+
+
+def _trimmed(err, trim):
+    """Mask of the residuals ``err`` (k,) at or below the trim threshold (all with ``trim`` 0)."""
+    if trim <= 0 or len(err) == 0:
+        return np.ones(len(err), bool)
+    return err <= np.sort(err)[max(1, int(np.ceil((1 - trim) * len(err)))) - 1]
+
+
+def icp_match_dense(grid, origin, res, pose0, pts, occ, max_iterations, r0, r1, max_distance, trim, eps_xy,
+                    eps_theta, min_corr):
+    """Twin of :func:`coopslam.kernels.icp.icp_match`: the nearest cell mean per point, the closed-form
+    SE(2) alignment of the trimmed pairs; returns (pose, iterations, converged, n_used)."""
+    pose = np.array(pose0, dtype=float)
+    radius = r0
+    it, conv, n_used = 0, False, 0
+    for it in range(1, max_iterations + 1):
+        w = _world(pose, pts)
+        count, a, _, d2a = correspondences_dense(grid, origin, res, w, radius, occ, 2, nearest_d2=True)
+        ok = (count >= 1) & (d2a <= max_distance**2)
+        if ok.sum() < min_corr:
+            n_used = int(ok.sum())
+            break
+        q, m, err = w[ok], a[ok], np.sqrt(d2a[ok])
+        keep = _trimmed(err, trim)
+        q, m = q[keep], m[keep]
+        n_used = len(q)
+        dq, dm = q - q.mean(axis=0), m - m.mean(axis=0)
+        dth = np.arctan2(np.sum(dq[:, 0] * dm[:, 1] - dq[:, 1] * dm[:, 0]), np.sum(dq * dm))
+        rot = np.array([[np.cos(dth), -np.sin(dth)], [np.sin(dth), np.cos(dth)]])
+        moved = rot @ (pose[:2] - q.mean(axis=0)) + m.mean(axis=0)
+        step = np.hypot(*(moved - pose[:2]))
+        pose[:2] = moved
+        pose[2] = (pose[2] + dth + np.pi) % (2 * np.pi) - np.pi
+        if step < eps_xy and abs(dth) < eps_theta and radius == r1:
+            conv = True
+            break
+        if step < 0.5 * res:
+            radius = r1
+    return pose, it, conv, n_used
+
+
+def hillclimb_match_dense(grid, origin, res, pose0, sensor, pts, kernel, occ, score_sigma, lik_sigma, null_lik,
+                          step, linear_step, angular_step, refinements):
+    """Twin of :func:`coopslam.kernels.hillclimb.hillclimb_match` on :func:`score_scan_dense`: the six
+    moves of the current steps, the best taken if it scores higher, else the steps halved; returns
+    (pose, evaluations, best score)."""
+
+    def score(pose):
+        return score_scan_dense(grid, origin, res, pose, sensor, pts, kernel, occ, score_sigma, lik_sigma,
+                                null_lik, step)[0]
+
+    cur = np.array(pose0, dtype=float)
+    cur_score = score(cur)
+    ldelta, adelta = linear_step, angular_step
+    refinement, best_score, evals = 0, -1.0, 1
+    while True:
+        if best_score >= cur_score:
+            refinement += 1
+            ldelta *= 0.5
+            adelta *= 0.5
+        best_score = cur_score
+        best_local = cur.copy()
+        for axis, sign in ((0, 1), (0, -1), (1, -1), (1, 1), (2, 1), (2, -1)):  # the kernel's order
+            trial = cur.copy()
+            trial[axis] += sign * (adelta if axis == 2 else ldelta)
+            sc = score(trial)
+            evals += 1
+            if sc > cur_score:
+                cur_score = sc
+                best_local = trial
+        cur = best_local
+        if not (cur_score > best_score or refinement < refinements):
+            break
+    cur[2] = (cur[2] + np.pi) % (2 * np.pi) - np.pi
+    return cur, evals, best_score
 
 
 def likelihood_grid_dense(occupied: np.ndarray, radius: int, sigma: float) -> np.ndarray:
