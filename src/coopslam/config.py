@@ -50,8 +50,8 @@ class MotionConfig(_Section):
     rot_from_rot: float = Field(0.2, ge=0)  # rad of heading noise per rad turned
     lateral_factor: float = Field(0.3, ge=0)  # GMapping's sxy = 0.3 * srr (cross-coupling)
     # noise of laser-odometry increments (--odometry laser), as a fraction of the above. The laser
-    # odometry's errors are small but heavy-tailed (a slip along a corridor); on Intel 2 mapped best of
-    # 0.5 / 1 / 2 / 3 / 4 (docs/RESULTS.md, "Laser odometry")
+    # odometry's errors are small but heavy-tailed (a slip along a corridor); of 0.5 / 1 / 2 / 3 / 4, 2
+    # maps Intel best (docs/RESULTS.md, "Laser odometry")
     laser_scale: float = Field(2.0, ge=0)
 
 
@@ -80,7 +80,7 @@ class MapConfig(_Section):
     # noise at 2.5 cm cells, and a hen house's length reads 1 cm short from ground-truth poses); at -0.6
     # (coopslam.sim.params.MAP_FREE_LOGODDS, the hen-house measuring setting) the faces sit where they
     # are. Not the default: it also clears more of a wire-mesh face, and at 5 cm cells the aisles read
-    # wider (docs/RESULTS.md, "Eleventh session")
+    # wider (docs/RESULTS.md, "`map.export_l_free`")
     export_l_free: float | None = Field(None, lt=0.0)
 
     @property
@@ -190,12 +190,11 @@ class FilterConfig(_Section):
 class SmootherConfig(_Section):
     """The pose graph over the processed scans that smooths the filter's trajectory afterwards
     (:mod:`coopslam.posegraph.smoother`); the exported map is then drawn from the smoothed poses.
-    On in the improved preset since the thirteenth session, when a match's information was first put
-    into the edge's frame; since the fourteenth it holds each pose weakly where the filter put it
-    (``prior_sigma``) and weighs the filter's steps as measured (``step_sigma``). On the paper hen house
-    it lowers the preset's errors; the median relations error over seeds 0-2 is lower on Intel (0.0263
-    against 0.0274 m for the filter alone) and a little higher on ACES (0.0875 against 0.0864 m) and
-    MIT (0.0338 against 0.0337 m); docs/RESULTS.md, "Fourteenth session"."""
+    On in the improved preset, which holds each pose weakly where the filter put it (``prior_sigma``)
+    and weighs the filter's steps as measured (``step_sigma``). On the paper hen house it lowers the
+    preset's errors; the median relations error over seeds 0-2 is lower on Intel (0.0263 against 0.0274
+    m for the filter alone) and a little higher on ACES (0.0875 against 0.0864 m) and MIT (0.0338
+    against 0.0337 m); docs/RESULTS.md, "the smoother's steps weighed as measured"."""
 
     enabled: bool = False
     submap_nodes: int = Field(10, ge=2)  # consecutive processed scans per submap
@@ -212,15 +211,15 @@ class SmootherConfig(_Section):
     # are off by 0.6-0.9 cm along, 0.2-0.4 cm across and 0.02-0.03 degrees. (0.01, 0.005, 0.005) is that
     # along and across, and 0.29 degrees in heading: at 0.001 rad the 2.3 degree jump of
     # tests/posegraph/test_smoother.py::test_a_jumped_pose_is_taken_back stayed in place, the Huber cost
-    # of the two steps outweighing the scan's matches. The thirteenth session's (0.01, 0.05, 0.0175)
-    # claimed ten to fifty times the error across and in heading (docs/RESULTS.md, "Fourteenth session")
+    # of the two steps outweighing the scan's matches; (0.01, 0.05, 0.0175) claims ten to fifty times
+    # the error across and in heading (docs/RESULTS.md, "the smoother's steps weighed as measured")
     step_sigma: tuple[float, float, float] = (0.01, 0.005, 0.005)
     huber: float = Field(3.0, gt=0)  # robust kernel of the constraints, in units of chi
     outlier_chi2: float = Field(50.0, gt=0)  # loop constraints above this after solving are dropped
     # each processed pose held weakly where the filter put it: standard deviations (xy m, heading rad);
-    # None: not held. The local matches drift where no far match holds them (ACES seed 1: a loop the
-    # filter left 1.7 m open opened to 2.5 m). The improved preset holds them at (1.0, 0.05)
-    # (docs/RESULTS.md, "Fourteenth session")
+    # None: not held. Without the hold the chain of local matches drifts where no far match holds it,
+    # and opens a loop the filter left open further. The improved preset holds them at (1.0, 0.05)
+    # (docs/RESULTS.md, "the smoother's steps weighed as measured")
     prior_sigma: tuple[float, float] | None = None
 
     @model_validator(mode="after")
@@ -277,9 +276,10 @@ PRESETS: dict[str, dict] = {
     # (5 cm) against lines fitted to the 5 nearest cell means, and once close to the hit-weighted line
     # of a 5 x 5 window of cells (line_window 2); a point must project onto the mapped part of its line,
     # at most one cell past its ends (line_extension 1): past the end of a mapped surface the line is a
-    # guess: matching to it bent an aisle of the randomly placed hen house (seed 2). With it all of seeds
-    # 0-5 of that house map (the window alone: 5), and ACES's median is 0.086 m (the window alone: 0.138
-    # m). It costs the 2 Hz 3D bench bag its filter seed 2 (docs/RESULTS.md, "Eighth session").
+    # guess, and matching to it bends the aisles of the randomly placed hen house. With the limit all of
+    # its seeds 0-5 map (the window alone: 5), and ACES's median is 0.086 m (the window alone: 0.138
+    # m); it breaks one of three filter seeds of the 2 Hz 3D bench bag (docs/RESULTS.md, "a line only
+    # where the map has its surface").
     "improved": {
         "preset": "improved",
         "matcher": {"kind": "plicp", "coarse_refinements": 3, "prior_weight_xy": 3.0, "prior_weight_theta": 1.0,
@@ -287,8 +287,9 @@ PRESETS: dict[str, dict] = {
         "resampler": {"kind": "classified"},
         "filter": {"fill": "matched", "fill_smoothing": True},
         # and the pose-graph smoother afterwards (off: --no-smooth, the paper's method alone), each pose
-        # held weakly where the filter put it: without that hold the smoother's ACES median was 0.1010 m
-        # (the filter alone 0.0864), with it 0.0875 m (bench/run.py accuracy, fourteenth session)
+        # held weakly where the filter put it: without that hold the smoother's ACES median is 0.1010 m
+        # (the filter alone 0.0864), with it 0.0875 m (bench/run.py accuracy; docs/RESULTS.md, "the
+        # smoother's steps weighed as measured")
         "smoother": {"enabled": True, "prior_sigma": (1.0, 0.05)},
     },
 }

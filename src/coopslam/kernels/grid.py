@@ -120,8 +120,8 @@ def insert_scan(table, data, stamp, refcount, free_ids, n_free, geom, pose, sens
     endpoints (see :func:`_incidence_sine`): nothing at normal incidence, about margin / sin(incidence)
     at grazing incidence. A beam that grazes a
     surface runs through the cells of that surface for a long way before it ends on it, and would clear
-    them; square to a surface, stopping short would only move the surface towards the sensor (an earlier
-    margin / sin rule did: house lengths read short, row lengths long). Clipped beams clear to their end.
+    them; square to a surface, stopping short would only move the surface towards the sensor (a
+    margin / sin rule does: house lengths read short, row lengths long). Clipped beams clear to their end.
     Returns the number of cells written (or -1 if the free stack ran out).
     """
     ox, oy, res, shift = geom[0], geom[1], geom[2], int(geom[3])

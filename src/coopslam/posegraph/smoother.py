@@ -15,7 +15,8 @@ scans at the filter's poses, and the graph has four kinds of constraint (:func:`
   whole map, which the submap matches do not, and a chain of them drifts where nothing else holds it;
 - each scan against up to ``loop_submaps`` submaps far away in the sequence but near in space, only
   where the match holds the scan in both directions (``loop_min_information``). Along an aisle such
-  matches repeat the filter's own error with more noise (docs/RESULTS.md, "Twelfth session").
+  matches repeat the filter's own error with more noise (docs/RESULTS.md, "why it cannot fix the
+  house's scale").
 
 A match ties the scan to its submap's last scan, with PL-ICP's information J^T J / ``match_sigma``^2,
 turned from the world frame it is computed in into the edge's (:func:`.graph.information_in_pose_frame`).
