@@ -49,14 +49,10 @@ class MotionConfig(_Section):
     rot_from_trans: float = Field(0.2, ge=0)  # rad of heading noise per m travelled
     rot_from_rot: float = Field(0.2, ge=0)  # rad of heading noise per rad turned
     lateral_factor: float = Field(0.3, ge=0)  # GMapping's sxy = 0.3 * srr (cross-coupling)
-    matched_scale: float = Field(0.25, ge=0)  # noise of scan-matched increments, as a fraction of the above
     # noise of laser-odometry increments (--odometry laser), as a fraction of the above. The laser
-    # odometry's errors are small but heavy-tailed (a slip along a corridor); on Intel 2 mapped best of
-    # 0.5 / 1 / 2 / 3 / 4 (docs/RESULTS.md, "Laser odometry")
+    # odometry's errors are small but heavy-tailed (a slip along a corridor); of 0.5 / 1 / 2 / 3 / 4, 2
+    # maps Intel best (docs/RESULTS.md, "Laser odometry")
     laser_scale: float = Field(2.0, ge=0)
-    # "scan": one draw per odometry reading, noise adding up step by step (GMapping); "update": one draw of
-    # the whole motion between processed scans (a wider spread)
-    draw: Literal["scan", "update"] = "scan"
 
 
 class MapConfig(_Section):
@@ -84,7 +80,7 @@ class MapConfig(_Section):
     # noise at 2.5 cm cells, and a hen house's length reads 1 cm short from ground-truth poses); at -0.6
     # (coopslam.sim.params.MAP_FREE_LOGODDS, the hen-house measuring setting) the faces sit where they
     # are. Not the default: it also clears more of a wire-mesh face, and at 5 cm cells the aisles read
-    # wider (docs/RESULTS.md, "Eleventh session")
+    # wider (docs/RESULTS.md, "`map.export_l_free`")
     export_l_free: float | None = Field(None, lt=0.0)
 
     @property
@@ -110,20 +106,14 @@ class MapConfig(_Section):
 
 class MatcherConfig(_Section):
     kind: Literal["hillclimb", "icp", "plicp"] = "plicp"
-    # endpoints farther than this from the laser are inserted but not matched or weighted (None: all)
-    match_range: float | None = Field(None, gt=0)
     # endpoints thinned to the first one per square voxel this wide (m) before matching and weighting, as
     # kiss-icp does (None: all). Without it the dense near-range hits (a post beside the robot gets
     # dozens) outweigh the far scene and pull the match; with it every surface counts by its extent
     voxel: float | None = Field(None, gt=0)
-    # ... for matching only: the weights (the scan's likelihood) come from every endpoint, as GMapping's
-    weigh_all_points: bool = False
     # likelihood (weighting and hillclimb score): GMapping's sigma, lsigma, kernelSize, lskip
     score_sigma: float = Field(0.05, gt=0)  # GMapping 'sigma': score term exp(-d^2 / score_sigma)
     likelihood_sigma: float = Field(0.075, gt=0)  # GMapping 'lsigma': log-likelihood -d^2 / likelihood_sigma
     null_likelihood: float = -0.5  # GMapping nullLikelihood: log term for a beam with no match (/ lsigma)
-    # ... except for a beam ending in never-observed space, which then adds nothing (GMapping: the null term)
-    skip_unknown: bool = False
     kernel_size: int = Field(1, ge=0, le=5)  # cells searched around each endpoint for scoring
     likelihood_skip: int = Field(0, ge=0)  # use every (skip+1)-th beam
     # hillclimb
@@ -141,34 +131,7 @@ class MatcherConfig(_Section):
     epsilon_theta: float = Field(1e-4, gt=0)  # rad
     min_correspondences: int = Field(20, ge=3)
     coarse_refinements: int = Field(0, ge=0, le=10)  # plicp: hill-climbing halvings before PL-ICP (0: none)
-    coarse_heading_only: bool = False  # ... searching the heading only
     coarse_max_shift: float = Field(0.2, gt=0)  # m: the coarse search moves the pose at most this far
-    coarse_max_along: float | None = Field(None, ge=0)  # ... of which at most this along the heading (None: same)
-    coarse_compete: bool = False  # ... and PL-ICP from the prediction competes: the likelier result is kept
-    # ... climbing on the endpoints the score matches at the prediction only (all if fewer than half do):
-    # else its score rises by sliding back, the endpoints that saw unmapped ground falling onto mapped cells.
-    # Off: on the placed hen house the maps then read long and 2 of 6 seeds broke (docs/RESULTS.md)
-    coarse_fixed_points: bool = False
-    # plicp: a line must have been seen from the laser's side: the cell this many cells off it towards the
-    # laser must be free (0: no check). Stops far-side points of small objects pulling onto the near side
-    visibility_probe: float = Field(0.0, ge=0.0, le=10.0)
-    # plicp: a line across the robot's heading (normal within 45 degrees of it) must have been seen from
-    # the side the point's beam comes from, by the mean direction from its cells' hits to the laser
-    # (coopslam.kernels.icp._seen_direction; the maps then keep two more channels): a pair is dropped
-    # where that mean lies more than this (a cosine along the line's normal) on the line's other side.
-    # Drops the backs of posts and hens paired with their fronts, without needing free space as
-    # visibility_probe does (None: no check). Off in both presets: on the placed hen house it broke 2 of
-    # 6 seeds and did not take away the backward slide along the aisles (docs/RESULTS.md, "Eleventh session")
-    direction_gate: float | None = Field(None, ge=0.0, le=1.0)
-    # ... only where the point lies farther than this (m) from the line: a thin wall seen from its other
-    # side (a partition between two aisles) puts its points on the line and keeps them, on both sides of
-    # it alike; the back of a post or a hen lies its thickness behind its front
-    direction_gate_distance: float = Field(0.0, ge=0.0)
-
-    @property
-    def uses_directions(self) -> bool:
-        """Whether the maps must keep their cells' mean directions to the laser (``direction_gate``)."""
-        return self.direction_gate is not None
     # plicp: a point must project onto the segment between its two map points (the span of the means a
     # fitted line runs through) or at most this many cells beyond its ends (past the end of a mapped
     # surface the line is a guess); in every iteration
@@ -209,43 +172,12 @@ class FilterConfig(_Section):
     temporal_update: float = Field(-1.0)  # s; <= 0 disables
     obs_gain: float = Field(3.0, gt=0)  # GMapping ogain: weights = exp((l - lmax) / (obs_gain * N))
     seed: int = 0
-    # between resamplings, a particle whose normalized weight fell below cull_weight and that lies more
-    # than cull_distance (m) or cull_angle (rad) from the best one is replaced by a copy of the best (0:
-    # off). Without it a particle lost in a turn lives on until the Neff test next fires, keeps matching
-    # its own misplaced scans, and can climb back to the top. Particles near the best are left to
-    # resampling: culling those too cost ACES accuracy, and a 0.5 m / 0.17 rad radius broke
-    # Intel seed 0. Off in both presets: 1e-6 maps the 2 Hz 3D bag but broke intel.bag on seeds 0 and 2
-    # (measured, docs/RESULTS.md)
-    cull_weight: float = Field(0.0, ge=0.0, lt=1.0)
-    cull_distance: float = Field(1.0, ge=0.0)
-    cull_angle: float = Field(0.35, ge=0.0)
     # poses of the scans between processed ones: "odometry" carries the last processed pose forward by
     # odometry (GMapping); "matched" also scan-matches each of them against the best particle's map
     fill: Literal["odometry", "matched"] = "odometry"
     # then spread the gap between the carried-forward pose and the next processed pose over the scans
     # between, in proportion to the distance travelled (a smoother for the trajectory; the map is the same)
     fill_smoothing: bool = False
-    # motion input of the filter: "odometry" (GMapping) or "matched": the increment found by scan-matching
-    # every scan against the best particle's map, starting from the odometry (wheel or laser) increment
-    proposal: Literal["odometry", "matched"] = "odometry"
-    # the prior's prediction (matcher.prior_weight_xy) scales the odometry's translation by the ratio of
-    # matched to odometry distance so far (steps of at least 0.2 m turning under 0.1 rad, once
-    # min_distance metres of them are known; clipped to 1 +- max_error): a wheel odometry's scale error
-    # then no longer pulls the matches along a featureless aisle, where the prior holds them. Off in both
-    # presets: on the placed hen house the improved preset's matches slide back along the aisles, and its
-    # +0.5 % odometry error pulling forward is what offsets that (docs/RESULTS.md, "Tenth session")
-    odometry_scale: bool = False
-    odometry_scale_min_distance: float = Field(5.0, ge=0.0)
-    odometry_scale_max_error: float = Field(0.05, ge=0.0, le=0.5)
-    # draw each particle's pose from its match's Gaussian, Grisetti et al.'s improved proposal: mean the
-    # PL-ICP result, covariance proposal_sigma^2 (J^T J + prior)^-1 of its last iteration (m: one point's
-    # residual). Matching every particle to the same optimum takes away the spread in directions the scan
-    # hardly constrains (along a featureless aisle), so a later loop closure has nothing to choose from;
-    # this keeps that spread there and adds next to nothing where the scan holds (0: off; plicp only).
-    # Off in both presets: at 0.02 or 0.05 m the placed hen house mapped worse (docs/RESULTS.md, "Ninth session")
-    proposal_sigma: float = Field(0.0, ge=0.0, le=1.0)
-    # ... and each particle's trajectory records the match (the draw's mean), not the draw
-    proposal_record_mean: bool = True
     # a tracked scan's match is rejected (the prediction kept) if it moves the pose farther than this
     track_gate_xy: float = Field(0.15, gt=0)  # m
     track_gate_theta: float = Field(0.1, gt=0)  # rad
@@ -258,12 +190,11 @@ class FilterConfig(_Section):
 class SmootherConfig(_Section):
     """The pose graph over the processed scans that smooths the filter's trajectory afterwards
     (:mod:`coopslam.posegraph.smoother`); the exported map is then drawn from the smoothed poses.
-    On in the improved preset since the thirteenth session, when a match's information was first put
-    into the edge's frame; since the fourteenth it holds each pose weakly where the filter put it
-    (``prior_sigma``) and weighs the filter's steps as measured (``step_sigma``). On the paper hen house
-    it lowers the preset's errors; the median relations error over seeds 0-2 is lower on Intel (0.0263
-    against 0.0274 m for the filter alone) and a little higher on ACES (0.0875 against 0.0864 m) and
-    MIT (0.0338 against 0.0337 m); docs/RESULTS.md, "Fourteenth session"."""
+    On in the improved preset, which holds each pose weakly where the filter put it (``prior_sigma``)
+    and weighs the filter's steps as measured (``step_sigma``). On the paper hen house it lowers the
+    preset's errors; the median relations error over seeds 0-2 is lower on Intel (0.0263 against 0.0274
+    m for the filter alone) and a little higher on ACES (0.0875 against 0.0864 m) and MIT (0.0338
+    against 0.0337 m); docs/RESULTS.md, "the smoother's steps weighed as measured"."""
 
     enabled: bool = False
     submap_nodes: int = Field(10, ge=2)  # consecutive processed scans per submap
@@ -272,12 +203,6 @@ class SmootherConfig(_Section):
     loop_submaps: int = Field(4, ge=0)  # at most this many loop submaps per scan, nearest first
     max_correction_xy: float = Field(0.3, gt=0)  # m: a match moving the scan farther is no constraint
     max_correction_theta: float = Field(0.05, gt=0)  # rad
-    # ... for the match against the submap before its own (None: the same). At 0.1 rad house seed 2 /
-    # filter seed 1 of the paper hen house no longer breaks (row length 22.9 cm off, was 18 m): one scan
-    # 3.5 degrees off is taken back; the other eight of the nine maps came out the same (docs/RESULTS.md,
-    # "Twelfth session"). Not the default: measured on those nine maps only, and with the twelfth
-    # session's smoother, whose match information was not yet turned into the edge's frame
-    local_max_correction_theta: float | None = Field(None, gt=0)
     iterations: int = Field(20, ge=1)
     loop_min_information: float = Field(25.0, ge=0)  # a loop match's smallest xy information (PL-ICP's J^T J)
     match_sigma: float = Field(0.05, gt=0)  # m: a PL-ICP pair's residual, scales a match's J^T J to information
@@ -286,15 +211,15 @@ class SmootherConfig(_Section):
     # are off by 0.6-0.9 cm along, 0.2-0.4 cm across and 0.02-0.03 degrees. (0.01, 0.005, 0.005) is that
     # along and across, and 0.29 degrees in heading: at 0.001 rad the 2.3 degree jump of
     # tests/posegraph/test_smoother.py::test_a_jumped_pose_is_taken_back stayed in place, the Huber cost
-    # of the two steps outweighing the scan's matches. The thirteenth session's (0.01, 0.05, 0.0175)
-    # claimed ten to fifty times the error across and in heading (docs/RESULTS.md, "Fourteenth session")
+    # of the two steps outweighing the scan's matches; (0.01, 0.05, 0.0175) claims ten to fifty times
+    # the error across and in heading (docs/RESULTS.md, "the smoother's steps weighed as measured")
     step_sigma: tuple[float, float, float] = (0.01, 0.005, 0.005)
     huber: float = Field(3.0, gt=0)  # robust kernel of the constraints, in units of chi
     outlier_chi2: float = Field(50.0, gt=0)  # loop constraints above this after solving are dropped
     # each processed pose held weakly where the filter put it: standard deviations (xy m, heading rad);
-    # None: not held. The local matches drift where no far match holds them (ACES seed 1: a loop the
-    # filter left 1.7 m open opened to 2.5 m). The improved preset holds them at (1.0, 0.05)
-    # (docs/RESULTS.md, "Fourteenth session")
+    # None: not held. Without the hold the chain of local matches drifts where no far match holds it,
+    # and opens a loop the filter left open further. The improved preset holds them at (1.0, 0.05)
+    # (docs/RESULTS.md, "the smoother's steps weighed as measured")
     prior_sigma: tuple[float, float] | None = None
 
     @model_validator(mode="after")
@@ -351,9 +276,10 @@ PRESETS: dict[str, dict] = {
     # (5 cm) against lines fitted to the 5 nearest cell means, and once close to the hit-weighted line
     # of a 5 x 5 window of cells (line_window 2); a point must project onto the mapped part of its line,
     # at most one cell past its ends (line_extension 1): past the end of a mapped surface the line is a
-    # guess: matching to it bent an aisle of the randomly placed hen house (seed 2). With it all of seeds
-    # 0-5 of that house map (the window alone: 5), and ACES's median is 0.086 m (the window alone: 0.138
-    # m). It costs the 2 Hz 3D bench bag its filter seed 2 (docs/RESULTS.md, "Eighth session").
+    # guess, and matching to it bends the aisles of the randomly placed hen house. With the limit all of
+    # its seeds 0-5 map (the window alone: 5), and ACES's median is 0.086 m (the window alone: 0.138
+    # m); it breaks one of three filter seeds of the 2 Hz 3D bench bag (docs/RESULTS.md, "a line only
+    # where the map has its surface").
     "improved": {
         "preset": "improved",
         "matcher": {"kind": "plicp", "coarse_refinements": 3, "prior_weight_xy": 3.0, "prior_weight_theta": 1.0,
@@ -361,8 +287,9 @@ PRESETS: dict[str, dict] = {
         "resampler": {"kind": "classified"},
         "filter": {"fill": "matched", "fill_smoothing": True},
         # and the pose-graph smoother afterwards (off: --no-smooth, the paper's method alone), each pose
-        # held weakly where the filter put it: without that hold the smoother's ACES median was 0.1010 m
-        # (the filter alone 0.0864), with it 0.0875 m (bench/run.py accuracy, fourteenth session)
+        # held weakly where the filter put it: without that hold the smoother's ACES median is 0.1010 m
+        # (the filter alone 0.0864), with it 0.0875 m (bench/run.py accuracy; docs/RESULTS.md, "the
+        # smoother's steps weighed as measured")
         "smoother": {"enabled": True, "prior_sigma": (1.0, 0.05)},
     },
 }

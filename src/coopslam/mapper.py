@@ -129,7 +129,7 @@ class Mapper:
             guess = compose(self._rel, relative(self._prev_odom, odom))
             if fc.fill == "matched" and usable:
                 t0 = time.perf_counter()
-                new_rel = f.track(guess, sp.sensor, f.match_points(sp.pts, sp.hit, sp.sensor))
+                new_rel = f.track(guess, sp.sensor, f.match_points(sp.pts, sp.hit))
                 self._t["tracking"] += time.perf_counter() - t0
                 self._n_tracked += 1
             else:

@@ -1,8 +1,10 @@
 """The scan-matcher interface. Every matcher takes an initial robot pose, the scan's endpoints in the
 base frame and a map, and returns the matched pose, its score and whether it converged.
 
-All three matchers run in :mod:`coopslam.kernels.icp`; the classes here only hold their parameters
-(validated once in :class:`~coopslam.config.MatcherConfig`) and pack them for the kernels.
+The matchers run as numba kernels, one module each (:mod:`coopslam.kernels.plicp`, :mod:`~coopslam.kernels.icp`,
+:mod:`~coopslam.kernels.hillclimb`) behind :mod:`coopslam.kernels.match`; the class here holds their settings
+(validated once in :class:`~coopslam.config.MatcherConfig`), packed into the kernels' parameter vector
+(:class:`~coopslam.kernels.params.MatchParams`).
 """
 
 from __future__ import annotations
@@ -12,7 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import MapConfig, MatcherConfig
-from ..kernels.icp import KIND_CODES, PARAMS, information_all, match_all, match_one
+from ..kernels.match import KIND_CODES, match_all, match_one
+from ..kernels.params import MatchParams
+from ..kernels.plicp import plicp_information
 
 __all__ = ["MatchResult", "BatchMatch", "ScanMatcher", "make_matcher"]
 
@@ -48,42 +52,34 @@ class ScanMatcher:
         self.kind = config.kind
         self.code = KIND_CODES[config.kind]
         res = map_config.resolution
-        values = {
-            "occ": map_config.occupied_logodds,
-            "max_iterations": config.max_iterations,
-            "search_radius_cells": max(1, int(np.ceil(config.search_radius / res - 1e-9))),
-            "final_radius_cells": max(1, int(np.ceil(config.final_radius / res - 1e-9))),
-            "max_distance": config.max_distance,
-            "trim_fraction": config.trim_fraction,
-            "epsilon_xy": config.epsilon_xy,
-            "epsilon_theta": config.epsilon_theta,
-            "min_correspondences": config.min_correspondences,
-            "prior_xy": config.prior_weight_xy,
-            "prior_theta": config.prior_weight_theta,
-            "kernel": config.kernel_size,
-            "score_sigma": config.score_sigma,
-            "likelihood_sigma": config.likelihood_sigma,
-            "null_likelihood": config.null_likelihood,
-            "step": config.likelihood_skip + 1,
-            "linear_step": config.linear_step,
-            "angular_step": config.angular_step,
-            "refinements": config.refinements,
-            "minimum_score": config.minimum_score,
-            "coarse_refinements": config.coarse_refinements,
-            "coarse_heading_only": float(config.coarse_heading_only),
-            "coarse_max_shift": config.coarse_max_shift,
-            "visibility_probe": config.visibility_probe,
-            "line_extension": config.line_extension,
-            "skip_unknown": float(config.skip_unknown),
-            "coarse_compete": float(config.coarse_compete),
-            "coarse_max_along": config.coarse_max_shift if config.coarse_max_along is None else config.coarse_max_along,
-            "line_points": config.line_points,
-            "line_window": config.line_window,
-            "coarse_fixed_points": float(config.coarse_fixed_points),
-            "direction_gate": 2.0 if config.direction_gate is None else config.direction_gate,  # 2: off
-            "direction_gate_distance": config.direction_gate_distance,
-        }
-        self.params = np.array([float(values[name]) for name in PARAMS])
+        packed = MatchParams(
+            occ=map_config.occupied_logodds,
+            max_iterations=config.max_iterations,
+            search_radius_cells=max(1, int(np.ceil(config.search_radius / res - 1e-9))),
+            final_radius_cells=max(1, int(np.ceil(config.final_radius / res - 1e-9))),
+            max_distance=config.max_distance,
+            trim_fraction=config.trim_fraction,
+            epsilon_xy=config.epsilon_xy,
+            epsilon_theta=config.epsilon_theta,
+            min_correspondences=config.min_correspondences,
+            prior_xy=config.prior_weight_xy,
+            prior_theta=config.prior_weight_theta,
+            kernel=config.kernel_size,
+            score_sigma=config.score_sigma,
+            likelihood_sigma=config.likelihood_sigma,
+            null_likelihood=config.null_likelihood,
+            step=config.likelihood_skip + 1,
+            linear_step=config.linear_step,
+            angular_step=config.angular_step,
+            refinements=config.refinements,
+            minimum_score=config.minimum_score,
+            coarse_refinements=config.coarse_refinements,
+            coarse_max_shift=config.coarse_max_shift,
+            line_extension=config.line_extension,
+            line_points=config.line_points,
+            line_window=config.line_window,
+        )
+        self.params = np.array([float(v) for v in packed])  # float64, in MatchParams' order
 
     def match(self, tables_k: np.ndarray, data: np.ndarray, geom: np.ndarray, pose: np.ndarray,
               sensor: np.ndarray, pts: np.ndarray) -> MatchResult:
@@ -94,25 +90,20 @@ class ScanMatcher:
                            used_match=bool(ok))
 
     def match_all(self, tables: np.ndarray, data: np.ndarray, geom: np.ndarray, poses: np.ndarray,
-                  sensor: np.ndarray, pts: np.ndarray, priors: np.ndarray | None = None,
-                  score_pts: np.ndarray | None = None) -> BatchMatch:
+                  sensor: np.ndarray, pts: np.ndarray, priors: np.ndarray | None = None) -> BatchMatch:
         """Match every particle k against its own map ``tables[k]`` from ``poses[k]`` (in parallel);
-        ``priors[k]`` is where the PL-ICP prior holds it (default: ``poses[k]``); the results are scored
-        (weights) on ``score_pts`` (default: ``pts``)."""
+        ``priors[k]`` is where the PL-ICP prior holds it (default: ``poses[k]``)."""
         poses = np.ascontiguousarray(poses, dtype=np.float64)
         priors = poses if priors is None else np.ascontiguousarray(priors, dtype=np.float64)
-        out = match_all(self.code, tables, data, geom, poses, sensor, pts, self.params, priors,
-                        pts if score_pts is None else score_pts)
-        return BatchMatch(*out)
+        return BatchMatch(*match_all(self.code, tables, data, geom, poses, sensor, pts, self.params, priors))
 
-    def information_all(self, tables: np.ndarray, data: np.ndarray, geom: np.ndarray, poses: np.ndarray,
-                        sensor: np.ndarray, pts: np.ndarray) -> np.ndarray:
-        """PL-ICP's information (J^T J + prior, per unit residual variance) about each particle's pose
-        ``poses[k]`` in its map ``tables[k]``: float64 (N, 3, 3) (:func:`~coopslam.kernels.icp.plicp_information`)."""
+    def information(self, tables_k: np.ndarray, data: np.ndarray, geom: np.ndarray, pose: np.ndarray,
+                    pts: np.ndarray) -> np.ndarray:
+        """PL-ICP's information (J^T J + prior, per unit residual variance) about ``pose`` in one map (its
+        table ``tables_k``): float64 (3, 3) (:func:`~coopslam.kernels.plicp.plicp_information`)."""
         if self.kind != "plicp":
             raise ValueError(f"the match information is PL-ICP's; this matcher is {self.kind}")
-        return information_all(tables, data, geom, np.ascontiguousarray(poses, dtype=np.float64), sensor, pts,
-                               self.params)
+        return plicp_information(tables_k, data, geom, np.asarray(pose, dtype=np.float64), pts, self.params)
 
 
 def make_matcher(config: MatcherConfig, map_config: MapConfig) -> ScanMatcher:

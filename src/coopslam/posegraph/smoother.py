@@ -15,7 +15,8 @@ scans at the filter's poses, and the graph has four kinds of constraint (:func:`
   whole map, which the submap matches do not, and a chain of them drifts where nothing else holds it;
 - each scan against up to ``loop_submaps`` submaps far away in the sequence but near in space, only
   where the match holds the scan in both directions (``loop_min_information``). Along an aisle such
-  matches repeat the filter's own error with more noise (docs/RESULTS.md, "Twelfth session").
+  matches repeat the filter's own error with more noise (docs/RESULTS.md, "why it cannot fix the
+  house's scale").
 
 A match ties the scan to its submap's last scan, with PL-ICP's information J^T J / ``match_sigma``^2,
 turned from the world frame it is computed in into the edge's (:func:`.graph.information_in_pose_frame`).
@@ -32,7 +33,6 @@ import numpy as np
 
 from ..config import Config
 from ..filter.rbpf import select_match_points
-from ..kernels.icp import plicp_information
 from ..mapping.grid import MapSet
 from ..matching.base import make_matcher
 from ..se2 import relative, wrap_angle
@@ -63,7 +63,7 @@ def _match_points(scan, config: Config) -> tuple[np.ndarray, np.ndarray]:
     """A kept scan's laser origin and the endpoints the filter matched (float64)."""
     sensor, pts, hit = scan
     sensor = np.ascontiguousarray(sensor, dtype=np.float64)
-    return sensor, select_match_points(pts, hit, sensor, config.matcher)
+    return sensor, select_match_points(pts, hit, config.matcher)
 
 
 # the kinds of constraint (Constraints.kind)
@@ -134,7 +134,6 @@ def constraints(scans: list, poses: np.ndarray, config: Config) -> Constraints:
     anchor = np.minimum(np.arange(n_sub) * m + m - 1, n - 1)  # a submap's pose: its last scan's
     members = [np.arange(s * m, min((s + 1) * m, n)) for s in range(n_sub)]
     centres = np.array([x0[mem, :2].mean(axis=0) for mem in members])
-    local_theta = sc.max_correction_theta if sc.local_max_correction_theta is None else sc.local_max_correction_theta
     w = 1.0 / sc.match_sigma**2  # PL-ICP's information is per unit residual variance
     step_info = np.diag(1.0 / np.asarray(sc.step_sigma) ** 2)
     a_l, b_l, z_l, i_l, kind_l = [], [], [], [], []
@@ -147,15 +146,15 @@ def constraints(scans: list, poses: np.ndarray, config: Config) -> Constraints:
         i_l.append(info)
         kind_l.append(kind)
 
-    def match(s: int, k: int, sensor: np.ndarray, pts: np.ndarray, max_theta: float):
+    def match(s: int, k: int, sensor: np.ndarray, pts: np.ndarray):
         """Scan k matched against submap s from its filter pose: the pose and PL-ICP's information there
         (world frame), or None where the match failed or moved the scan past the gates."""
         r = matcher.match(maps.tables[s], maps.data, maps.geom, x0[k], sensor, pts)
         moved = r.pose - x0[k]
         if (not r.used_match or np.hypot(moved[0], moved[1]) > sc.max_correction_xy
-                or abs(wrap_angle(moved[2])) > max_theta):
+                or abs(wrap_angle(moved[2])) > sc.max_correction_theta):
             return None
-        return r.pose, plicp_information(maps.tables[s], maps.data, maps.geom, r.pose, sensor, pts, matcher.params)
+        return r.pose, matcher.information(maps.tables[s], maps.data, maps.geom, r.pose, pts)
 
     def add_match(s: int, k: int, pose: np.ndarray, info: np.ndarray, kind: int) -> None:
         """Scan k at ``pose`` in submap s: an edge from the submap's anchor, the information turned
@@ -174,7 +173,7 @@ def constraints(scans: list, poses: np.ndarray, config: Config) -> Constraints:
         # an aisle where the filter's step jumped (a particle that snapped back onto old structure)
         if s_own >= 1:
             s = s_own - 1
-            found = match(s, k, sensor, pts, local_theta)
+            found = match(s, k, sensor, pts)
             if found is not None:
                 add_match(s, k, *found, LOCAL)
         if k < m:
@@ -184,7 +183,7 @@ def constraints(scans: list, poses: np.ndarray, config: Config) -> Constraints:
         far = [s for s in np.argsort(d) if d[s] <= sc.radius
                and min(abs(int(members[s][0]) - k), abs(int(members[s][-1]) - k)) >= sc.min_gap_nodes]
         for s in far[: sc.loop_submaps]:
-            found = match(s, k, sensor, pts, sc.max_correction_theta)
+            found = match(s, k, sensor, pts)
             if found is None:
                 rejected += 1
                 continue
