@@ -18,7 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from .config import Config, MapConfig
-from .datasets.base import Dataset, DatasetOptions, open_dataset
+from .datasets.base import Dataset, open_dataset
+from .datasets.options import DatasetOptions
 from .errors import InputError, OutputError
 from .evaluation.trajectory import Trajectory, write_tum
 from .filter.laserodom import LaserOdometry

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from rosbag_writing import Msgs, rpy_quat
 
-from coopslam.datasets.base import DatasetOptions
+from coopslam.datasets.options import DatasetOptions
 from coopslam.datasets.cloud import (
     CloudProjection,
     decode_livox,

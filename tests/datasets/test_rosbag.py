@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from rosbag_writing import STORAGES, Msgs, rpy_quat, write_bag, yaw_quat
 
-from coopslam.datasets.base import DatasetOptions, open_dataset
+from coopslam.datasets.base import open_dataset
+from coopslam.datasets.options import DatasetOptions
 from coopslam.datasets.rosbag import RosbagDataset, read_summary
 from coopslam.datasets.tf import Transform
 from coopslam.errors import InputError

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from rosbag_writing import STORAGES, Msgs, rpy_quat, write_bag
 
-from coopslam.datasets.base import DatasetOptions
+from coopslam.datasets.options import DatasetOptions
 from coopslam.datasets.rosbag import RosbagDataset
 from coopslam.errors import InputError
 

@@ -5,7 +5,7 @@ import pytest
 
 from coopslam import pipeline
 from coopslam.config import preset
-from coopslam.datasets.base import DatasetOptions
+from coopslam.datasets.options import DatasetOptions
 from coopslam.datasets.rosbag import RosbagDataset
 from coopslam.evaluation.henhouse import evaluate_henhouse
 from coopslam.evaluation.trajectory import read_tum

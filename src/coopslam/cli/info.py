@@ -34,8 +34,8 @@ def add_bag_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def bag_options(args: argparse.Namespace, **more):
-    """A :class:`~coopslam.datasets.base.DatasetOptions` from :func:`add_bag_arguments`' options."""
-    from ..datasets.base import DatasetOptions
+    """A :class:`~coopslam.datasets.options.DatasetOptions` from :func:`add_bag_arguments`' options."""
+    from ..datasets.options import DatasetOptions
 
     res = getattr(args, "cloud_resolution", None)
     return DatasetOptions(

@@ -8,35 +8,14 @@ Readers raise :class:`~coopslam.errors.InputError` naming the file and line (or 
 from __future__ import annotations
 
 from collections.abc import Iterator
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol, runtime_checkable
 
 from ..errors import InputError
 from ..types import ReadStats, Scan
+from .options import DatasetOptions
 
-__all__ = ["Dataset", "DatasetOptions", "open_dataset"]
-
-
-@dataclass(frozen=True)
-class DatasetOptions:
-    """Options a reader may use; each reader ignores those that do not apply to its format.
-
-    flaser_fov_steps: how a CARMEN FLASER line's 180 degrees spread over its n beams: "n-1"
-      (first and last beam at -90/+90 degrees, increment pi/(n-1)) or "n" (increment pi/n, centred).
-    max_range: metres; readings at or beyond it are no-hits. None: from the log (PARAM, message) or 80 m.
-    scan_topic, odom_topic, base_frame: ROS bag selections (None: found automatically).
-    """
-
-    flaser_fov_steps: str = "n-1"
-    max_range: float | None = None
-    scan_topic: str | None = None
-    odom_topic: str | None = None
-    base_frame: str | None = None
-    min_height: float | None = None
-    max_height: float | None = None
-    cloud_angular_resolution: float | None = None
-    deskew: bool = False
+__all__ = ["Dataset", "open_dataset"]
 
 
 @runtime_checkable

@@ -53,7 +53,7 @@ import numpy as np
 from ..errors import ConfigError, InputError
 from ..se2 import as_pose, relative, wrap_angle
 from ..types import ReadStats, Scan
-from .base import DatasetOptions
+from .options import DatasetOptions
 
 __all__ = ["CarmenLog", "DEFAULT_FLASER_MAX_RANGE"]
 

@@ -359,7 +359,7 @@ class CloudProjection:
 
     @classmethod
     def from_options(cls, options) -> CloudProjection:
-        """From a :class:`~coopslam.datasets.base.DatasetOptions` (None fields keep the defaults)."""
+        """From a :class:`~coopslam.datasets.options.DatasetOptions` (None fields keep the defaults)."""
         kw = {}
         if options.min_height is not None:
             kw["min_height"] = float(options.min_height)

@@ -60,7 +60,7 @@ import numpy as np
 from ..errors import ConfigError, InputError
 from ..se2 import compose, relative, wrap_angle
 from ..types import ReadStats, Scan
-from .base import DatasetOptions
+from .options import DatasetOptions
 from .cloud import (
     LIVOX_MSGTYPES,
     CloudProjection,
