@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import logging
 import resource
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +25,7 @@ from .filter.laserodom import LaserOdometry
 from .filter.rbpf import RBPF
 from .mapping.grid import MapSet
 from .mapping.io import MapImage, map_pixels, write_map
+from .progress import start_progress
 from .se2 import compose, relative
 from .types import Scan
 
@@ -136,16 +136,6 @@ def _laser_odometry(config: Config) -> LaserOdometry:
                          search_theta=fc.laser_window_theta)
 
 
-def _progress(enabled: bool):
-    if not enabled:
-        return None
-    try:
-        from tqdm import tqdm
-    except ImportError:  # pragma: no cover - tqdm is a dependency
-        return None
-    return tqdm(unit=" scans", desc="mapping", file=sys.stderr, dynamic_ncols=True, mininterval=0.5)
-
-
 def map_image(maps: MapSet, k: int) -> MapImage:
     """Map k of ``maps`` as occupancy probabilities (NaN where never observed)."""
     lo, origin = maps.dense(k, 0)
@@ -217,7 +207,7 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False, keep_sca
     # the processed scans (float32 endpoints) for render_map, when it is needed: they grow with the
     # processed scans, like the trajectory (the paper hen house: 396 scans of 720 beams, 2.6 MB)
     kept: dict[int, tuple] = {}
-    bar = _progress(progress)
+    bar = start_progress("mapping", "scans", enabled=progress)
     t_start = time.perf_counter()
     for i, scan in enumerate(dataset):
         if scan.odom is None and not laser:

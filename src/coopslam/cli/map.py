@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from .info import add_bag_arguments, bag_options
@@ -50,7 +49,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    "wheel when the input has it")
     p.add_argument("--bag-out", metavar="FILE", help="also write the run as a ROS 2 bag (.mcap: one MCAP file): "
                    "/map OccupancyGrid, /trajectory Path, map -> odom TF")
-    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar or summary")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress or summary (progress: a bar on a terminal, plain lines in a pipe or log)")
     add_bag_arguments(p)
     p.set_defaults(func=run)
 
@@ -101,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
         src = Path(args.input)
     if not src.exists():
         raise InputError(str(src), "no such file or directory")
-    progress = not args.quiet and sys.stderr.isatty()
+    progress = not args.quiet
     options = bag_options(args, flaser_fov_steps=cfg.input.flaser_fov_steps, max_range=cfg.input.max_range)
     result = pipeline.run(src, Path(args.out), cfg, progress=progress, options=options,
                           bag_out=Path(args.bag_out) if args.bag_out else None)

@@ -1,0 +1,83 @@
+"""The progress forms: plain lines with the ETA off a terminal, a bar on one, nothing when disabled."""
+
+from __future__ import annotations
+
+import io
+
+from coopslam.progress import SILENT, BarProgress, PlainProgress, start_progress
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.t = 0.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+class Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_plain_lines_every_tenth_with_the_eta():
+    out, clock = io.StringIO(), Clock()
+    p = PlainProgress("mapping", "scans", total=200, stream=out, clock=clock)
+    for _ in range(200):
+        clock.t += 0.5
+        p.update()
+    p.close()
+    lines = out.getvalue().splitlines()
+    assert len(lines) == 10
+    assert lines[0] == "mapping:  10% (20/200 scans), 00:10 elapsed, ETA 01:30"
+    assert lines[4] == "mapping:  50% (100/200 scans), 00:50 elapsed, ETA 00:50"
+    assert lines[-1] == "mapping: 100% (200/200 scans) in 01:40"
+
+
+def test_plain_lines_without_a_total_give_the_rate_at_intervals():
+    out, clock = io.StringIO(), Clock()
+    p = PlainProgress("mapping", "scans", stream=out, interval=30.0, clock=clock)
+    for _ in range(100):
+        clock.t += 1.0
+        p.update()
+    p.set_postfix(processed=7)
+    p.close()
+    lines = out.getvalue().splitlines()
+    assert lines[0] == "mapping: 30 scans, 00:30 elapsed, 1.0 scans/s"
+    assert len(lines) == 4  # at 30, 60 and 90 s, and the last one
+    assert lines[-1] == "mapping: 100 scans in 01:40, processed=7"
+
+
+def test_reset_sets_the_total_and_restarts_the_clock():
+    out, clock = io.StringIO(), Clock()
+    p = PlainProgress("simulating", "frames", stream=out, clock=clock)
+    clock.t = 100.0
+    p.reset(total=4)
+    for _ in range(4):
+        clock.t += 3600.0
+        p.update()
+    assert out.getvalue().splitlines()[1] == "simulating:  50% (2/4 frames), 2:00:00 elapsed, ETA 2:00:00"
+    assert out.getvalue().splitlines()[-1] == "simulating: 100% (4/4 frames) in 4:00:00"
+
+
+def test_close_writes_nothing_when_nothing_was_done():
+    out = io.StringIO()
+    PlainProgress("mapping", "scans", total=10, stream=out).close()
+    assert out.getvalue() == ""
+
+
+def test_the_form_follows_the_stream():
+    assert start_progress("mapping", "scans", enabled=False) is SILENT
+    assert isinstance(start_progress("mapping", "scans", stream=io.StringIO()), PlainProgress)
+    term = Terminal()
+    with start_progress("mapping", "scans", total=3, stream=term) as bar:
+        assert isinstance(bar, BarProgress)
+        bar.update(3)
+    assert "3/3" in term.getvalue() and "100%" in term.getvalue()
+
+
+def test_silent_takes_every_call():
+    with SILENT as bar:
+        bar.reset(5)
+        bar.update(2)
+        bar.set_postfix(processed=1, refresh=False)
