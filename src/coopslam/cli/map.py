@@ -49,7 +49,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    "wheel when the input has it")
     p.add_argument("--bag-out", metavar="FILE", help="also write the run as a ROS 2 bag (.mcap: one MCAP file): "
                    "/map OccupancyGrid, /trajectory Path, map -> odom TF")
-    p.add_argument("--quiet", "-q", action="store_true", help="no progress or summary (progress: a bar on a terminal, plain lines in a pipe or log)")
+    p.add_argument("--quiet", "-q", action="store_true",
+                   help="no progress or summary (progress: a bar on a terminal, plain lines in a pipe or log)")
     add_bag_arguments(p)
     p.set_defaults(func=run)
 
