@@ -3,21 +3,35 @@ import pytest
 
 from coopslam.datasets.carmen import CarmenLog
 from coopslam.evaluation.trajectory import read_tum
+from coopslam.progress import Progress
 from coopslam.sim.params import SimulationParams
 from coopslam.sim.run import path_offset, simulate_henhouse
 from coopslam.sim.truth import read_truth, write_truth
 
 
+class Counted(Progress):
+    """Records the total it was given and the units counted."""
+
+    def __init__(self) -> None:
+        self.total, self.done = None, 0
+
+    def reset(self, total=None) -> None:
+        self.total, self.done = total, 0
+
+    def update(self, n=1) -> None:
+        self.done += n
+
+
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
     out = tmp_path_factory.mktemp("tiny")
-    calls = []
-    res = simulate_henhouse(SimulationParams.preset("tiny"), out, 0, progress=lambda k, n: calls.append((k, n)))
-    return out, res, calls
+    counted = Counted()
+    res = simulate_henhouse(SimulationParams.preset("tiny"), out, 0, progress=counted)
+    return out, res, counted
 
 
 def test_writes_log_groundtruth_and_truth(tiny):
-    out, res, calls = tiny
+    out, res, counted = tiny
     assert {p.name for p in out.iterdir()} == {"henhouse.clf", "groundtruth.tum", "truth.yaml"}
     scans = list(CarmenLog(res.log))
     gt = read_tum(res.groundtruth)
@@ -27,7 +41,7 @@ def test_writes_log_groundtruth_and_truth(tiny):
     np.testing.assert_allclose(scans[0].odom, 0.0, atol=1e-12)
     np.testing.assert_allclose(scans[0].laser_offset, [0.15, 0.0, 0.0], atol=1e-5)
     assert scans[0].n_beams == 360 and scans[0].range_max == 40.0
-    assert calls[-1] == (res.n_scans, res.n_scans)
+    assert (counted.total, counted.done) == (res.n_scans, res.n_scans)
 
 
 def test_scans_see_the_house_from_the_true_poses(tiny):

@@ -43,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         particles=args.particles,
         say=None if args.quiet else say,
-        bars=not args.quiet and sys.stderr.isatty(),
+        progress=not args.quiet,
     )
     for name, ev in res.evaluations.items():
         cells = ", ".join(

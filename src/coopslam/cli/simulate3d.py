@@ -5,13 +5,13 @@ from __future__ import annotations
 
 import argparse
 
+from .house_options import add_house_arguments, simulation_params
+
 __all__ = ["register_world", "run"]
 
 
 def register_world(worlds: argparse._SubParsersAction) -> None:
     """Add the ``henhouse3d`` world to ``coopslam simulate``'s worlds."""
-    from .simulate import add_house_arguments
-
     p = worlds.add_parser(
         "henhouse3d",
         help="a layered-cage hen house in 3D, as a ROS 2 bag",
@@ -36,21 +36,21 @@ def run(args: argparse.Namespace) -> int:
     from pydantic import ValidationError
 
     from ..errors import ConfigError
+    from ..progress import start_progress
     from ..sim.bag3d import simulate_henhouse_3d
     from ..sim.mid360 import Mid360Params
-    from .simulate import _params, progress_printer
 
-    params = _params(args)
+    params = simulation_params(args)
     try:
         lidar = Mid360Params() if args.points is None else Mid360Params(points_per_frame=args.points)
     except ValidationError as err:
         raise ConfigError(f"--points: {err.errors()[0]['msg']}") from err
 
-    progress = progress_printer("frames")
-    res = simulate_henhouse_3d(
-        params, args.out, args.seed, fmt=args.format, storage=args.storage, frames=args.frames, lidar=lidar,
-        progress=None if args.quiet else progress,
-    )
+    with start_progress("simulating", "frames", enabled=not args.quiet) as progress:
+        res = simulate_henhouse_3d(
+            params, args.out, args.seed, fmt=args.format, storage=args.storage, frames=args.frames, lidar=lidar,
+            progress=progress,
+        )
     print(f"bag:          {res.bag}  ({res.n_frames} frames, {res.n_points} points, {res.duration:.1f} s)")
     print(f"ground truth: {res.groundtruth}")
     print(f"truth:        {res.truth}")

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import shutil
 import struct
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -30,6 +29,7 @@ from typing import Literal
 import numpy as np
 
 from ..errors import ConfigError, OutputError
+from ..progress import SILENT, Progress
 from ..se2 import relative, wrap_angle
 from .henhouse import Henhouse
 from .mid360 import Frame, Mid360Params, extrinsic_matrix, pattern, scan_frame
@@ -46,8 +46,6 @@ LIDAR_TOPIC = "/livox/lidar"
 LIDAR_FRAME = "livox_frame"
 ODOM_FRAME, BASE_FRAME = "odom", "base_link"
 ZERO_STAMP = 1.0  # s: the first stamp when start_stamp is 0
-
-Progress = Callable[[int, int], None]
 
 
 @dataclass(frozen=True)
@@ -184,13 +182,13 @@ def simulate_henhouse_3d(
     frames: int | None = None,
     lidar: Mid360Params | None = None,
     house3d: House3DParams | None = None,
-    progress: Progress | None = None,
+    progress: Progress = SILENT,
 ) -> Simulation3DResult:
     """Simulate the run in 3D and write the bag, ground truth and truth file into ``out_dir``.
 
     rng: a generator, or an int seed (recorded in the truth file). frames: write only the first
     ``frames`` frames (None: the whole route). lidar, house3d: the pattern/mount and the heights
-    (None: defaults). progress: called as ``progress(frames_done, frames_total)``."""
+    (None: defaults). progress: counts the frames written, towards their total (:mod:`coopslam.progress`)."""
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     from ..datasets.tf import matrix_to_quat
@@ -247,7 +245,7 @@ def simulate_henhouse_3d(
 
             mount = m.transform(stamp_ns[0], BASE_FRAME, LIDAR_FRAME, ex[:3, 3], matrix_to_quat(ex[:3, :3]))
             put(c_static, stamp_ns[0], m.tf(mount), "tf2_msgs/msg/TFMessage")
-            every = max(n // 100, 1)
+            progress.reset(total=n)
             for k in range(n):
                 t_ns = int(stamp_ns[k])
                 put(c_odom, t_ns, m.odometry(t_ns, odom[k], tv[k], rv[k]), "nav_msgs/msg/Odometry")
@@ -262,8 +260,7 @@ def simulate_henhouse_3d(
                     put(c_cloud, t_ns + frame_ns, m.pointcloud2(t_ns, fr), cloud_type)
                 else:
                     w.write(c_cloud, t_ns + frame_ns, livox_cdr(t_ns, LIDAR_FRAME, t_ns, fr))
-                if progress is not None and (k % every == 0 or k == n - 1):
-                    progress(k + 1, n)
+                progress.update()
     except OSError as err:
         raise OutputError(f"{bag}: cannot write the bag: {err.strerror or err}") from err
 

@@ -54,18 +54,20 @@ def run_demo(
     presets: Sequence[str] = tuple(VARIANTS),
     particles: int | None = None,
     say: Say | None = None,
-    bars: bool = False,
+    progress: bool = False,
 ) -> DemoResult:
     """Run the experiment into ``out_dir`` (see the module).
 
     size: a :data:`~coopslam.sim.params.SIZES` preset. presets: names of :data:`VARIANTS`. particles:
     overrides the presets' particle count.
-    say: receives one line per step (and the simulation's progress); bars: the mapping progress bars."""
+    say: receives one line per step; progress: the simulation's and each mapping's progress on stderr
+    (:mod:`coopslam.progress`)."""
     from .. import pipeline
     from ..config import preset
     from ..datasets.carmen import CarmenLog
     from ..evaluation.trajectory import Trajectory, read_tum
     from ..mapping.io import read_map
+    from ..progress import start_progress
     from .report import comparison_text, save_figures, write_report
     from .run import simulate_henhouse
     from .truth import read_truth
@@ -84,15 +86,8 @@ def run_demo(
 
     t0 = time.perf_counter()
     tell(f"[1/{steps}] simulating the {size} hen house (seed {seed})")
-    last = [-1]
-
-    def sim_progress(done: int, total: int) -> None:
-        pct = 100 * done // total
-        if pct // 10 != last[0] // 10:
-            last[0] = pct
-            tell(f"      {pct:3d}% of {total} scans")
-
-    sim = simulate_henhouse(SimulationParams.preset(size), out / "sim", seed, progress=sim_progress)
+    with start_progress("simulating", "scans", enabled=progress) as bar:
+        sim = simulate_henhouse(SimulationParams.preset(size), out / "sim", seed, progress=bar)
     seconds["simulate"] = time.perf_counter() - t0
     truth = read_truth(sim.truth)
     groundtruth = read_tum(sim.groundtruth)
@@ -109,7 +104,7 @@ def run_demo(
         extra = " and the smoother" if cfg.smoother.enabled else " without the smoother" if base == "improved" else ""
         tell(f"[{k}/{steps}] mapping with preset {base}{extra} ({cfg.filter.particles} particles)")
         t = time.perf_counter()
-        result = pipeline.run(sim.log, out / name, cfg, progress=bars)
+        result = pipeline.run(sim.log, out / name, cfg, progress=progress)
         seconds[name] = time.perf_counter() - t
         # Measured as written: the map_server map anyone else would measure (coopslam eval henhouse).
         maps[name], trajectories[name] = read_map(out / name / "map.yaml"), result.trajectory

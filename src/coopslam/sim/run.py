@@ -9,13 +9,13 @@ gzip headers carry the time of writing).
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import ConfigError, OutputError
+from ..progress import SILENT, Progress
 from ..se2 import compose, relative, transform_points, inverse, wrap_angle
 from .henhouse import OUTLINE_KINDS, Henhouse
 from .odometry import simulate_odometry
@@ -27,8 +27,6 @@ from .truth import HenhouseTruth, TruthLine, TruthQuantity, write_truth
 __all__ = ["SimulationResult", "simulate_henhouse", "plan_route", "henhouse_truth"]
 
 CLEARANCE_STEP = 0.25  # metres of route between clearance checks
-
-Progress = Callable[[int, int], None]
 
 
 @dataclass(frozen=True)
@@ -130,14 +128,14 @@ def simulate_henhouse(
     rng: np.random.Generator | int = 0,
     *,
     log_name: str = "henhouse.clf",
-    progress: Progress | None = None,
+    progress: Progress = SILENT,
 ) -> SimulationResult:
     """Simulate the run and write the log, ground truth and truth file into ``out_dir``.
 
     rng: a generator, or an int seed (recorded in the truth file). Four independent streams are
     spawned from it: movers, sensor, odometry and the path's placement (:func:`path_offset`).
     log_name: ending in ``.gz`` writes a gzipped log.
-    progress: called as ``progress(scans_done, scans_total)`` while the log is written."""
+    progress: counts the scans written, towards their total (:mod:`coopslam.progress`)."""
     from ..datasets.carmen_writer import CarmenWriter, format_robotlaser1
     from ..evaluation.trajectory import Trajectory, write_tum
 
@@ -168,7 +166,7 @@ def simulate_henhouse(
             f"seed {seed if seed is not None else 'from a generator'}; truth in truth.yaml, poses in groundtruth.tum"
         )
         w.param("robot_front_laser_max", float(sensor.range_max))
-        every = max(n // 100, 1)
+        progress.reset(total=n)
         for k in range(n):
             ranges = scan_ranges(world, true_house[k], sensor, float(stamps[k] - params.start_stamp), rng_sensor)
             w.odom(odom[k], float(stamps[k]), tv=float(tv[k]), rv=float(rv[k]))
@@ -187,8 +185,7 @@ def simulate_henhouse(
                     hostname=w.hostname,
                 )
             )
-            if progress is not None and (k % every == 0 or k == n - 1):
-                progress(k + 1, n)
+            progress.update()
 
     gt_path = out / "groundtruth.tum"
     write_tum(gt_path, Trajectory(stamps, np.column_stack((truth_poses[:, :2], wrap_angle(truth_poses[:, 2])))))
