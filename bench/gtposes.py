@@ -88,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     from coopslam.evaluation.trajectory import read_tum
     from coopslam.sim.params import MAP_FREE_LOGODDS, NO_RETURN_FREE, SimulationParams
     from coopslam.sim.run import simulate_henhouse
-    from coopslam.sim.truth import read_truth
+    from coopslam.evaluation.truth import read_truth
 
     from coopslam.evaluation.trajectory import Trajectory
 

@@ -60,7 +60,7 @@ def measure(log: Path, truth: Path, gt: Path, cfg, deskew: bool | None, window: 
     from coopslam import pipeline
     from coopslam.evaluation.henhouse import evaluate_henhouse
     from coopslam.evaluation.trajectory import read_tum
-    from coopslam.sim.truth import read_truth
+    from coopslam.evaluation.truth import read_truth
 
     t0 = time.perf_counter()
     options = None if deskew is None else pipeline.dataset_options(cfg, deskew=deskew)

@@ -52,7 +52,7 @@ def test_trajectory_matches_ground_truth(improved_run):
 def test_map_matches_known_geometry(improved_run):
     """Lengths measured on the map against the simulator's truth (house length, cage-row length)."""
     from coopslam.evaluation.henhouse import evaluate_henhouse
-    from coopslam.sim.truth import read_truth
+    from coopslam.evaluation.truth import read_truth
 
     out, _ = improved_run
     res = evaluate_henhouse(read_truth(EXAMPLE.parent / "truth.yaml"), read_map(out / "map.yaml"))

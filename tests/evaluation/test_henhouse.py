@@ -9,7 +9,7 @@ from coopslam.evaluation.trajectory import Trajectory, read_tum
 from coopslam.se2 import compose
 from coopslam.sim.params import SimulationParams
 from coopslam.sim.run import simulate_henhouse
-from coopslam.sim.truth import read_truth
+from coopslam.evaluation.truth import read_truth
 from coopslam.sim.truthmap import map_from_scans
 
 RES = 0.05

@@ -3,7 +3,7 @@ import pytest
 
 from coopslam.evaluation.henhouse import AteResult, HenhouseEvaluation, LineResult, QuantityResult
 from coopslam.sim.report import comparison_tables, comparison_text, to_map_frame
-from coopslam.sim.truth import HenhouseTruth, TruthLine, TruthQuantity
+from coopslam.evaluation.truth import HenhouseTruth, TruthLine, TruthQuantity
 
 
 def truth() -> HenhouseTruth:

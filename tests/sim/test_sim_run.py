@@ -6,7 +6,7 @@ from coopslam.evaluation.trajectory import read_tum
 from coopslam.progress import Progress
 from coopslam.sim.params import SimulationParams
 from coopslam.sim.run import path_offset, simulate_henhouse
-from coopslam.sim.truth import read_truth, write_truth
+from coopslam.evaluation.truth import read_truth, write_truth
 
 
 class Counted(Progress):

@@ -37,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     from ..evaluation.henhouse import evaluate_henhouse, format_tables
     from ..evaluation.trajectory import read_tum
     from ..mapping.io import read_map
-    from ..sim.truth import read_truth
+    from ..evaluation.truth import read_truth
 
     truth = read_truth(args.truth)
     m = read_map(args.map)

@@ -17,10 +17,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..mapping.io import MapImage
-from ..sim.truth import HenhouseTruth
 from .measure import MeasureError, measure_line
 from .relations import nearest_index
 from .trajectory import Trajectory
+from .truth import HenhouseTruth
 
 __all__ = [
     "LineResult",

@@ -29,6 +29,7 @@ from typing import Literal
 import numpy as np
 
 from ..errors import ConfigError, OutputError
+from ..evaluation.truth import write_truth
 from ..progress import SILENT, Progress
 from ..se2 import relative, wrap_angle
 from .henhouse import Henhouse
@@ -36,7 +37,6 @@ from .mid360 import Frame, Mid360Params, extrinsic_matrix, pattern, scan_frame
 from .odometry import simulate_odometry
 from .params import SimulationParams
 from .run import henhouse_truth, path_offset, plan_route, prepare_run
-from .truth import write_truth
 from .world3d import House3DParams, extrude_henhouse
 
 __all__ = ["Simulation3DResult", "simulate_henhouse_3d", "livox_cdr", "BAG_NAME", "LIDAR_TOPIC", "LIDAR_FRAME"]

@@ -70,7 +70,7 @@ def run_demo(
     from ..progress import start_progress
     from .report import comparison_text, save_figures, write_report
     from .run import simulate_henhouse
-    from .truth import read_truth
+    from ..evaluation.truth import read_truth
 
     unknown = [name for name in presets if name not in VARIANTS]
     if unknown:

@@ -16,7 +16,7 @@ import numpy as np
 from ..evaluation.henhouse import QUANTITY_TITLES, HenhouseEvaluation
 from ..evaluation.trajectory import Trajectory
 from ..mapping.io import MapImage
-from .truth import HenhouseTruth
+from ..evaluation.truth import HenhouseTruth
 
 __all__ = [
     "to_map_frame",

@@ -2,7 +2,7 @@
 
 Outputs in ``out_dir``: ``henhouse.clf`` (CARMEN: ``ODOM`` + ``ROBOTLASER1`` per scan, stamps
 ``start_stamp + k / rate``), ``groundtruth.tum`` (the robot's true poses at the scan stamps, in the
-ground-truth frame where the first pose is (0, 0, 0)), ``truth.yaml`` (:mod:`coopslam.sim.truth`).
+ground-truth frame where the first pose is (0, 0, 0)), ``truth.yaml`` (:mod:`coopslam.evaluation.truth`).
 Odometry starts at (0, 0, 0) too. Same parameters and seed → byte-identical files (a plain log;
 gzip headers carry the time of writing).
 """
@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError, OutputError
+from ..evaluation.truth import HenhouseTruth, TruthLine, TruthQuantity, write_truth
 from ..progress import SILENT, Progress
 from ..se2 import compose, relative, transform_points, inverse, wrap_angle
 from .henhouse import OUTLINE_KINDS, Henhouse
@@ -22,7 +23,6 @@ from .odometry import simulate_odometry
 from .params import SimulationParams
 from .path import Route, route_clearance, smooth_route
 from .sensor import ANGLE_MIN, scan_ranges
-from .truth import HenhouseTruth, TruthLine, TruthQuantity, write_truth
 
 __all__ = ["SimulationResult", "simulate_henhouse", "plan_route", "henhouse_truth"]
 

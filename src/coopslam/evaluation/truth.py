@@ -1,5 +1,8 @@
 """The truth file of a simulated house (YAML): true lengths, where to measure them, the outline.
 
+What :mod:`coopslam.evaluation.henhouse` measures a map against; the simulator (:mod:`coopslam.sim`)
+writes it through :func:`write_truth`.
+
 Every coordinate is in the *ground-truth frame*: the frame of the TUM ground truth, whose first pose
 is the robot's start pose (0, 0, 0) — also the frame a SLAM map of the log starts in. Schema::
 
