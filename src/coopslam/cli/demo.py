@@ -32,7 +32,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..sim.demo import run_demo
+    from ..demo.experiment import run_demo
 
     def say(msg: str) -> None:
         print(msg, file=sys.stderr, flush=True)

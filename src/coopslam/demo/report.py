@@ -1,4 +1,4 @@
-"""Figures and the HTML page of the hen-house experiment (:mod:`coopslam.sim.demo`).
+"""Figures and the HTML page of the hen-house experiment (:mod:`coopslam.demo.experiment`).
 
 Each ``plot_*`` function draws into an ``Axes`` it is given; :func:`write_report` puts the figures
 (PNG files beside it, also embedded) and the tables into one ``report.html``.

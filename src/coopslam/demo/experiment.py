@@ -26,12 +26,12 @@ import numpy as np
 
 from ..errors import OutputError
 from ..evaluation.henhouse import HenhouseEvaluation, evaluate_henhouse, format_tables
-from .params import MAP_FREE_LOGODDS, MAP_RESOLUTION, NO_RETURN_FREE, SimulationParams
+from ..sim.params import MAP_FREE_LOGODDS, MAP_RESOLUTION, NO_RETURN_FREE, SimulationParams
 
 __all__ = ["DemoResult", "run_demo", "VARIANTS"]
 
 # the demo's runs: name -> (preset, configuration changes). The improved preset smooths its trajectory
-# (docs/RESULTS.md, "Thirteenth session"); the third run is the paper's method alone, without that
+# with a pose graph (docs/RESULTS.md, the smoother); the third run is the paper's method alone, without it
 VARIANTS = {"gmapping": ("gmapping", {}), "improved": ("improved", {}),
             "improved-no-smoother": ("improved", {"smoother": {"enabled": False}})}
 
@@ -66,11 +66,11 @@ def run_demo(
     from ..config import preset
     from ..datasets.carmen import CarmenLog
     from ..evaluation.trajectory import Trajectory, read_tum
+    from ..evaluation.truth import read_truth
     from ..mapping.io import read_map
     from ..progress import start_progress
+    from ..sim.run import simulate_henhouse
     from .report import comparison_text, save_figures, write_report
-    from .run import simulate_henhouse
-    from ..evaluation.truth import read_truth
 
     unknown = [name for name in presets if name not in VARIANTS]
     if unknown:
