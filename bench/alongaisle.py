@@ -51,7 +51,7 @@ def main() -> int:
 
     from coopslam.config import preset
     from coopslam.datasets.carmen import CarmenLog
-    from coopslam.evaluation.trajectory import read_tum
+    from coopslam.io.tum import read_tum
     from coopslam.filter.rbpf import voxel_subsample
     from coopslam.mapping.grid import MapSet
     from coopslam.matching.base import make_matcher

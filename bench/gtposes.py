@@ -85,12 +85,12 @@ def main(argv: list[str] | None = None) -> int:
 
     from coopslam.config import preset
     from coopslam.evaluation.henhouse import evaluate_henhouse
-    from coopslam.evaluation.trajectory import read_tum
+    from coopslam.io.tum import read_tum
     from coopslam.sim.params import MAP_FREE_LOGODDS, NO_RETURN_FREE, SimulationParams
     from coopslam.sim.run import simulate_henhouse
     from coopslam.evaluation.truth import read_truth
 
-    from coopslam.evaluation.trajectory import Trajectory
+    from coopslam.types import Trajectory
 
     rows = ["| map settings | grid shift (cm) | house length: max, mean error (cm) | aisle width | cage-row length |",
             "| --- | --- | --- | --- | --- |"]

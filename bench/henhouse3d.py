@@ -59,7 +59,7 @@ def projection_window(window: float | None):
 def measure(log: Path, truth: Path, gt: Path, cfg, deskew: bool | None, window: float | None = None) -> dict:
     from coopslam import pipeline
     from coopslam.evaluation.henhouse import evaluate_henhouse
-    from coopslam.evaluation.trajectory import read_tum
+    from coopslam.io.tum import read_tum
     from coopslam.evaluation.truth import read_truth
 
     t0 = time.perf_counter()

@@ -232,7 +232,7 @@ def odometry(args, tmp: Path) -> None:
     from coopslam.config import preset
     from coopslam.datasets.base import open_dataset
     from coopslam.evaluation.relations import evaluate_relations, read_relations
-    from coopslam.evaluation.trajectory import Trajectory
+    from coopslam.types import Trajectory
     from coopslam.filter.laserodom import LaserOdometry
 
     cfg = preset("improved")

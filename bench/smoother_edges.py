@@ -69,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from coopslam import pipeline
     from coopslam.config import preset
-    from coopslam.evaluation.trajectory import read_tum
+    from coopslam.io.tum import read_tum
     from coopslam.sim.params import NO_RETURN_FREE
 
     # the filter's input as bench/henhouse.py maps it (its export settings draw only the written map)

@@ -20,14 +20,14 @@ from .config import Config, MapConfig
 from .datasets.base import Dataset, open_dataset
 from .datasets.options import DatasetOptions
 from .errors import InputError, OutputError
-from .evaluation.trajectory import Trajectory, write_tum
 from .filter.laserodom import LaserOdometry
 from .filter.rbpf import RBPF
+from .io.tum import write_tum
 from .mapping.grid import MapSet
 from .mapping.io import MapImage, map_pixels, write_map
 from .progress import start_progress
 from .se2 import compose, relative
-from .types import Scan
+from .types import Scan, Trajectory
 
 __all__ = ["MappingResult", "build_map", "run", "write_outputs", "warm_up", "dataset_options", "example_log"]
 

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Scan", "ReadStats"]
+__all__ = ["Scan", "ReadStats", "Trajectory"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,3 +91,28 @@ class ReadStats:
             "unknown_records": dict(self.unknown_records),
             "notes": list(self.notes),
         }
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """Timed planar poses.
+
+    stamps: float64 (n,), seconds. poses: float64 (n, 3), (x, y, theta) in metres and radians.
+    Stamps are expected in increasing order (metrics sort them when they are not).
+    """
+
+    stamps: np.ndarray
+    poses: np.ndarray
+
+    def __post_init__(self) -> None:
+        stamps = np.asarray(self.stamps, dtype=np.float64).reshape(-1)
+        poses = np.asarray(self.poses, dtype=np.float64)
+        if poses.ndim != 2 or poses.shape[1] != 3:
+            raise ValueError(f"poses must have shape (n, 3), got {poses.shape}")
+        if poses.shape[0] != stamps.shape[0]:
+            raise ValueError(f"{stamps.shape[0]} stamps but {poses.shape[0]} poses")
+        object.__setattr__(self, "stamps", stamps)
+        object.__setattr__(self, "poses", poses)
+
+    def __len__(self) -> int:
+        return int(self.stamps.shape[0])

@@ -9,7 +9,7 @@ import pytest
 
 from coopslam.cli.main import main
 from coopslam.datasets.carmen import CarmenLog
-from coopslam.evaluation.trajectory import read_tum
+from coopslam.io.tum import read_tum
 from coopslam.mapping.io import MapImage, write_map
 from coopslam.evaluation.truth import read_truth
 from coopslam.sim.truthmap import map_from_scans

@@ -5,7 +5,8 @@ import pytest
 
 from coopslam.datasets.carmen import CarmenLog
 from coopslam.evaluation.henhouse import ate, evaluate_henhouse, format_tables, rigid_align_2d
-from coopslam.evaluation.trajectory import Trajectory, read_tum
+from coopslam.io.tum import read_tum
+from coopslam.types import Trajectory
 from coopslam.se2 import compose
 from coopslam.sim.params import SimulationParams
 from coopslam.sim.run import simulate_henhouse

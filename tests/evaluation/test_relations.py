@@ -11,7 +11,8 @@ import pytest
 
 from coopslam.errors import InputError
 from coopslam.evaluation.relations import Relations, evaluate_relations, nearest_index, read_relations
-from coopslam.evaluation.trajectory import Trajectory, read_tum
+from coopslam.io.tum import read_tum
+from coopslam.types import Trajectory
 from coopslam.se2 import compose, relative
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures" / "eval"

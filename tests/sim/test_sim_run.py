@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from coopslam.datasets.carmen import CarmenLog
-from coopslam.evaluation.trajectory import read_tum
+from coopslam.io.tum import read_tum
 from coopslam.progress import Progress
 from coopslam.sim.params import SimulationParams
 from coopslam.sim.run import path_offset, simulate_henhouse

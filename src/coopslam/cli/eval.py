@@ -56,7 +56,7 @@ def _register_relations(metrics: argparse._SubParsersAction) -> None:
 def run_relations(args: argparse.Namespace) -> int:
     from ..errors import InputError
     from ..evaluation.relations import evaluate_relations, read_relations
-    from ..evaluation.trajectory import read_tum
+    from ..io.tum import read_tum
 
     traj = read_tum(args.trajectory)
     rel = read_relations(args.relations)

@@ -35,7 +35,7 @@ def register(eval_subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..evaluation.henhouse import evaluate_henhouse, format_tables
-    from ..evaluation.trajectory import read_tum
+    from ..io.tum import read_tum
     from ..mapping.io import read_map
     from ..evaluation.truth import read_truth
 

@@ -65,11 +65,12 @@ def run_demo(
     from .. import pipeline
     from ..config import preset
     from ..datasets.carmen import CarmenLog
-    from ..evaluation.trajectory import Trajectory, read_tum
     from ..evaluation.truth import read_truth
+    from ..io.tum import read_tum
     from ..mapping.io import read_map
     from ..progress import start_progress
     from ..sim.run import simulate_henhouse
+    from ..types import Trajectory
     from .report import comparison_text, save_figures, write_report
 
     unknown = [name for name in presets if name not in VARIANTS]

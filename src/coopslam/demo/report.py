@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 
 from ..evaluation.henhouse import QUANTITY_TITLES, HenhouseEvaluation
-from ..evaluation.trajectory import Trajectory
-from ..mapping.io import MapImage
 from ..evaluation.truth import HenhouseTruth
+from ..mapping.io import MapImage
+from ..types import Trajectory
 
 __all__ = [
     "to_map_frame",

@@ -17,9 +17,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..mapping.io import MapImage
+from ..types import Trajectory
 from .measure import MeasureError, measure_line
 from .relations import nearest_index
-from .trajectory import Trajectory
 from .truth import HenhouseTruth
 
 __all__ = [

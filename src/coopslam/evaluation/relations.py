@@ -17,7 +17,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..se2 import relative, wrap_angle
-from .trajectory import Trajectory
+from ..types import Trajectory
 
 __all__ = ["Relations", "RelationsResult", "read_relations", "evaluate_relations", "nearest_index"]
 

@@ -30,8 +30,10 @@ import numpy as np
 
 from ..errors import ConfigError, OutputError
 from ..evaluation.truth import write_truth
+from ..io.tum import write_tum
 from ..progress import SILENT, Progress
 from ..se2 import relative, wrap_angle
+from ..types import Trajectory
 from .henhouse import Henhouse
 from .mid360 import Frame, Mid360Params, extrinsic_matrix, pattern, scan_frame
 from .odometry import simulate_odometry
@@ -192,7 +194,6 @@ def simulate_henhouse_3d(
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     from ..datasets.tf import matrix_to_quat
-    from ..evaluation.trajectory import Trajectory, write_tum
 
     if fmt not in ("pointcloud2", "livox"):
         raise ConfigError(f"unknown cloud format {fmt!r} (choose pointcloud2 or livox)")

@@ -16,8 +16,10 @@ import numpy as np
 
 from ..errors import ConfigError, OutputError
 from ..evaluation.truth import HenhouseTruth, TruthLine, TruthQuantity, write_truth
+from ..io.tum import write_tum
 from ..progress import SILENT, Progress
-from ..se2 import compose, relative, transform_points, inverse, wrap_angle
+from ..se2 import compose, inverse, relative, transform_points, wrap_angle
+from ..types import Trajectory
 from .henhouse import OUTLINE_KINDS, Henhouse
 from .odometry import simulate_odometry
 from .params import SimulationParams
@@ -137,7 +139,6 @@ def simulate_henhouse(
     log_name: ending in ``.gz`` writes a gzipped log.
     progress: counts the scans written, towards their total (:mod:`coopslam.progress`)."""
     from ..datasets.carmen_writer import CarmenWriter, format_robotlaser1
-    from ..evaluation.trajectory import Trajectory, write_tum
 
     seed, (rng_world, rng_sensor, rng_odom, rng_place), out = prepare_run(rng, out_dir)
 

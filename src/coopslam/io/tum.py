@@ -1,4 +1,4 @@
-"""Planar trajectories and their files in TUM form (``stamp x y z qx qy qz qw``, one pose a line).
+"""Trajectory files in TUM form (``stamp x y z qx qy qz qw``, one pose a line), as evo reads them.
 
 Written planar: z = 0 and the quaternion a rotation about z by the yaw. Read from any TUM file: x, y
 and the yaw of the quaternion (its rotation about z, ``atan2(2(wz + xy), w² + x² - y² - z²)``).
@@ -8,42 +8,17 @@ Stamps are written with microseconds (``%.6f``): Unix stamps near 1e9 s need eve
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError, OutputError
 from ..se2 import wrap_angle
+from ..types import Trajectory
 
-__all__ = ["Trajectory", "write_tum", "read_tum", "yaw_to_quaternion", "quaternion_to_yaw"]
+__all__ = ["write_tum", "read_tum", "yaw_to_quaternion", "quaternion_to_yaw"]
 
 TUM_HEADER = "# timestamp x y z qx qy qz qw"
-
-
-@dataclass(frozen=True, eq=False)
-class Trajectory:
-    """Timed planar poses.
-
-    stamps: float64 (n,), seconds. poses: float64 (n, 3), (x, y, theta) in metres and radians.
-    Stamps are expected in increasing order (metrics sort them when they are not).
-    """
-
-    stamps: np.ndarray
-    poses: np.ndarray
-
-    def __post_init__(self) -> None:
-        stamps = np.asarray(self.stamps, dtype=np.float64).reshape(-1)
-        poses = np.asarray(self.poses, dtype=np.float64)
-        if poses.ndim != 2 or poses.shape[1] != 3:
-            raise ValueError(f"poses must have shape (n, 3), got {poses.shape}")
-        if poses.shape[0] != stamps.shape[0]:
-            raise ValueError(f"{stamps.shape[0]} stamps but {poses.shape[0]} poses")
-        object.__setattr__(self, "stamps", stamps)
-        object.__setattr__(self, "poses", poses)
-
-    def __len__(self) -> int:
-        return int(self.stamps.shape[0])
 
 
 def yaw_to_quaternion(yaw) -> np.ndarray:

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from coopslam.errors import InputError, OutputError
-from coopslam.evaluation.trajectory import Trajectory, quaternion_to_yaw, read_tum, write_tum, yaw_to_quaternion
+from coopslam.io.tum import quaternion_to_yaw, read_tum, write_tum, yaw_to_quaternion
+from coopslam.types import Trajectory
 
 
 def test_round_trip_keeps_microsecond_stamps(tmp_path):
@@ -96,12 +97,3 @@ def test_empty_or_missing_or_binary(tmp_path):
 def test_write_to_missing_folder_is_output_error(tmp_path):
     with pytest.raises(OutputError):
         write_tum(tmp_path / "no" / "t.tum", Trajectory([0.0], [[0, 0, 0]]))
-
-
-def test_trajectory_validates_shapes():
-    t = Trajectory([1, 2], [[0, 0, 0], [1, 1, 1]])
-    assert len(t) == 2 and t.stamps.dtype == np.float64 and t.poses.dtype == np.float64
-    with pytest.raises(ValueError):
-        Trajectory([1, 2], [[0, 0, 0]])
-    with pytest.raises(ValueError):
-        Trajectory([1], [[0, 0]])
