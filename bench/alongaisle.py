@@ -51,8 +51,8 @@ def main() -> int:
 
     from coopslam.config import preset
     from coopslam.datasets.carmen import CarmenLog
-    from coopslam.io.tum import read_tum
     from coopslam.filter.rbpf import voxel_subsample
+    from coopslam.io.tum import read_tum
     from coopslam.mapping.grid import MapSet
     from coopslam.matching.base import make_matcher
     from coopslam.pipeline import _scan_arrays

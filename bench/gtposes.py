@@ -55,7 +55,7 @@ def gt_map(log: Path, gt, cfg, no_return_free: float):
 def as_written(m, tmp: Path, mc):
     """The map as map_server (and ``coopslam eval henhouse``) reads it back from map.pgm + map.yaml,
     written with the thresholds of map settings ``mc`` as a run writes it."""
-    from coopslam.mapping.io import read_map, write_map
+    from coopslam.io.map_server import read_map, write_map
 
     write_map(tmp / "gtmap", m, mc.export_occupied, mc.export_free)
     return read_map(tmp / "gtmap.yaml")
@@ -85,10 +85,10 @@ def main(argv: list[str] | None = None) -> int:
 
     from coopslam.config import preset
     from coopslam.evaluation.henhouse import evaluate_henhouse
+    from coopslam.evaluation.truth import read_truth
     from coopslam.io.tum import read_tum
     from coopslam.sim.params import MAP_FREE_LOGODDS, NO_RETURN_FREE, SimulationParams
     from coopslam.sim.run import simulate_henhouse
-    from coopslam.evaluation.truth import read_truth
 
     from coopslam.types import Trajectory
 

@@ -59,8 +59,8 @@ def projection_window(window: float | None):
 def measure(log: Path, truth: Path, gt: Path, cfg, deskew: bool | None, window: float | None = None) -> dict:
     from coopslam import pipeline
     from coopslam.evaluation.henhouse import evaluate_henhouse
-    from coopslam.io.tum import read_tum
     from coopslam.evaluation.truth import read_truth
+    from coopslam.io.tum import read_tum
 
     t0 = time.perf_counter()
     options = None if deskew is None else pipeline.dataset_options(cfg, deskew=deskew)

@@ -232,8 +232,8 @@ def odometry(args, tmp: Path) -> None:
     from coopslam.config import preset
     from coopslam.datasets.base import open_dataset
     from coopslam.evaluation.relations import evaluate_relations, read_relations
-    from coopslam.types import Trajectory
     from coopslam.filter.laserodom import LaserOdometry
+    from coopslam.types import Trajectory
 
     cfg = preset("improved")
     rel = read_relations(DATA / "intel.relations")

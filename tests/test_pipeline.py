@@ -11,8 +11,8 @@ from coopslam import pipeline
 from coopslam.config import preset
 from coopslam.datasets.base import open_dataset
 from coopslam.errors import InputError
+from coopslam.io.map_server import read_map
 from coopslam.io.tum import read_tum
-from coopslam.mapping.io import read_map
 from coopslam.se2 import relative
 
 EXAMPLE = pipeline.example_log()

@@ -22,9 +22,10 @@ from .datasets.options import DatasetOptions
 from .errors import InputError, OutputError
 from .filter.laserodom import LaserOdometry
 from .filter.rbpf import RBPF
+from .io.map_server import map_pixels, write_map
 from .io.tum import write_tum
 from .mapping.grid import MapSet
-from .mapping.io import MapImage, map_pixels, write_map
+from .mapping.image import MapImage
 from .progress import start_progress
 from .se2 import compose, relative
 from .types import Scan, Trajectory

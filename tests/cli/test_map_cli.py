@@ -31,7 +31,7 @@ def test_export_resolution_sets_the_written_map(tmp_path):
     rc = main(["map", str(pipeline.example_log()), "--out", str(out), "--particles", "4", "-q",
                "--export-resolution", "0.025"])
     assert rc == 0
-    from coopslam.mapping.io import read_map
+    from coopslam.io.map_server import read_map
 
     assert read_map(out / "map.yaml").resolution == pytest.approx(0.025)
     report = json.loads((out / "report.json").read_text())

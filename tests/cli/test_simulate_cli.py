@@ -9,9 +9,10 @@ import pytest
 
 from coopslam.cli.main import main
 from coopslam.datasets.carmen import CarmenLog
-from coopslam.io.tum import read_tum
-from coopslam.mapping.io import MapImage, write_map
 from coopslam.evaluation.truth import read_truth
+from coopslam.io.map_server import write_map
+from coopslam.io.tum import read_tum
+from coopslam.mapping.image import MapImage
 from coopslam.sim.truthmap import map_from_scans
 
 

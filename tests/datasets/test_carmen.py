@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from coopslam.datasets.base import Dataset, open_dataset
-from coopslam.datasets.options import DatasetOptions
 from coopslam.datasets.carmen import CarmenLog
 from coopslam.datasets.carmen_writer import CarmenWriter, format_flaser, format_odom, format_robotlaser1
+from coopslam.datasets.options import DatasetOptions
 from coopslam.errors import ConfigError, InputError
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures" / "carmen"

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from coopslam.evaluation.henhouse import AteResult, HenhouseEvaluation, LineResult, QuantityResult
 from coopslam.demo.report import comparison_tables, comparison_text, to_map_frame
+from coopslam.evaluation.henhouse import AteResult, HenhouseEvaluation, LineResult, QuantityResult
 from coopslam.evaluation.truth import HenhouseTruth, TruthLine, TruthQuantity
 
 

@@ -5,13 +5,13 @@ import pytest
 
 from coopslam.datasets.carmen import CarmenLog
 from coopslam.evaluation.henhouse import ate, evaluate_henhouse, format_tables, rigid_align_2d
+from coopslam.evaluation.truth import read_truth
 from coopslam.io.tum import read_tum
-from coopslam.types import Trajectory
 from coopslam.se2 import compose
 from coopslam.sim.params import SimulationParams
 from coopslam.sim.run import simulate_henhouse
-from coopslam.evaluation.truth import read_truth
 from coopslam.sim.truthmap import map_from_scans
+from coopslam.types import Trajectory
 
 RES = 0.05
 

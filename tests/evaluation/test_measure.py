@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 
 from coopslam.evaluation.measure import MeasureError, measure_line, sample_occupancy
-from coopslam.mapping.io import MapImage, read_map, write_map
+from coopslam.io.map_server import read_map, write_map
+from coopslam.mapping.image import MapImage
 
 RES = 0.05
 

@@ -12,8 +12,8 @@ import pytest
 from coopslam.errors import InputError
 from coopslam.evaluation.relations import Relations, evaluate_relations, nearest_index, read_relations
 from coopslam.io.tum import read_tum
-from coopslam.types import Trajectory
 from coopslam.se2 import compose, relative
+from coopslam.types import Trajectory
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures" / "eval"
 SHARED = Path(__file__).resolve().parents[2].parent / "shared" / "data"

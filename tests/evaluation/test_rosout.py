@@ -6,7 +6,7 @@ from rosbags.highlevel import AnyReader
 
 from coopslam.errors import OutputError
 from coopslam.evaluation.rosout import occupancy_grid_data, write_bag_out
-from coopslam.mapping.io import MapImage
+from coopslam.mapping.image import MapImage
 from coopslam.se2 import compose
 
 T = 1_700_000_000.0

@@ -8,12 +8,12 @@ from coopslam.config import preset
 from coopslam.datasets.options import DatasetOptions
 from coopslam.datasets.rosbag import RosbagDataset
 from coopslam.evaluation.henhouse import evaluate_henhouse
+from coopslam.evaluation.truth import read_truth
 from coopslam.io.tum import read_tum
 from coopslam.sim.bag3d import _typestore, livox_cdr, simulate_henhouse_3d
 from coopslam.sim.henhouse import Henhouse
 from coopslam.sim.mid360 import Frame, Mid360Params, pattern
 from coopslam.sim.params import SimulationParams
-from coopslam.evaluation.truth import read_truth
 from coopslam.sim.world3d import House3DParams, extrude_henhouse
 
 TINY = SimulationParams.preset("tiny")

@@ -2,11 +2,11 @@ import numpy as np
 import pytest
 
 from coopslam.datasets.carmen import CarmenLog
+from coopslam.evaluation.truth import read_truth, write_truth
 from coopslam.io.tum import read_tum
 from coopslam.progress import Progress
 from coopslam.sim.params import SimulationParams
 from coopslam.sim.run import path_offset, simulate_henhouse
-from coopslam.evaluation.truth import read_truth, write_truth
 
 
 class Counted(Progress):

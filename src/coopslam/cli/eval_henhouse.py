@@ -35,9 +35,9 @@ def register(eval_subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..evaluation.henhouse import evaluate_henhouse, format_tables
-    from ..io.tum import read_tum
-    from ..mapping.io import read_map
     from ..evaluation.truth import read_truth
+    from ..io.map_server import read_map
+    from ..io.tum import read_tum
 
     truth = read_truth(args.truth)
     m = read_map(args.map)

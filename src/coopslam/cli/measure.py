@@ -48,7 +48,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..evaluation.measure import measure_line
-    from ..mapping.io import read_map
+    from ..io.map_server import read_map
 
     m = read_map(args.map)
     r = measure_line(

@@ -66,8 +66,8 @@ def run_demo(
     from ..config import preset
     from ..datasets.carmen import CarmenLog
     from ..evaluation.truth import read_truth
+    from ..io.map_server import read_map
     from ..io.tum import read_tum
-    from ..mapping.io import read_map
     from ..progress import start_progress
     from ..sim.run import simulate_henhouse
     from ..types import Trajectory

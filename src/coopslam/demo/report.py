@@ -15,7 +15,7 @@ import numpy as np
 
 from ..evaluation.henhouse import QUANTITY_TITLES, HenhouseEvaluation
 from ..evaluation.truth import HenhouseTruth
-from ..mapping.io import MapImage
+from ..mapping.image import MapImage
 from ..types import Trajectory
 
 __all__ = [

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..mapping.io import MapImage
+from ..mapping.image import MapImage
 from ..types import Trajectory
 from .measure import MeasureError, measure_line
 from .relations import nearest_index

@@ -35,7 +35,7 @@ from typing import Literal
 import numpy as np
 
 from ..errors import CoopslamError
-from ..mapping.io import MapImage
+from ..mapping.image import MapImage
 
 __all__ = ["MeasureError", "LineMeasurement", "measure_line", "edge_distance", "sample_occupancy"]
 

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import OutputError
-from ..mapping.io import MapImage
+from ..mapping.image import MapImage
 from ..se2 import compose, inverse
 
 __all__ = ["write_bag_out", "occupancy_grid_data"]

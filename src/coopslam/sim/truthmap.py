@@ -13,7 +13,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from ..mapping.io import MapImage
+from ..mapping.image import MapImage
 from ..se2 import compose
 from ..types import Scan
 
