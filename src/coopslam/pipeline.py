@@ -437,7 +437,7 @@ def run(input_path: str | Path, out_dir: str | Path | None, config: Config, prog
     if out_dir is not None:
         write_outputs(result, out_dir)
     if bag_out is not None:
-        from .evaluation.rosout import write_bag_out
+        from .io.mcap import write_bag_out
 
         try:
             write_bag_out(bag_out, result.map, result.trajectory.stamps, result.trajectory.poses,

@@ -5,7 +5,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from coopslam.errors import OutputError
-from coopslam.evaluation.rosout import occupancy_grid_data, write_bag_out
+from coopslam.io.mcap import occupancy_grid_data, write_bag_out
 from coopslam.mapping.image import MapImage
 from coopslam.se2 import compose
 
