@@ -7,6 +7,7 @@ import pytest
 
 from coopslam.cli.info import bag_options
 from coopslam.cli.main import build_parser, main
+from coopslam.rotation import yaw_to_quaternion
 
 _spec = importlib.util.spec_from_file_location(
     "rosbag_writing", Path(__file__).resolve().parents[1] / "datasets" / "rosbag_writing.py"
@@ -26,7 +27,7 @@ def small_bag(tmp_path, storage="mcap", two_scans=False):
             "/tf_static",
             "tf2_msgs/msg/TFMessage",
             T0,
-            m.tf(m.transform(T0, "base_link", "laser", (0.25, 0, 0.2), rw.yaw_quat(0.0))),
+            m.tf(m.transform(T0, "base_link", "laser", (0.25, 0, 0.2), yaw_to_quaternion(0.0))),
         )
     ]
     for i in range(11):

@@ -15,6 +15,7 @@ import numpy as np
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from coopslam.datasets.cloud import register_livox_types
+from coopslam.rotation import yaw_to_quaternion
 
 STORAGES = ("ros1", "sqlite3", "mcap")
 
@@ -71,7 +72,7 @@ class Msgs:
     def odometry(self, t_ns, x, y, yaw, frame="odom", child="base_link"):
         P = self.T("geometry_msgs/msg/Point")
         pose = self.T("geometry_msgs/msg/Pose")(
-            position=P(x=float(x), y=float(y), z=0.0), orientation=self.quat(yaw_quat(yaw))
+            position=P(x=float(x), y=float(y), z=0.0), orientation=self.quat(yaw_to_quaternion(yaw))
         )
         twist = self.T("geometry_msgs/msg/Twist")(linear=self.vec((0, 0, 0)), angular=self.vec((0, 0, 0)))
         return self.T("nav_msgs/msg/Odometry")(
@@ -132,10 +133,6 @@ class Msgs:
             rsvd=np.zeros(3, dtype=np.uint8),
             points=pts,
         )
-
-
-def yaw_quat(yaw: float):
-    return (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
 
 
 def rpy_quat(roll: float, pitch: float, yaw: float):

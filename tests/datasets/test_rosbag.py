@@ -6,13 +6,14 @@ import struct
 
 import numpy as np
 import pytest
-from rosbag_writing import STORAGES, Msgs, rpy_quat, write_bag, yaw_quat
+from rosbag_writing import STORAGES, Msgs, rpy_quat, write_bag
 
 from coopslam.datasets.base import open_dataset
 from coopslam.datasets.options import DatasetOptions
 from coopslam.datasets.rosbag import RosbagDataset, read_summary
 from coopslam.datasets.tf import Transform
 from coopslam.errors import InputError
+from coopslam.rotation import yaw_to_quaternion
 
 T0 = 1_600_000_000_000_000_000
 MS = 1_000_000
@@ -36,7 +37,7 @@ def robot_messages(m: Msgs, *, odom_topic=True, tf_odom=True, static=True, scans
                 T0,
                 m.tf(
                     m.transform(T0, "base_footprint", "base_link", (0, 0, 0.1), (0, 0, 0, 1)),
-                    m.transform(T0, "base_link", "laser", *(mount or ((0.2, 0.05, 0.4), yaw_quat(0.3)))),
+                    m.transform(T0, "base_link", "laser", *(mount or ((0.2, 0.05, 0.4), yaw_to_quaternion(0.3)))),
                 ),
             )
         )
@@ -46,7 +47,7 @@ def robot_messages(m: Msgs, *, odom_topic=True, tf_odom=True, static=True, scans
         if odom_topic:
             out.append(("/odom", ODOM, t_ns, m.odometry(t_ns, x, y, yaw, child="base_footprint")))
         if tf_odom:
-            out.append(("/tf", TFM, t_ns, m.tf(m.transform(t_ns, "odom", "base_footprint", (x, y, 0), yaw_quat(yaw)))))
+            out.append(("/tf", TFM, t_ns, m.tf(m.transform(t_ns, "odom", "base_footprint", (x, y, 0), yaw_to_quaternion(yaw)))))
     for k in range(scans):
         t_ns = T0 + 50 * MS + k * 100 * MS
         ranges = [1.0 + k, 2.0, 3.0, 4.0, 5.0 + k]
@@ -123,7 +124,7 @@ def test_odom_topic_none_and_tf_choices(tmp_path):
 
 def test_base_frame_option_moves_odometry_to_that_frame(tmp_path):
     m = Msgs(False)
-    mount = ((0.2, 0.05, 0.4), yaw_quat(0.3))
+    mount = ((0.2, 0.05, 0.4), yaw_to_quaternion(0.3))
     msgs = robot_messages(m, mount=mount)
     # put base_link 0.1 m ahead of base_footprint, so the choice matters
     msgs[0] = (
@@ -298,7 +299,7 @@ def test_iterating_twice_gives_the_same_scans_and_fresh_stats(tmp_path):
 def test_base_frame_fallbacks_without_odometry(tmp_path):
     m = Msgs(False)
     scan = ("/scan", SCAN, T0 + 60 * MS, m.laserscan(T0 + 60 * MS, "laser", [1.0, 2.0]))
-    rigid = ("/tf_static", TFM, T0, m.tf(m.transform(T0, "chassis", "laser", (0.3, 0, 0.2), yaw_quat(0.1))))
+    rigid = ("/tf_static", TFM, T0, m.tf(m.transform(T0, "chassis", "laser", (0.3, 0, 0.2), yaw_to_quaternion(0.1))))
     ds = RosbagDataset(write_bag(tmp_path / "rigid", "mcap", [rigid, scan], m))
     s = next(iter(ds))
     assert ds.plan().base_frame == "chassis"

@@ -3,57 +3,19 @@ import math
 import numpy as np
 import pytest
 
-from coopslam.datasets.tf import TfBuffer, TfError, Transform, matrix_to_quat, quat_slerp, quat_to_matrix, yaw_to_quat
+from rosbag_writing import rpy_quat
 
-
-def rpy_quat(roll, pitch, yaw):
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return (
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-        cr * cp * cy + sr * sp * sy,
-    )
-
-
-def test_quaternion_matrix_matches_rpy_and_round_trips():
-    for rpy in [(0, 0, 0), (0.1, -0.4, 2.0), (math.pi, 0, 0.3), (0, math.pi / 2 - 1e-3, -1)]:
-        r = quat_to_matrix(rpy_quat(*rpy))
-        np.testing.assert_allclose(r, Transform.from_rpy(0, 0, 0, *rpy).rotation, atol=1e-12)
-        np.testing.assert_allclose(quat_to_matrix(matrix_to_quat(r)), r, atol=1e-12)
-        np.testing.assert_allclose(r @ r.T, np.eye(3), atol=1e-12)
-
-
-def test_unnormalised_quaternion_is_normalised_and_zero_rejected():
-    np.testing.assert_allclose(quat_to_matrix((0, 0, 2, 2)), quat_to_matrix(yaw_to_quat(math.pi / 2)), atol=1e-12)
-    with pytest.raises(ValueError):
-        quat_to_matrix((0, 0, 0, 0))
-
-
-def test_pitch_tilts_x_axis_down():
-    # REP-103: positive pitch about y turns the x axis towards -z.
-    t = Transform.from_quat((0, 0, 1.0), rpy_quat(0, math.radians(30), 0))
-    p = t.apply([[2.0, 0.0, 0.0]])[0]
-    np.testing.assert_allclose(p, [2 * math.cos(math.radians(30)), 0, 1.0 - 2 * math.sin(math.radians(30))], atol=1e-12)
-
-
-def test_slerp_halfway_and_shortest_arc():
-    q = quat_slerp(yaw_to_quat(0.0), yaw_to_quat(1.0), 0.5)
-    np.testing.assert_allclose(quat_to_matrix(q), quat_to_matrix(yaw_to_quat(0.5)), atol=1e-12)
-    # -q is the same rotation: interpolation must not take the long way round
-    q2 = quat_slerp(yaw_to_quat(0.0), -yaw_to_quat(0.2), 0.5)
-    np.testing.assert_allclose(quat_to_matrix(q2), quat_to_matrix(yaw_to_quat(0.1)), atol=1e-12)
+from coopslam.datasets.tf import TfBuffer, TfError, Transform
+from coopslam.rotation import yaw_to_quaternion
 
 
 def tilted_tree():
     tf = TfBuffer(tolerance=0.05)
     tf.set_static("base_footprint", "base_link", Transform.from_quat((0, 0, 0.1), (0, 0, 0, 1)))
-    tf.set_static("base_link", "lidar_mount", Transform.from_quat((0.3, 0.0, 0.9), yaw_to_quat(math.pi / 2)))
+    tf.set_static("base_link", "lidar_mount", Transform.from_quat((0.3, 0.0, 0.9), yaw_to_quaternion(math.pi / 2)))
     tf.set_static("lidar_mount", "lidar", Transform.from_quat((0.0, 0.0, 0.05), rpy_quat(0, math.radians(20), 0)))
-    tf.add_dynamic("odom", "base_footprint", 10.0, (0, 0, 0), yaw_to_quat(0.0))
-    tf.add_dynamic("odom", "base_footprint", 11.0, (1.0, 0, 0), yaw_to_quat(0.4))
+    tf.add_dynamic("odom", "base_footprint", 10.0, (0, 0, 0), yaw_to_quaternion(0.0))
+    tf.add_dynamic("odom", "base_footprint", 11.0, (1.0, 0, 0), yaw_to_quaternion(0.4))
     return tf
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from coopslam.errors import InputError, OutputError
-from coopslam.io.tum import quaternion_to_yaw, read_tum, write_tum, yaw_to_quaternion
+from coopslam.io.tum import read_tum, write_tum
 from coopslam.types import Trajectory
 
 
@@ -58,11 +58,6 @@ def test_read_any_tum_takes_yaw_from_quaternion(tmp_path):
     assert t.poses[0, 2] == pytest.approx(yaw, abs=1e-12)
     assert abs(t.poses[1, 2]) == pytest.approx(math.pi)
     np.testing.assert_array_equal(t.poses[:, :2], [[1, 2], [3, 4]])
-
-
-def test_quaternion_helpers_agree():
-    yaw = np.linspace(-3.1, 3.1, 13)
-    np.testing.assert_allclose(quaternion_to_yaw(yaw_to_quaternion(yaw)), yaw, atol=1e-12)
 
 
 @pytest.mark.parametrize(

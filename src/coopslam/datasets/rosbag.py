@@ -58,6 +58,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError, InputError
+from ..rotation import quat_to_matrix, quaternion_to_yaw
 from ..se2 import compose, relative, wrap_angle
 from ..types import ReadStats, Scan
 from .options import DatasetOptions
@@ -70,7 +71,7 @@ from .cloud import (
     project_cloud,
     register_livox_types,
 )
-from .tf import TfBuffer, TfError, Transform, quat_to_matrix
+from .tf import TfBuffer, TfError, Transform
 
 __all__ = [
     "RosbagDataset",
@@ -385,11 +386,6 @@ def _stamp(header, bag_ns: int) -> float:
     return s.sec + 1e-9 * s.nanosec
 
 
-def _yaw_of(q) -> float:
-    """Heading of a quaternion's x axis (any scale)."""
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), q.w * q.w + q.x * q.x - q.y * q.y - q.z * q.z)
-
-
 def _norm(frame: str) -> str:
     return frame[1:] if frame.startswith("/") else frame
 
@@ -463,16 +459,18 @@ class RosbagDataset:
                 n_odom += 1
                 t = _stamp(msg.header, bag_ns)
                 p = msg.pose.pose
-                if odom and t <= odom[-4]:
+                if odom and t <= odom[-7]:
                     rejected += 1
                     continue
                 if not all(math.isfinite(v) for v in (p.position.x, p.position.y, p.orientation.z, p.orientation.w)):
                     rejected += 1
                     continue
-                odom.extend((t, p.position.x, p.position.y, _yaw_of(p.orientation)))
+                q = p.orientation
+                odom.extend((t, p.position.x, p.position.y, q.x, q.y, q.z, q.w))
                 if odom_frame is None:
                     odom_frame, odom_child = _norm(msg.header.frame_id), _norm(msg.child_frame_id)
-        arr = np.frombuffer(odom, dtype=np.float64).reshape(-1, 4) if odom else np.zeros((0, 4))
+        arr = np.frombuffer(odom, dtype=np.float64).reshape(-1, 7) if odom else np.zeros((0, 7))
+        poses = np.column_stack((arr[:, 1:3], quaternion_to_yaw(arr[:, 3:7])))
         notes = []
         if tf.conflicts:
             notes.append(
@@ -481,7 +479,7 @@ class RosbagDataset:
         if rejected:
             notes.append(f"{rejected} odometry messages ignored (stamp not after the previous one, or not finite)")
         return _Motion(
-            tf, arr[:, 0].copy(), arr[:, 1:].copy(), odom_frame, odom_child, n_odom, rejected, _norm(scan_frame), notes
+            tf, arr[:, 0].copy(), poses, odom_frame, odom_child, n_odom, rejected, _norm(scan_frame), notes
         )
 
     def _scan_header(self, reader, conn, raw, bag_ns) -> tuple[float, str]:

@@ -20,73 +20,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Transform", "TfBuffer", "TfError", "quat_to_matrix", "matrix_to_quat", "quat_slerp", "yaw_to_quat"]
+from ..rotation import matrix_to_quat, quat_slerp, quat_to_matrix, rpy_to_matrix
+
+__all__ = ["Transform", "TfBuffer", "TfError"]
 
 
 class TfError(LookupError):
     """A frame that is not in the buffer, frames that are not connected, or a time outside the data."""
-
-
-def quat_to_matrix(q) -> np.ndarray:
-    """Rotation matrix (3, 3) of the quaternion ``(x, y, z, w)`` (normalised first)."""
-    x, y, z, w = (float(v) for v in q)
-    n = x * x + y * y + z * z + w * w
-    if not (n > 1e-12 and math.isfinite(n)):
-        raise ValueError(f"not a rotation quaternion: {(x, y, z, w)}")
-    s = 2.0 / n
-    xx, yy, zz = x * x * s, y * y * s, z * z * s
-    xy, xz, yz = x * y * s, x * z * s, y * z * s
-    wx, wy, wz = w * x * s, w * y * s, w * z * s
-    return np.array(
-        [
-            [1.0 - yy - zz, xy - wz, xz + wy],
-            [xy + wz, 1.0 - xx - zz, yz - wx],
-            [xz - wy, yz + wx, 1.0 - xx - yy],
-        ]
-    )
-
-
-def matrix_to_quat(r) -> np.ndarray:
-    """Unit quaternion ``(x, y, z, w)`` with ``w >= 0`` of a rotation matrix (3, 3)."""
-    m = np.asarray(r, dtype=np.float64)
-    tr = m[0, 0] + m[1, 1] + m[2, 2]
-    if tr > 0.0:
-        s = math.sqrt(tr + 1.0) * 2.0
-        q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, 0.25 * s]
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2]) * 2.0
-        q = [0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s]
-    elif m[1, 1] > m[2, 2]:
-        s = math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2]) * 2.0
-        q = [(m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s]
-    else:
-        s = math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1]) * 2.0
-        q = [(m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s, (m[1, 0] - m[0, 1]) / s]
-    out = np.array(q)
-    out /= np.linalg.norm(out)
-    return -out if out[3] < 0 else out
-
-
-def yaw_to_quat(yaw: float) -> np.ndarray:
-    """Quaternion ``(x, y, z, w)`` of a rotation by ``yaw`` about z."""
-    return np.array([0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw)])
-
-
-def quat_slerp(q0, q1, u: float) -> np.ndarray:
-    """Spherical interpolation between unit quaternions ``(x, y, z, w)``, ``u`` in [0, 1], shortest arc."""
-    a = np.asarray(q0, dtype=np.float64)
-    b = np.asarray(q1, dtype=np.float64)
-    a = a / np.linalg.norm(a)
-    b = b / np.linalg.norm(b)
-    d = float(a @ b)
-    if d < 0.0:
-        b, d = -b, -d
-    if d > 0.9995:
-        out = a + u * (b - a)
-        return out / np.linalg.norm(out)
-    th = math.acos(min(d, 1.0))
-    s = math.sin(th)
-    return (math.sin((1.0 - u) * th) / s) * a + (math.sin(u * th) / s) * b
 
 
 @dataclass(frozen=True, eq=False)
@@ -121,13 +61,7 @@ class Transform:
     @staticmethod
     def from_rpy(x: float, y: float, z: float, roll: float, pitch: float, yaw: float) -> Transform:
         """From a translation and fixed-axis roll, pitch, yaw (``R = Rz(yaw) Ry(pitch) Rx(roll)``, as in ROS)."""
-        cr, sr = math.cos(roll), math.sin(roll)
-        cp, sp = math.cos(pitch), math.sin(pitch)
-        cy, sy = math.cos(yaw), math.sin(yaw)
-        rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
-        ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
-        rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
-        return Transform(rz @ ry @ rx, np.array([x, y, z], dtype=np.float64))
+        return Transform(rpy_to_matrix(roll, pitch, yaw), np.array([x, y, z], dtype=np.float64))
 
     def matrix(self) -> np.ndarray:
         """Homogeneous matrix (4, 4)."""

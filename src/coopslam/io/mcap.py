@@ -18,7 +18,6 @@ folder (``metadata.yaml`` plus one ``.mcap``), which must not exist yet.
 
 from __future__ import annotations
 
-import math
 import shutil
 import tempfile
 from pathlib import Path
@@ -27,6 +26,7 @@ import numpy as np
 
 from ..errors import OutputError
 from ..mapping.image import MapImage
+from ..rotation import yaw_to_quaternion
 from ..se2 import compose, inverse
 
 __all__ = ["write_bag_out", "occupancy_grid_data"]
@@ -72,18 +72,22 @@ class _Builder:
     def header(self, ns: int, frame: str):
         return self.t["std_msgs/msg/Header"](stamp=self.time(ns), frame_id=frame)
 
+    def quaternion(self, yaw: float):
+        qx, qy, qz, qw = yaw_to_quaternion(yaw).tolist()
+        return self.t["geometry_msgs/msg/Quaternion"](x=qx, y=qy, z=qz, w=qw)
+
     def pose(self, x: float, y: float, yaw: float):
         t = self.t
         return t["geometry_msgs/msg/Pose"](
             position=t["geometry_msgs/msg/Point"](x=float(x), y=float(y), z=0.0),
-            orientation=t["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2)),
+            orientation=self.quaternion(yaw),
         )
 
     def transform(self, ns: int, parent: str, child: str, x: float, y: float, yaw: float):
         t = self.t
         tr = t["geometry_msgs/msg/Transform"](
             translation=t["geometry_msgs/msg/Vector3"](x=float(x), y=float(y), z=0.0),
-            rotation=t["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2)),
+            rotation=self.quaternion(yaw),
         )
         return t["geometry_msgs/msg/TransformStamped"](
             header=self.header(ns, parent), child_frame_id=child, transform=tr

@@ -13,26 +13,13 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError, OutputError
+from ..rotation import quaternion_to_yaw, yaw_to_quaternion
 from ..se2 import wrap_angle
 from ..types import Trajectory
 
-__all__ = ["write_tum", "read_tum", "yaw_to_quaternion", "quaternion_to_yaw"]
+__all__ = ["write_tum", "read_tum"]
 
 TUM_HEADER = "# timestamp x y z qx qy qz qw"
-
-
-def yaw_to_quaternion(yaw) -> np.ndarray:
-    """Quaternions (qx, qy, qz, qw) of rotations about z: float64 (..., 4) for yaw (...,)."""
-    half = 0.5 * np.asarray(yaw, dtype=np.float64)
-    zero = np.zeros_like(half)
-    return np.stack((zero, zero, np.sin(half), np.cos(half)), axis=-1)
-
-
-def quaternion_to_yaw(q) -> np.ndarray:
-    """Yaw (rotation about z) of quaternions (qx, qy, qz, qw) (..., 4), any scale; float64 (...,)."""
-    q = np.asarray(q, dtype=np.float64)
-    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    return wrap_angle(np.arctan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z))
 
 
 def write_tum(path: str | Path, traj: Trajectory) -> None:
@@ -84,7 +71,7 @@ def read_tum(path: str | Path) -> Trajectory:
     if not stamps:
         raise InputError(src, "no poses in trajectory file")
     a = np.array(rows, dtype=np.float64)
-    poses = np.column_stack((a[:, 0], a[:, 1], quaternion_to_yaw(a[:, 3:7])))
+    poses = np.column_stack((a[:, 0], a[:, 1], wrap_angle(quaternion_to_yaw(a[:, 3:7]))))
     return Trajectory(np.array(stamps, dtype=np.float64), poses)
 
 

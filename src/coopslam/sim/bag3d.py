@@ -32,6 +32,7 @@ from ..errors import ConfigError, OutputError
 from ..evaluation.truth import write_truth
 from ..io.tum import write_tum
 from ..progress import SILENT, Progress
+from ..rotation import matrix_to_quat, yaw_to_quaternion
 from ..se2 import relative, wrap_angle
 from ..types import Trajectory
 from .henhouse import Henhouse
@@ -99,7 +100,7 @@ class _Msgs:
 
     def odometry(self, t_ns, pose, tv, rv):
         P = self.T["geometry_msgs/msg/Point"]
-        q = _yaw_quat(pose[2])
+        q = yaw_to_quaternion(pose[2])
         p = self.T["geometry_msgs/msg/Pose"](position=P(x=float(pose[0]), y=float(pose[1]), z=0.0),
                                               orientation=self.quat(q))
         tw = self.T["geometry_msgs/msg/Twist"](linear=self.vec((tv, 0, 0)), angular=self.vec((0, 0, rv)))
@@ -133,10 +134,6 @@ _PC2_CODES = {"x": 7, "y": 7, "z": 7, "intensity": 7, "offset_time": 6, "tag": 2
 _LIVOX_POINT = np.dtype({"names": ["offset_time", "x", "y", "z", "reflectivity", "tag", "line"],
                          "formats": ["<u4", "<f4", "<f4", "<f4", "u1", "u1", "u1"],
                          "offsets": [0, 4, 8, 12, 16, 17, 18], "itemsize": 20})
-
-
-def _yaw_quat(yaw: float) -> tuple[float, float, float, float]:
-    return (0.0, 0.0, float(np.sin(yaw / 2)), float(np.cos(yaw / 2)))
 
 
 def livox_cdr(stamp_ns: int, frame_id: str, timebase: int, frame: Frame, lidar_id: int = 0) -> bytes:
@@ -193,7 +190,6 @@ def simulate_henhouse_3d(
     (None: defaults). progress: counts the frames written, towards their total (:mod:`coopslam.progress`)."""
     from rosbags.rosbag2 import StoragePlugin, Writer
 
-    from ..datasets.tf import matrix_to_quat
 
     if fmt not in ("pointcloud2", "livox"):
         raise ConfigError(f"unknown cloud format {fmt!r} (choose pointcloud2 or livox)")
@@ -250,7 +246,8 @@ def simulate_henhouse_3d(
             for k in range(n):
                 t_ns = int(stamp_ns[k])
                 put(c_odom, t_ns, m.odometry(t_ns, odom[k], tv[k], rv[k]), "nav_msgs/msg/Odometry")
-                base = m.transform(t_ns, ODOM_FRAME, BASE_FRAME, (odom[k, 0], odom[k, 1], 0.0), _yaw_quat(odom[k, 2]))
+                base = m.transform(t_ns, ODOM_FRAME, BASE_FRAME, (odom[k, 0], odom[k, 1], 0.0),
+                                 yaw_to_quaternion(odom[k, 2]))
                 put(c_tf, t_ns, m.tf(base), "tf2_msgs/msg/TFMessage")
                 dirs, offs, line = pattern(lidar, k, period)
                 poses = route.poses(speed * (k * period + offs))

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from ..rotation import rpy_to_matrix
 from .params import SensorParams
 from .world3d import World3D
 
@@ -90,19 +91,11 @@ def pattern(params: Mid360Params, frame_index: int, period: float) -> tuple[np.n
     return dirs, offsets, line
 
 
-def _rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)
-    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1.0]])
-    ry = np.array([[cp, 0, sp], [0, 1.0, 0], [-sp, 0, cp]])
-    rx = np.array([[1.0, 0, 0], [0, cr, -sr], [0, sr, cr]])
-    return rz @ ry @ rx
-
-
 def extrinsic_matrix(params: Mid360Params, sensor: SensorParams) -> np.ndarray:
     """Pose of the lidar in the robot base frame (base frame on the floor), (4, 4)."""
     x, y, yaw = sensor.offset
     m = np.eye(4)
-    m[:3, :3] = _rpy_matrix(np.deg2rad(params.roll_deg), np.deg2rad(params.pitch_deg), float(yaw))
+    m[:3, :3] = rpy_to_matrix(np.deg2rad(params.roll_deg), np.deg2rad(params.pitch_deg), float(yaw))
     m[:3, 3] = (x, y, params.mount_height)
     return m
 
