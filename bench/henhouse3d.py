@@ -37,7 +37,7 @@ def projection_window(window: float | None):
     """Map with the cloud projection's ``cluster`` window set to ``window`` (None: the default)."""
     import dataclasses
 
-    import coopslam.datasets.rosbag as rosbag
+    import coopslam.datasets.rosbag.dataset as rosbag
     from coopslam.datasets.cloud import CloudProjection
 
     if window is None:

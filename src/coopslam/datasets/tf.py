@@ -22,7 +22,7 @@ import numpy as np
 
 from ..rotation import matrix_to_quat, quat_slerp, quat_to_matrix, rpy_to_matrix
 
-__all__ = ["Transform", "TfBuffer", "TfError"]
+__all__ = ["Transform", "TfBuffer", "TfError", "normalize_frame"]
 
 
 class TfError(LookupError):
@@ -174,7 +174,7 @@ class TfBuffer:
     def set_static(self, parent: str, child: str, transform: Transform) -> bool:
         """Add or replace a static link; False (and counted in ``conflicts``) when it would give
         ``child`` a second parent or close a loop."""
-        parent, child = _norm(parent), _norm(child)
+        parent, child = normalize_frame(parent), normalize_frame(child)
         have = self._parent_of(child)
         if (have is not None and have != parent) or child in self._dynamic or self._would_cycle(parent, child):
             self.conflicts += 1
@@ -185,7 +185,7 @@ class TfBuffer:
     def add_dynamic(self, parent: str, child: str, stamp: float, translation, quaternion) -> bool:
         """Append one stamped transform (``quaternion`` as ``x, y, z, w``); False when it conflicts
         with the tree (another parent, or ``child`` already static)."""
-        parent, child = _norm(parent), _norm(child)
+        parent, child = normalize_frame(parent), normalize_frame(child)
         h = self._dynamic.get(child)
         if h is None:
             if child in self._static or self._would_cycle(parent, child):
@@ -207,24 +207,24 @@ class TfBuffer:
         return out
 
     def is_static(self, child: str) -> bool:
-        return _norm(child) in self._static
+        return normalize_frame(child) in self._static
 
     def parent(self, child: str) -> str | None:
-        return self._parent_of(_norm(child))
+        return self._parent_of(normalize_frame(child))
 
     def children(self, parent: str) -> list[str]:
-        parent = _norm(parent)
+        parent = normalize_frame(parent)
         out = [c for c, (p, _) in self._static.items() if p == parent]
         out += [c for c, h in self._dynamic.items() if h.parent == parent]
         return sorted(out)
 
     def dynamic_children(self, parent: str) -> list[str]:
-        parent = _norm(parent)
+        parent = normalize_frame(parent)
         return sorted(c for c, h in self._dynamic.items() if h.parent == parent)
 
     def history(self, child: str) -> np.ndarray:
         """float64 (k, 8) rows ``stamp, tx, ty, tz, qx, qy, qz, qw`` of a dynamic link (empty if none)."""
-        h = self._dynamic.get(_norm(child))
+        h = self._dynamic.get(normalize_frame(child))
         return h.data if h is not None else np.zeros((0, 8))
 
     def _chain(self, frame: str) -> list[str]:
@@ -257,7 +257,7 @@ class TfBuffer:
             raise TfError(str(err).replace("child", repr(child))) from None
 
     def can_transform(self, target: str, source: str) -> bool:
-        target, source = _norm(target), _norm(source)
+        target, source = normalize_frame(target), normalize_frame(source)
         if target == source:
             return True
         known = self.frames
@@ -268,7 +268,7 @@ class TfBuffer:
     def lookup(self, target: str, source: str, stamp: float | None = None) -> Transform:
         """Transform taking coordinates in ``source`` to ``target`` (the pose of ``source`` in ``target``)
         at ``stamp`` seconds; ``stamp=None`` takes each dynamic link's first transform."""
-        target, source = _norm(target), _norm(source)
+        target, source = normalize_frame(target), normalize_frame(source)
         if target == source:
             return Transform.identity()
         known = self.frames
@@ -284,6 +284,6 @@ class TfBuffer:
         return root_t.inverse() @ root_s
 
 
-def _norm(frame: str) -> str:
-    """tf2 frame ids carry no leading slash (ROS 1 tf used them)."""
+def normalize_frame(frame: str) -> str:
+    """A frame id as tf2 writes it, without the leading slash that ROS 1 tf allowed."""
     return frame[1:] if frame.startswith("/") else frame
