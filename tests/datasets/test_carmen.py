@@ -41,7 +41,7 @@ def flaser(n: int, stamp: float, r: float = 1.0, odom=(0.0, 0.0, 0.0), laser=Non
 
 def test_tiny_fixture_scans_and_stats():
     log = CarmenLog(FIXTURES / "tiny.clf")
-    assert isinstance(log, Dataset) and log.name == "tiny"
+    assert isinstance(log, Dataset) and log.name == "tiny" and log.expected_scans is None
     s1, s2, s3 = list(log)
 
     assert s1.stamp == 10.5 and s1.source == "tiny.clf:4"

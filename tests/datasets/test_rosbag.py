@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from rosbag_writing import STORAGES, Msgs, rpy_quat, write_bag
 
-from coopslam.datasets.base import open_dataset
+from coopslam.datasets.base import Dataset, open_dataset
 from coopslam.datasets.options import DatasetOptions
 from coopslam.datasets.rosbag import RosbagDataset, read_summary
 from coopslam.datasets.tf import Transform
@@ -71,7 +71,8 @@ def test_laser_scan_odometry_and_mount(tmp_path, storage):
     m = Msgs(storage == "ros1")
     bag = write_bag(tmp_path / "robot", storage, robot_messages(m), m)
     ds = open_dataset(bag)
-    assert isinstance(ds, RosbagDataset)
+    assert isinstance(ds, RosbagDataset) and isinstance(ds, Dataset)
+    assert ds.expected_scans == 10  # from the bag's index, before reading
     scans = list(ds)
     assert len(scans) == 10
     plan = ds.plan()

@@ -1,7 +1,9 @@
 """The contract every data source follows, and the dispatch from a path to its reader.
 
 A dataset is an iterable of :class:`~coopslam.types.Scan` in stamp order, read lazily (streamed), with a
-``stats`` attribute (:class:`~coopslam.types.ReadStats`) filled while iterating and a ``name``.
+``stats`` attribute (:class:`~coopslam.types.ReadStats`) filled while iterating, a ``name``, and
+``expected_scans``: how many scans it holds when the reader can tell without reading them (a bag's
+message count), for a progress total; None when it cannot (a CARMEN log).
 Readers raise :class:`~coopslam.errors.InputError` naming the file and line (or message) on bad input.
 """
 
@@ -22,6 +24,7 @@ __all__ = ["Dataset", "open_dataset"]
 class Dataset(Protocol):
     name: str
     stats: ReadStats
+    expected_scans: int | None
 
     def __iter__(self) -> Iterator[Scan]: ...
 

@@ -135,8 +135,11 @@ class _OdomTrack:
 class CarmenLog:
     """A CARMEN log as a :class:`~coopslam.datasets.base.Dataset`: iterate to stream its scans.
 
-    ``stats`` (:class:`~coopslam.types.ReadStats`) is refilled on each iteration.
+    ``stats`` (:class:`~coopslam.types.ReadStats`) is refilled on each iteration. ``expected_scans`` is
+    None: a log's scans are counted only by reading it through.
     """
+
+    expected_scans: int | None = None
 
     def __init__(self, path: str | Path, options: DatasetOptions | None = None) -> None:
         self.path = Path(path)

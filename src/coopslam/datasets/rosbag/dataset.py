@@ -73,7 +73,8 @@ class RosbagDataset:
 
     Construction opens the bag once and chooses the scan and odometry topics (InputError when it cannot);
     :meth:`plan` reads TF and odometry (pass 1, cached) and says which frames will be used
-    (:func:`~coopslam.datasets.rosbag.topics.plan_reading`).
+    (:func:`~coopslam.datasets.rosbag.topics.plan_reading`). ``expected_scans``: the scan topic's message
+    count (scans the reader skips make the count read smaller).
     ``stats`` (:class:`~coopslam.types.ReadStats`) is refilled on each iteration.
     """
 
@@ -88,6 +89,7 @@ class RosbagDataset:
         self.stats = ReadStats()
         self.scan = choose_scan_topic(self.summary, self.options)
         self.scan_kind = SCAN_TYPES[self.scan.msgtype]
+        self.expected_scans: int | None = self.scan.count  # messages on the scan topic, from the bag's index
         self._odom_choice = choose_odometry_topic(self.summary, self.options)
         self.projection = CloudProjection.from_options(self.options) if self.scan_kind != "laserscan" else None
         self._motion: BagMotion | None = None
