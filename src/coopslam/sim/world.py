@@ -18,6 +18,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..se2 import wrap_angle
+
 __all__ = ["Mover", "World", "WorldBuilder", "RayHits"]
 
 TWO_PI = 2.0 * np.pi
@@ -138,7 +140,7 @@ class World:
         # Segments: angular span of each as seen from o, then the beam indices inside it.
         aa = np.arctan2(a[:, 1], a[:, 0])
         ab = np.arctan2(a[:, 1] + e[:, 1], a[:, 0] + e[:, 0])
-        d = (ab - aa + np.pi) % TWO_PI - np.pi
+        d = wrap_angle(ab - aa)
         seg_lo, seg_w = np.where(d >= 0, aa, ab), np.abs(d)
         # Circles: centre direction ± the half angle they subtend.
         cd = np.hypot(c[:, 0], c[:, 1])

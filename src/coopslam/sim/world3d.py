@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from ..se2 import wrap_angle
 from .henhouse import Henhouse
 from .world import Mover, RayHits
 
@@ -206,7 +207,7 @@ class World3D:
         a, e = a[ks], e[ks]
         aa = np.arctan2(a[:, 1], a[:, 0])
         ab = np.arctan2(a[:, 1] + e[:, 1], a[:, 0] + e[:, 0])
-        dd = (ab - aa + np.pi) % TWO_PI - np.pi
+        dd = wrap_angle(ab - aa)
         segs = (seg[ks, :2], seg[ks, 2:] - seg[ks, :2], self.segment_z[ks], self.segment_pass[ks], self.segment_kind[ks],
                 np.where(dd >= 0, aa, ab), np.abs(dd), dist[ks])
         circ, cz, cp, ck = self._circles_at(time)
