@@ -12,7 +12,7 @@ edge's information (1 where the edge claims what it has, below 1 where it claims
     python bench/smoother_edges.py                    # paper house, seeds 0-2 (about 4 minutes on 2 cores)
     python bench/smoother_edges.py --seeds 0 --second # and the second house
 
-This is how ``smoother.step_sigma`` was set (docs/RESULTS.md, "Fourteenth session"). The table goes into
+This is how ``smoother.step_sigma`` was set (docs/RESULTS.md, the smoother's edges). The table goes into
 docs/RESULTS.md between ``<!-- bench:smoother-edges -->`` markers and is printed.
 """
 
