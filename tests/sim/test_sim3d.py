@@ -5,12 +5,13 @@ import pytest
 
 from coopslam import pipeline
 from coopslam.config import preset
+from coopslam.datasets.cloud import ros2_typestore
 from coopslam.datasets.options import DatasetOptions
 from coopslam.datasets.rosbag import RosbagDataset
 from coopslam.evaluation.henhouse import evaluate_henhouse
 from coopslam.evaluation.truth import read_truth
 from coopslam.io.tum import read_tum
-from coopslam.sim.bag3d import _typestore, livox_cdr, simulate_henhouse_3d
+from coopslam.sim.bag3d import livox_cdr, simulate_henhouse_3d
 from coopslam.sim.henhouse import Henhouse
 from coopslam.sim.mid360 import Frame, Mid360Params, pattern
 from coopslam.sim.params import SimulationParams
@@ -80,7 +81,7 @@ def test_cast_matches_the_reference_caster(house):
 
 
 def test_livox_bytes_match_the_typestore():
-    ts = _typestore()
+    ts = ros2_typestore()
     T = ts.types
     rng = np.random.default_rng(0)
     fr = Frame(rng.normal(size=(7, 3)).astype(np.float32), np.arange(7, dtype=np.uint32) * 999,

@@ -71,6 +71,7 @@ __all__ = [
     "decode_livox_raw",
     "livox_types",
     "register_livox_types",
+    "ros2_typestore",
     "LIVOX_MSGTYPES",
     "TIME_FIELDS",
     "DEFAULT_MIN_HEIGHT",
@@ -127,6 +128,15 @@ def register_livox_types(typestore) -> None:
     missing = {k: v for k, v in livox_types().items() if k not in typestore.fielddefs}
     if missing:
         typestore.register(missing)
+
+
+def ros2_typestore():
+    """rosbags' ROS 2 Humble typestore with the Livox types registered, for bags with Livox clouds."""
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    register_livox_types(ts)
+    return ts
 
 
 # -- decoded clouds -----------------------------------------------------------------------------------

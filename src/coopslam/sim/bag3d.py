@@ -28,6 +28,7 @@ from typing import Literal
 
 import numpy as np
 
+from ..datasets.cloud import ros2_typestore
 from ..errors import ConfigError, OutputError
 from ..evaluation.truth import write_truth
 from ..io.tum import write_tum
@@ -61,16 +62,6 @@ class Simulation3DResult:
     distance: float  # metres driven (the whole route, also when fewer frames are written)
     duration: float  # seconds between the first and the last frame stamp
     min_clearance: float
-
-
-def _typestore():
-    from rosbags.typesys import Stores, get_typestore
-
-    from ..datasets.cloud import register_livox_types
-
-    ts = get_typestore(Stores.ROS2_HUMBLE)
-    register_livox_types(ts)
-    return ts
 
 
 class _Msgs:
@@ -225,7 +216,7 @@ def simulate_henhouse_3d(
 
     bag = out / BAG_NAME
     _prepare_bag_dir(bag)
-    ts = _typestore()
+    ts = ros2_typestore()
     m = _Msgs(ts)
     plugin = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}[storage]
     cloud_type = "sensor_msgs/msg/PointCloud2" if fmt == "pointcloud2" else "livox_ros_driver2/msg/CustomMsg"

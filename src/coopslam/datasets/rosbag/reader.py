@@ -21,18 +21,9 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from ...errors import InputError
-from ..cloud import LIVOX_MSGTYPES, register_livox_types
+from ..cloud import LIVOX_MSGTYPES, register_livox_types, ros2_typestore
 
-__all__ = ["open_reader", "messages", "deserialize", "header_stamp", "default_typestore"]
-
-
-def default_typestore():
-    """The ROS 2 Humble typestore with the Livox message types registered."""
-    from rosbags.typesys import Stores, get_typestore
-
-    ts = get_typestore(Stores.ROS2_HUMBLE)
-    register_livox_types(ts)
-    return ts
+__all__ = ["open_reader", "messages", "deserialize", "header_stamp"]
 
 
 def _cannot_open(path: Path, err: BaseException) -> InputError:
@@ -55,7 +46,7 @@ def open_reader(path: Path):
     from rosbags.highlevel import AnyReader
 
     try:
-        reader = AnyReader([path], default_typestore=default_typestore())
+        reader = AnyReader([path], default_typestore=ros2_typestore())
         reader.open()
     except FileNotFoundError as err:
         if path.is_dir():
