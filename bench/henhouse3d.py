@@ -37,7 +37,7 @@ def projection_window(window: float | None):
     """Map with the cloud projection's ``cluster`` window set to ``window`` (None: the default)."""
     import dataclasses
 
-    import coopslam.datasets.rosbag as rosbag
+    import coopslam.datasets.rosbag.dataset as rosbag
     from coopslam.datasets.cloud import CloudProjection
 
     if window is None:
@@ -59,8 +59,8 @@ def projection_window(window: float | None):
 def measure(log: Path, truth: Path, gt: Path, cfg, deskew: bool | None, window: float | None = None) -> dict:
     from coopslam import pipeline
     from coopslam.evaluation.henhouse import evaluate_henhouse
-    from coopslam.evaluation.trajectory import read_tum
-    from coopslam.sim.truth import read_truth
+    from coopslam.evaluation.truth import read_truth
+    from coopslam.io.tum import read_tum
 
     t0 = time.perf_counter()
     options = None if deskew is None else pipeline.dataset_options(cfg, deskew=deskew)

@@ -232,9 +232,9 @@ def odometry(args, tmp: Path) -> None:
     from coopslam.config import preset
     from coopslam.datasets.base import open_dataset
     from coopslam.evaluation.relations import evaluate_relations, read_relations
-    from coopslam.evaluation.trajectory import Trajectory
     from coopslam.filter.laserodom import LaserOdometry
     from coopslam.scanpoints import scan_points
+    from coopslam.types import Trajectory
 
     cfg = preset("improved")
     rel = read_relations(DATA / "intel.relations")

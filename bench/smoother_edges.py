@@ -12,7 +12,7 @@ edge's information (1 where the edge claims what it has, below 1 where it claims
     python bench/smoother_edges.py                    # paper house, seeds 0-2 (about 4 minutes on 2 cores)
     python bench/smoother_edges.py --seeds 0 --second # and the second house
 
-This is how ``smoother.step_sigma`` was set (docs/RESULTS.md, "Fourteenth session"). The table goes into
+This is how ``smoother.step_sigma`` was set (docs/RESULTS.md, the smoother's edges). The table goes into
 docs/RESULTS.md between ``<!-- bench:smoother-edges -->`` markers and is printed.
 """
 
@@ -69,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from coopslam import pipeline
     from coopslam.config import preset
-    from coopslam.evaluation.trajectory import read_tum
+    from coopslam.io.tum import read_tum
     from coopslam.sim.params import NO_RETURN_FREE
 
     # the filter's input as bench/henhouse.py maps it (its export settings draw only the written map)

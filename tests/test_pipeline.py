@@ -12,8 +12,8 @@ from coopslam.mapping.render import map_image, render_map
 from coopslam.config import preset
 from coopslam.datasets.base import open_dataset
 from coopslam.errors import InputError
-from coopslam.evaluation.trajectory import read_tum
-from coopslam.mapping.io import read_map
+from coopslam.io.map_server import read_map
+from coopslam.io.tum import read_tum
 from coopslam.se2 import relative
 
 EXAMPLE = pipeline.example_log()
@@ -53,7 +53,7 @@ def test_trajectory_matches_ground_truth(improved_run):
 def test_map_matches_known_geometry(improved_run):
     """Lengths measured on the map against the simulator's truth (house length, cage-row length)."""
     from coopslam.evaluation.henhouse import evaluate_henhouse
-    from coopslam.sim.truth import read_truth
+    from coopslam.evaluation.truth import read_truth
 
     out, _ = improved_run
     res = evaluate_henhouse(read_truth(EXAMPLE.parent / "truth.yaml"), read_map(out / "map.yaml"))

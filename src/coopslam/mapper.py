@@ -21,20 +21,19 @@ import numpy as np
 
 from .config import Config
 from .errors import InputError
-from .evaluation.trajectory import Trajectory
+
 from .filter.laserodom import LaserOdometry
 from .filter.rbpf import RBPF
-from .mapping.io import MapImage
+from .mapping.image import MapImage
 from .mapping.render import map_image, render_map, renders_export
 from .scanpoints import scan_points
 from .scanposes import ScanPoses
 from .se2 import compose, relative
-from .types import ReadStats, Scan
+from .types import ReadStats, Scan, Trajectory
 
 __all__ = ["Mapper", "MappingResult", "warm_up"]
 
 log = logging.getLogger("coopslam.mapper")
-
 
 @dataclass
 class MappingResult:
@@ -47,7 +46,6 @@ class MappingResult:
     # with keep_scans: the processed scans as the filter inserted them, (sensor, endpoints float32, hit) in
     # the base frame, one per row of ``processed``
     scans: list | None = None
-
 
 def warm_up(config: Config) -> float:
     """Compile (or load from numba's cache) every kernel the run will use; returns the seconds spent."""
@@ -62,10 +60,8 @@ def warm_up(config: Config) -> float:
     f.maps.dense(0)
     return time.perf_counter() - t0
 
-
 def _peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-
 
 class Mapper:
     """SLAM over a stream of scans (see the module docstring).

@@ -7,15 +7,16 @@ trajectory), ``trajectory.tum`` (one pose per input scan), ``config.yaml``, ``re
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 from .config import Config
-from .datasets.base import Dataset, DatasetOptions, open_dataset
+from .datasets.base import Dataset, open_dataset
+from .datasets.options import DatasetOptions
 from .errors import OutputError
-from .evaluation.trajectory import write_tum
+from .io.map_server import map_pixels, write_map
+from .io.tum import write_tum
 from .mapper import Mapper, MappingResult
-from .mapping.io import map_pixels, write_map
+from .progress import start_progress
 
 __all__ = ["MappingResult", "build_map", "run", "write_outputs", "dataset_options", "example_log"]
 
@@ -29,29 +30,15 @@ def dataset_options(config: Config, **extra) -> DatasetOptions:
     return DatasetOptions(flaser_fov_steps=config.input.flaser_fov_steps, max_range=config.input.max_range, **extra)
 
 
-def _progress(enabled: bool):
-    if not enabled:
-        return None
-    try:
-        from tqdm import tqdm
-    except ImportError:  # pragma: no cover - tqdm is a dependency
-        return None
-    return tqdm(unit=" scans", desc="mapping", file=sys.stderr, dynamic_ncols=True, mininterval=0.5)
-
-
 def build_map(dataset: Dataset, config: Config, progress: bool = False, keep_scans: bool = False) -> MappingResult:
     """Map every scan of ``dataset``. Raises InputError for data it cannot use (no scans, no odometry).
     ``keep_scans``: the result also holds the processed scans (``MappingResult.scans``)."""
     mapper = Mapper(config, name=str(dataset.name), keep_scans=keep_scans)
-    bar = _progress(progress)
-    try:
+    total = getattr(dataset, "expected_scans", None)
+    with start_progress("mapping", "scans", total=total, enabled=progress) as bar:
         for scan in dataset:
             mapper.add_scan(scan)
-            if bar is not None:
-                bar.update(1)
-    finally:
-        if bar is not None:
-            bar.close()
+            bar.update()
     return mapper.finish(dataset.stats)
 
 
@@ -115,7 +102,7 @@ def run(input_path: str | Path, out_dir: str | Path | None, config: Config, prog
     if out_dir is not None:
         write_outputs(result, out_dir)
     if bag_out is not None:
-        from .evaluation.rosout import write_bag_out
+        from .io.mcap import write_bag_out
 
         try:
             write_bag_out(bag_out, result.map, result.trajectory.stamps, result.trajectory.poses,

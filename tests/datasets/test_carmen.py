@@ -12,9 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coopslam.datasets.base import Dataset, DatasetOptions, open_dataset
+from coopslam.datasets.base import Dataset, open_dataset
 from coopslam.datasets.carmen import CarmenLog
 from coopslam.datasets.carmen_writer import CarmenWriter, format_flaser, format_odom, format_robotlaser1
+from coopslam.datasets.options import DatasetOptions
 from coopslam.errors import ConfigError, InputError
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures" / "carmen"
@@ -40,7 +41,7 @@ def flaser(n: int, stamp: float, r: float = 1.0, odom=(0.0, 0.0, 0.0), laser=Non
 
 def test_tiny_fixture_scans_and_stats():
     log = CarmenLog(FIXTURES / "tiny.clf")
-    assert isinstance(log, Dataset) and log.name == "tiny"
+    assert isinstance(log, Dataset) and log.name == "tiny" and log.expected_scans is None
     s1, s2, s3 = list(log)
 
     assert s1.stamp == 10.5 and s1.source == "tiny.clf:4"

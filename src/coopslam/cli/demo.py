@@ -32,7 +32,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..sim.demo import run_demo
+    from ..demo.experiment import run_demo
 
     def say(msg: str) -> None:
         print(msg, file=sys.stderr, flush=True)
@@ -43,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         particles=args.particles,
         say=None if args.quiet else say,
-        bars=not args.quiet and sys.stderr.isatty(),
+        progress=not args.quiet,
     )
     for name, ev in res.evaluations.items():
         cells = ", ".join(

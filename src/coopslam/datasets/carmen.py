@@ -53,7 +53,7 @@ import numpy as np
 from ..errors import ConfigError, InputError
 from ..se2 import as_pose, relative, wrap_angle
 from ..types import ReadStats, Scan
-from .base import DatasetOptions
+from .options import DatasetOptions
 
 __all__ = ["CarmenLog", "DEFAULT_FLASER_MAX_RANGE"]
 
@@ -135,8 +135,11 @@ class _OdomTrack:
 class CarmenLog:
     """A CARMEN log as a :class:`~coopslam.datasets.base.Dataset`: iterate to stream its scans.
 
-    ``stats`` (:class:`~coopslam.types.ReadStats`) is refilled on each iteration.
+    ``stats`` (:class:`~coopslam.types.ReadStats`) is refilled on each iteration. ``expected_scans`` is
+    None: a log's scans are counted only by reading it through.
     """
+
+    expected_scans: int | None = None
 
     def __init__(self, path: str | Path, options: DatasetOptions | None = None) -> None:
         self.path = Path(path)

@@ -20,73 +20,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Transform", "TfBuffer", "TfError", "quat_to_matrix", "matrix_to_quat", "quat_slerp", "yaw_to_quat"]
+from ..rotation import matrix_to_quat, quat_slerp, quat_to_matrix, rpy_to_matrix
+
+__all__ = ["Transform", "TfBuffer", "TfError", "normalize_frame"]
 
 
 class TfError(LookupError):
     """A frame that is not in the buffer, frames that are not connected, or a time outside the data."""
-
-
-def quat_to_matrix(q) -> np.ndarray:
-    """Rotation matrix (3, 3) of the quaternion ``(x, y, z, w)`` (normalised first)."""
-    x, y, z, w = (float(v) for v in q)
-    n = x * x + y * y + z * z + w * w
-    if not (n > 1e-12 and math.isfinite(n)):
-        raise ValueError(f"not a rotation quaternion: {(x, y, z, w)}")
-    s = 2.0 / n
-    xx, yy, zz = x * x * s, y * y * s, z * z * s
-    xy, xz, yz = x * y * s, x * z * s, y * z * s
-    wx, wy, wz = w * x * s, w * y * s, w * z * s
-    return np.array(
-        [
-            [1.0 - yy - zz, xy - wz, xz + wy],
-            [xy + wz, 1.0 - xx - zz, yz - wx],
-            [xz - wy, yz + wx, 1.0 - xx - yy],
-        ]
-    )
-
-
-def matrix_to_quat(r) -> np.ndarray:
-    """Unit quaternion ``(x, y, z, w)`` with ``w >= 0`` of a rotation matrix (3, 3)."""
-    m = np.asarray(r, dtype=np.float64)
-    tr = m[0, 0] + m[1, 1] + m[2, 2]
-    if tr > 0.0:
-        s = math.sqrt(tr + 1.0) * 2.0
-        q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, 0.25 * s]
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2]) * 2.0
-        q = [0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s]
-    elif m[1, 1] > m[2, 2]:
-        s = math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2]) * 2.0
-        q = [(m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s]
-    else:
-        s = math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1]) * 2.0
-        q = [(m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s, (m[1, 0] - m[0, 1]) / s]
-    out = np.array(q)
-    out /= np.linalg.norm(out)
-    return -out if out[3] < 0 else out
-
-
-def yaw_to_quat(yaw: float) -> np.ndarray:
-    """Quaternion ``(x, y, z, w)`` of a rotation by ``yaw`` about z."""
-    return np.array([0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw)])
-
-
-def quat_slerp(q0, q1, u: float) -> np.ndarray:
-    """Spherical interpolation between unit quaternions ``(x, y, z, w)``, ``u`` in [0, 1], shortest arc."""
-    a = np.asarray(q0, dtype=np.float64)
-    b = np.asarray(q1, dtype=np.float64)
-    a = a / np.linalg.norm(a)
-    b = b / np.linalg.norm(b)
-    d = float(a @ b)
-    if d < 0.0:
-        b, d = -b, -d
-    if d > 0.9995:
-        out = a + u * (b - a)
-        return out / np.linalg.norm(out)
-    th = math.acos(min(d, 1.0))
-    s = math.sin(th)
-    return (math.sin((1.0 - u) * th) / s) * a + (math.sin(u * th) / s) * b
 
 
 @dataclass(frozen=True, eq=False)
@@ -121,13 +61,7 @@ class Transform:
     @staticmethod
     def from_rpy(x: float, y: float, z: float, roll: float, pitch: float, yaw: float) -> Transform:
         """From a translation and fixed-axis roll, pitch, yaw (``R = Rz(yaw) Ry(pitch) Rx(roll)``, as in ROS)."""
-        cr, sr = math.cos(roll), math.sin(roll)
-        cp, sp = math.cos(pitch), math.sin(pitch)
-        cy, sy = math.cos(yaw), math.sin(yaw)
-        rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
-        ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
-        rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
-        return Transform(rz @ ry @ rx, np.array([x, y, z], dtype=np.float64))
+        return Transform(rpy_to_matrix(roll, pitch, yaw), np.array([x, y, z], dtype=np.float64))
 
     def matrix(self) -> np.ndarray:
         """Homogeneous matrix (4, 4)."""
@@ -240,7 +174,7 @@ class TfBuffer:
     def set_static(self, parent: str, child: str, transform: Transform) -> bool:
         """Add or replace a static link; False (and counted in ``conflicts``) when it would give
         ``child`` a second parent or close a loop."""
-        parent, child = _norm(parent), _norm(child)
+        parent, child = normalize_frame(parent), normalize_frame(child)
         have = self._parent_of(child)
         if (have is not None and have != parent) or child in self._dynamic or self._would_cycle(parent, child):
             self.conflicts += 1
@@ -251,7 +185,7 @@ class TfBuffer:
     def add_dynamic(self, parent: str, child: str, stamp: float, translation, quaternion) -> bool:
         """Append one stamped transform (``quaternion`` as ``x, y, z, w``); False when it conflicts
         with the tree (another parent, or ``child`` already static)."""
-        parent, child = _norm(parent), _norm(child)
+        parent, child = normalize_frame(parent), normalize_frame(child)
         h = self._dynamic.get(child)
         if h is None:
             if child in self._static or self._would_cycle(parent, child):
@@ -273,24 +207,24 @@ class TfBuffer:
         return out
 
     def is_static(self, child: str) -> bool:
-        return _norm(child) in self._static
+        return normalize_frame(child) in self._static
 
     def parent(self, child: str) -> str | None:
-        return self._parent_of(_norm(child))
+        return self._parent_of(normalize_frame(child))
 
     def children(self, parent: str) -> list[str]:
-        parent = _norm(parent)
+        parent = normalize_frame(parent)
         out = [c for c, (p, _) in self._static.items() if p == parent]
         out += [c for c, h in self._dynamic.items() if h.parent == parent]
         return sorted(out)
 
     def dynamic_children(self, parent: str) -> list[str]:
-        parent = _norm(parent)
+        parent = normalize_frame(parent)
         return sorted(c for c, h in self._dynamic.items() if h.parent == parent)
 
     def history(self, child: str) -> np.ndarray:
         """float64 (k, 8) rows ``stamp, tx, ty, tz, qx, qy, qz, qw`` of a dynamic link (empty if none)."""
-        h = self._dynamic.get(_norm(child))
+        h = self._dynamic.get(normalize_frame(child))
         return h.data if h is not None else np.zeros((0, 8))
 
     def _chain(self, frame: str) -> list[str]:
@@ -323,7 +257,7 @@ class TfBuffer:
             raise TfError(str(err).replace("child", repr(child))) from None
 
     def can_transform(self, target: str, source: str) -> bool:
-        target, source = _norm(target), _norm(source)
+        target, source = normalize_frame(target), normalize_frame(source)
         if target == source:
             return True
         known = self.frames
@@ -334,7 +268,7 @@ class TfBuffer:
     def lookup(self, target: str, source: str, stamp: float | None = None) -> Transform:
         """Transform taking coordinates in ``source`` to ``target`` (the pose of ``source`` in ``target``)
         at ``stamp`` seconds; ``stamp=None`` takes each dynamic link's first transform."""
-        target, source = _norm(target), _norm(source)
+        target, source = normalize_frame(target), normalize_frame(source)
         if target == source:
             return Transform.identity()
         known = self.frames
@@ -350,6 +284,6 @@ class TfBuffer:
         return root_t.inverse() @ root_s
 
 
-def _norm(frame: str) -> str:
-    """tf2 frame ids carry no leading slash (ROS 1 tf used them)."""
+def normalize_frame(frame: str) -> str:
+    """A frame id as tf2 writes it, without the leading slash that ROS 1 tf allowed."""
     return frame[1:] if frame.startswith("/") else frame

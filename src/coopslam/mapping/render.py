@@ -7,7 +7,7 @@ import numpy as np
 
 from ..config import MapConfig
 from .grid import MapSet
-from .io import MapImage
+from .image import MapImage
 
 __all__ = ["map_image", "renders_export", "render_map"]
 

@@ -22,21 +22,25 @@ from __future__ import annotations
 
 import shutil
 import struct
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
 import numpy as np
 
+from ..datasets.cloud import ros2_typestore
 from ..errors import ConfigError, OutputError
+from ..evaluation.truth import write_truth
+from ..io.tum import write_tum
+from ..progress import SILENT, Progress
+from ..rotation import matrix_to_quat, yaw_to_quaternion
 from ..se2 import relative, wrap_angle
+from ..types import Trajectory
 from .henhouse import Henhouse
 from .mid360 import Frame, Mid360Params, extrinsic_matrix, pattern, scan_frame
 from .odometry import simulate_odometry
 from .params import SimulationParams
 from .run import henhouse_truth, path_offset, plan_route, prepare_run
-from .truth import write_truth
 from .world3d import House3DParams, extrude_henhouse
 
 __all__ = ["Simulation3DResult", "simulate_henhouse_3d", "livox_cdr", "BAG_NAME", "LIDAR_TOPIC", "LIDAR_FRAME"]
@@ -46,8 +50,6 @@ LIDAR_TOPIC = "/livox/lidar"
 LIDAR_FRAME = "livox_frame"
 ODOM_FRAME, BASE_FRAME = "odom", "base_link"
 ZERO_STAMP = 1.0  # s: the first stamp when start_stamp is 0
-
-Progress = Callable[[int, int], None]
 
 
 @dataclass(frozen=True)
@@ -60,16 +62,6 @@ class Simulation3DResult:
     distance: float  # metres driven (the whole route, also when fewer frames are written)
     duration: float  # seconds between the first and the last frame stamp
     min_clearance: float
-
-
-def _typestore():
-    from rosbags.typesys import Stores, get_typestore
-
-    from ..datasets.cloud import register_livox_types
-
-    ts = get_typestore(Stores.ROS2_HUMBLE)
-    register_livox_types(ts)
-    return ts
 
 
 class _Msgs:
@@ -99,7 +91,7 @@ class _Msgs:
 
     def odometry(self, t_ns, pose, tv, rv):
         P = self.T["geometry_msgs/msg/Point"]
-        q = _yaw_quat(pose[2])
+        q = yaw_to_quaternion(pose[2])
         p = self.T["geometry_msgs/msg/Pose"](position=P(x=float(pose[0]), y=float(pose[1]), z=0.0),
                                               orientation=self.quat(q))
         tw = self.T["geometry_msgs/msg/Twist"](linear=self.vec((tv, 0, 0)), angular=self.vec((0, 0, rv)))
@@ -133,10 +125,6 @@ _PC2_CODES = {"x": 7, "y": 7, "z": 7, "intensity": 7, "offset_time": 6, "tag": 2
 _LIVOX_POINT = np.dtype({"names": ["offset_time", "x", "y", "z", "reflectivity", "tag", "line"],
                          "formats": ["<u4", "<f4", "<f4", "<f4", "u1", "u1", "u1"],
                          "offsets": [0, 4, 8, 12, 16, 17, 18], "itemsize": 20})
-
-
-def _yaw_quat(yaw: float) -> tuple[float, float, float, float]:
-    return (0.0, 0.0, float(np.sin(yaw / 2)), float(np.cos(yaw / 2)))
 
 
 def livox_cdr(stamp_ns: int, frame_id: str, timebase: int, frame: Frame, lidar_id: int = 0) -> bytes:
@@ -184,17 +172,15 @@ def simulate_henhouse_3d(
     frames: int | None = None,
     lidar: Mid360Params | None = None,
     house3d: House3DParams | None = None,
-    progress: Progress | None = None,
+    progress: Progress = SILENT,
 ) -> Simulation3DResult:
     """Simulate the run in 3D and write the bag, ground truth and truth file into ``out_dir``.
 
     rng: a generator, or an int seed (recorded in the truth file). frames: write only the first
     ``frames`` frames (None: the whole route). lidar, house3d: the pattern/mount and the heights
-    (None: defaults). progress: called as ``progress(frames_done, frames_total)``."""
+    (None: defaults). progress: counts the frames written, towards their total (:mod:`coopslam.progress`)."""
     from rosbags.rosbag2 import StoragePlugin, Writer
 
-    from ..datasets.tf import matrix_to_quat
-    from ..evaluation.trajectory import Trajectory, write_tum
 
     if fmt not in ("pointcloud2", "livox"):
         raise ConfigError(f"unknown cloud format {fmt!r} (choose pointcloud2 or livox)")
@@ -230,7 +216,7 @@ def simulate_henhouse_3d(
 
     bag = out / BAG_NAME
     _prepare_bag_dir(bag)
-    ts = _typestore()
+    ts = ros2_typestore()
     m = _Msgs(ts)
     plugin = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}[storage]
     cloud_type = "sensor_msgs/msg/PointCloud2" if fmt == "pointcloud2" else "livox_ros_driver2/msg/CustomMsg"
@@ -247,11 +233,12 @@ def simulate_henhouse_3d(
 
             mount = m.transform(stamp_ns[0], BASE_FRAME, LIDAR_FRAME, ex[:3, 3], matrix_to_quat(ex[:3, :3]))
             put(c_static, stamp_ns[0], m.tf(mount), "tf2_msgs/msg/TFMessage")
-            every = max(n // 100, 1)
+            progress.reset(total=n)
             for k in range(n):
                 t_ns = int(stamp_ns[k])
                 put(c_odom, t_ns, m.odometry(t_ns, odom[k], tv[k], rv[k]), "nav_msgs/msg/Odometry")
-                base = m.transform(t_ns, ODOM_FRAME, BASE_FRAME, (odom[k, 0], odom[k, 1], 0.0), _yaw_quat(odom[k, 2]))
+                base = m.transform(t_ns, ODOM_FRAME, BASE_FRAME, (odom[k, 0], odom[k, 1], 0.0),
+                                 yaw_to_quaternion(odom[k, 2]))
                 put(c_tf, t_ns, m.tf(base), "tf2_msgs/msg/TFMessage")
                 dirs, offs, line = pattern(lidar, k, period)
                 poses = route.poses(speed * (k * period + offs))
@@ -262,8 +249,7 @@ def simulate_henhouse_3d(
                     put(c_cloud, t_ns + frame_ns, m.pointcloud2(t_ns, fr), cloud_type)
                 else:
                     w.write(c_cloud, t_ns + frame_ns, livox_cdr(t_ns, LIDAR_FRAME, t_ns, fr))
-                if progress is not None and (k % every == 0 or k == n - 1):
-                    progress(k + 1, n)
+                progress.update()
     except OSError as err:
         raise OutputError(f"{bag}: cannot write the bag: {err.strerror or err}") from err
 

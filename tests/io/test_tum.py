@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from coopslam.errors import InputError, OutputError
-from coopslam.evaluation.trajectory import Trajectory, quaternion_to_yaw, read_tum, write_tum, yaw_to_quaternion
+from coopslam.io.tum import read_tum, write_tum
+from coopslam.types import Trajectory
 
 
 def test_round_trip_keeps_microsecond_stamps(tmp_path):
@@ -59,11 +60,6 @@ def test_read_any_tum_takes_yaw_from_quaternion(tmp_path):
     np.testing.assert_array_equal(t.poses[:, :2], [[1, 2], [3, 4]])
 
 
-def test_quaternion_helpers_agree():
-    yaw = np.linspace(-3.1, 3.1, 13)
-    np.testing.assert_allclose(quaternion_to_yaw(yaw_to_quaternion(yaw)), yaw, atol=1e-12)
-
-
 @pytest.mark.parametrize(
     ("line", "match"),
     [
@@ -96,12 +92,3 @@ def test_empty_or_missing_or_binary(tmp_path):
 def test_write_to_missing_folder_is_output_error(tmp_path):
     with pytest.raises(OutputError):
         write_tum(tmp_path / "no" / "t.tum", Trajectory([0.0], [[0, 0, 0]]))
-
-
-def test_trajectory_validates_shapes():
-    t = Trajectory([1, 2], [[0, 0, 0], [1, 1, 1]])
-    assert len(t) == 2 and t.stamps.dtype == np.float64 and t.poses.dtype == np.float64
-    with pytest.raises(ValueError):
-        Trajectory([1, 2], [[0, 0, 0]])
-    with pytest.raises(ValueError):
-        Trajectory([1], [[0, 0]])

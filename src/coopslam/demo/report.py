@@ -1,4 +1,4 @@
-"""Figures and the HTML page of the hen-house experiment (:mod:`coopslam.sim.demo`).
+"""Figures and the HTML page of the hen-house experiment (:mod:`coopslam.demo.experiment`).
 
 Each ``plot_*`` function draws into an ``Axes`` it is given; :func:`write_report` puts the figures
 (PNG files beside it, also embedded) and the tables into one ``report.html``.
@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 
 from ..evaluation.henhouse import QUANTITY_TITLES, HenhouseEvaluation
-from ..evaluation.trajectory import Trajectory
-from ..mapping.io import MapImage
-from .truth import HenhouseTruth
+from ..evaluation.truth import HenhouseTruth
+from ..mapping.image import MapImage
+from ..types import Trajectory
 
 __all__ = [
     "to_map_frame",
