@@ -385,3 +385,139 @@ def correlative_scores_dense(grid: np.ndarray, origin, res: float, pts: np.ndarr
         vals = np.where(inside, grid[np.clip(cy, 0, h - 1), np.clip(cx, 0, w - 1)], 0.0)
         out[t] = vals.sum(axis=2) / len(pts)
     return out
+
+
+# -- branch and bound (coopslam.kernels.branchbound) ------------------------------------------------
+
+def pooled_grids_dense(grid: np.ndarray, depth: int) -> np.ndarray:
+    """Twin of :func:`coopslam.kernels.branchbound.pooled_grids`: level d's cell (y, x) (stored at
+    y + P, x + P, P = 2^depth - 1) is the maximum of the zero-padded grid over its 2^d x 2^d block,
+    taken directly over the block."""
+    h, w = grid.shape
+    p = (1 << depth) - 1
+    big = np.zeros((h + 2 * p, w + 2 * p))
+    big[p: p + h, p: p + w] = grid
+    out = np.zeros((depth + 1, h + p, w + p))
+    for d in range(depth + 1):
+        n = 1 << d
+        for a in range(n):
+            for b in range(n):
+                out[d] = np.maximum(out[d], big[a: a + h + p, b: b + w + p])
+    return out
+
+
+def _tie_key(score, t, dx, dy):
+    """The order of the searches (smaller is better): highest score, nearest the centre, lowest heading
+    index, lowest dy, lowest dx."""
+    return (-score, dx * dx + dy * dy, t, dy, dx)
+
+
+def brute_force_search_dense(grid: np.ndarray, origin, res: float, pts: np.ndarray, center, half_x: int,
+                             half_y: int, thetas: np.ndarray, min_score: float):
+    """Twin of :func:`coopslam.kernels.branchbound.brute_force_search`, on the scores of
+    :func:`correlative_scores_dense`."""
+    nan = np.full(3, np.nan)
+    if len(pts) == 0 or len(thetas) == 0 or half_x < 0 or half_y < 0:
+        return nan, -np.inf, 0
+    half = max(half_x, half_y)
+    sc = correlative_scores_dense(grid, origin, res, pts, center, half, thetas)
+    keys = [_tie_key(sc[t, dy + half, dx + half], t, dx, dy) for t in range(len(thetas))
+            for dy in range(-half_y, half_y + 1) for dx in range(-half_x, half_x + 1)]
+    nodes = len(keys)
+    keys = [k for k in keys if -k[0] >= min_score]
+    if not keys:
+        return nan, -np.inf, nodes
+    key = min(keys)
+    _, _, t, dy, dx = key
+    return np.array([center[0] + dx * res, center[1] + dy * res, center[2] + thetas[t]]), -key[0], nodes
+
+
+def branch_bound_search_dense(stack: np.ndarray, origin, res: float, pts: np.ndarray, center, half_x: int,
+                              half_y: int, thetas: np.ndarray, min_score: float):
+    """Twin of :func:`coopslam.kernels.branchbound.branch_bound_search`: the same blocks in the same
+    order, written as a recursion, each block's bound one vectorized lookup."""
+    nan = np.full(3, np.nan)
+    m = len(pts)
+    if m == 0 or len(thetas) == 0 or half_x < 0 or half_y < 0:
+        return nan, -np.inf, 0
+    depth = stack.shape[0] - 1
+    p = (1 << depth) - 1
+    hp, wp = stack.shape[1:]
+    cells = []
+    for dth in thetas:
+        th = center[2] + dth
+        c, s = np.cos(th), np.sin(th)
+        wx = center[0] + c * pts[:, 0] - s * pts[:, 1]
+        wy = center[1] + s * pts[:, 0] + c * pts[:, 1]
+        cells.append((np.floor((wx - origin[0]) / res).astype(int), np.floor((wy - origin[1]) / res).astype(int)))
+
+    def bound(t, d, x0, y0):
+        cx, cy = cells[t][0] + x0 + p, cells[t][1] + y0 + p
+        inside = (cx >= 0) & (cx < wp) & (cy >= 0) & (cy < hp)
+        acc = 0.0
+        for v in np.where(inside, stack[d][np.clip(cy, 0, hp - 1), np.clip(cx, 0, wp - 1)], 0.0):
+            acc += v  # in endpoint order, as the kernel sums
+        return acc / m
+
+    state = {"best": None, "nodes": 0}  # best: the tie key of the best leaf so far
+
+    def may_win(b, t, d, x0, y0):
+        best = state["best"]
+        if best is None:
+            return b >= min_score
+        if b != -best[0]:
+            return b > -best[0]
+        size = 1 << d
+        nearest = lambda lo, hi: 0 if lo <= 0 <= hi else min(abs(lo), abs(hi)) ** 2  # noqa: E731
+        dist = nearest(x0, min(x0 + size - 1, half_x)) + nearest(y0, min(y0 + size - 1, half_y))
+        if size == 1:
+            return _tie_key(b, t, x0, y0) < best
+        return (dist, t) <= best[1:3]
+
+    def visit(t, d, x0, y0, b):
+        if not may_win(b, t, d, x0, y0):
+            return
+        if d == 0:
+            state["best"] = _tie_key(b, t, x0, y0)
+            return
+        cs = 1 << (d - 1)
+        kids = [(x0 + j * cs, y0 + i * cs) for i in range(2) for j in range(2)
+                if x0 + j * cs <= half_x and y0 + i * cs <= half_y]
+        bounds = np.array([bound(t, d - 1, x, y) for x, y in kids])
+        state["nodes"] += len(kids)
+        for k in np.argsort(-bounds, kind="stable"):
+            visit(t, d - 1, kids[k][0], kids[k][1], bounds[k])
+
+    size = 1 << depth
+    roots = [(t, x0, y0) for t in range(len(thetas)) for y0 in range(-half_y, half_y + 1, size)
+             for x0 in range(-half_x, half_x + 1, size)]
+    bounds = np.array([bound(t, depth, x0, y0) for t, x0, y0 in roots])
+    state["nodes"] = len(roots)
+    for r in np.argsort(-bounds, kind="stable"):
+        t, x0, y0 = roots[r]
+        visit(t, depth, x0, y0, bounds[r])
+    best = state["best"]
+    if best is None:
+        return nan, -np.inf, state["nodes"]
+    _, _, t, dy, dx = best
+    return (np.array([center[0] + dx * res, center[1] + dy * res, center[2] + thetas[t]]), -best[0],
+            state["nodes"])
+
+
+def angular_step_value(max_range: float, res: float) -> float:
+    """Twin of :func:`coopslam.kernels.branchbound.angular_step`."""
+    if max_range <= 0.5 * res:
+        return float(np.pi)
+    return float(np.arccos(1.0 - res * res / (2.0 * max_range * max_range)))
+
+
+def heading_offsets_dense(window: float, step: float) -> np.ndarray:
+    """Twin of :func:`coopslam.kernels.branchbound.heading_offsets`."""
+    if window <= 0.0 or step <= 0.0:
+        return np.zeros(1)
+    n = max(int(np.ceil(window / step - 1e-9)), 1)
+    return np.arange(-n, n + 1) * (window / n)
+
+
+__all__ += ["pooled_grids_dense", "brute_force_search_dense", "branch_bound_search_dense", "angular_step_value",
+            "heading_offsets_dense"]
