@@ -1,0 +1,213 @@
+"""The branch-and-bound correlative search (coopslam.kernels.branchbound): it returns exactly the
+exhaustive search's optimum, its kernels agree with their NumPy twins, and the matcher built on it finds
+a scan's pose far from the guess."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from coopslam.kernels.branchbound import (angular_step, branch_bound_search, brute_force_search, heading_offsets,
+                                          pooled_grids)
+from coopslam.kernels.correlative import correlative_scores, likelihood_grid
+from coopslam.kernels.reference import (angular_step_value, branch_bound_search_dense, brute_force_search_dense,
+                                        heading_offsets_dense, pooled_grids_dense)
+from coopslam.mapping.grid import MapSet
+from coopslam.matching.correlative import FastCorrelativeMatcher
+from coopslam.se2 import compose
+from tests.synthetic import LOGODDS, MAP, SENSOR, scan_at
+
+
+def _case(rng):
+    """A random small search: grid (smooth, or quantized so that scores tie), origin, scan, centre,
+    window half widths, headings, min_score, depth."""
+    h, w = rng.integers(6, 36, 2)
+    grid = rng.random((h, w)) ** 3
+    if rng.random() < 0.4:
+        grid = np.round(grid * 3) / 3  # few levels: many exactly equal scores, the tie rule decides
+    res = 0.1
+    origin = rng.uniform(-2.0, 2.0, 2)
+    pts = rng.uniform(-1.2, 1.2, (int(rng.integers(1, 25)), 2))
+    # centres near the grid's middle or its edge: some blocks and endpoints fall off the grid
+    center = np.array([origin[0] + rng.uniform(0.0, w * res), origin[1] + rng.uniform(0.0, h * res),
+                       rng.uniform(-np.pi, np.pi)])
+    half_x, half_y = (int(v) for v in rng.integers(0, 7, 2))
+    thetas = np.sort(rng.uniform(-0.4, 0.4, int(rng.integers(1, 6))))
+    min_score = float(rng.choice([-np.inf, 0.0, rng.uniform(0.0, 0.5)]))
+    return grid, origin, res, pts, center, half_x, half_y, thetas, min_score, int(rng.integers(0, 5))
+
+
+def _same(a, b):
+    """Same pose and score, bit for bit (NaN pose and -inf score for none)."""
+    return np.array_equal(a[0], b[0], equal_nan=True) and a[1] == b[1]
+
+
+def test_pooled_grids_match_twin():
+    rng = np.random.default_rng(11)
+    for shape, depth in (((1, 1), 0), ((7, 5), 1), ((13, 22), 3), ((9, 30), 4)):
+        grid = rng.random(shape)
+        got = pooled_grids(grid, depth)
+        p = (1 << depth) - 1
+        assert got.shape == (depth + 1, shape[0] + p, shape[1] + p) and got.dtype == np.float64
+        np.testing.assert_array_equal(got, pooled_grids_dense(grid, depth))
+        np.testing.assert_array_equal(got[0, p:, p:], grid)
+        assert np.all(np.diff(got, axis=0) >= 0.0)  # a block holds the blocks it starts with
+
+
+def test_pooled_grid_cell_is_its_block_max():
+    grid = np.zeros((8, 8))
+    grid[5, 2] = 0.7
+    st = pooled_grids(grid, 2)  # P = 3: cell (y, x) stored at (y + 3, x + 3)
+    lvl = st[2]
+    ys, xs = np.nonzero(lvl == 0.7)
+    # the 4 x 4 blocks starting at rows 2..5 and columns -1..2 hold cell (5, 2)
+    assert set(ys - 3) == {2, 3, 4, 5} and set(xs - 3) == {-1, 0, 1, 2} and lvl.sum() == pytest.approx(16 * 0.7)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_branch_bound_is_the_brute_force_optimum(seed):
+    rng = np.random.default_rng(100 + seed)
+    found = 0
+    for _ in range(60):
+        grid, origin, res, pts, center, hx, hy, thetas, ms, depth = _case(rng)
+        bb = branch_bound_search(pooled_grids(grid, depth), origin, res, pts, center, hx, hy, thetas, ms)
+        bf = brute_force_search(grid, origin, res, pts, center, hx, hy, thetas, ms)
+        assert _same(bb, bf), (bb, bf)
+        assert bf[2] == len(thetas) * (2 * hx + 1) * (2 * hy + 1)
+        found += np.isfinite(bb[1])
+    assert found > 30  # most cases have a result: the comparison is not only of sentinels
+
+
+def test_brute_force_is_the_best_of_the_scores():
+    """The reference itself: its score is the maximum of correlative_scores, and its pose is the one the
+    tie rule picks among the poses scoring that (nearest the centre, then the lowest heading index)."""
+    rng = np.random.default_rng(8)
+    grid = np.round(rng.random((30, 30)) * 2) / 2
+    origin, res = np.zeros(2), 0.1
+    pts = rng.uniform(-1.0, 1.0, (6, 2))
+    center = np.array([1.5, 1.5, 0.2])
+    thetas = np.array([-0.2, 0.0, 0.2])
+    sc = correlative_scores(grid, origin, res, pts, center, 4, thetas)
+    pose, score, nodes = brute_force_search(grid, origin, res, pts, center, 4, 4, thetas, 0.0)
+    assert score == sc.max() and nodes == sc.size
+    t, j, i = np.nonzero(sc == sc.max())
+    d2 = (i - 4) ** 2 + (j - 4) ** 2
+    k = np.lexsort((i, j, t, d2))[0]
+    np.testing.assert_array_equal(pose, [center[0] + (i[k] - 4) * res, center[1] + (j[k] - 4) * res,
+                                         center[2] + thetas[t[k]]])
+
+
+def test_ties_go_to_the_centre_then_the_first_heading():
+    grid = np.ones((40, 40))  # flat: every pose scores 1
+    pts = np.array([[0.3, 0.1], [-0.2, 0.4]])
+    center = np.array([2.0, 2.0, 0.5])
+    thetas = np.array([0.1, -0.1, 0.0])
+    for depth in (0, 2, 3):
+        pose, score, _ = branch_bound_search(pooled_grids(grid, depth), np.zeros(2), 0.1, pts, center, 5, 5, thetas,
+                                             0.0)
+        np.testing.assert_array_equal(pose, [2.0, 2.0, 0.6])
+        assert score == 1.0
+    # two equal peaks: the one nearer the centre wins whichever comes first in the search
+    grid = np.zeros((40, 40))
+    pts = np.zeros((1, 2))
+    center = np.array([2.05, 2.05, 0.0])  # cell (20, 20)
+    grid[20, 23] = grid[18, 20] = 1.0  # 3 cells right, 2 cells down
+    pose, score, _ = branch_bound_search(pooled_grids(grid, 3), np.zeros(2), 0.1, pts, center, 6, 6, np.zeros(1), 0.0)
+    np.testing.assert_allclose(pose, [2.05, 1.85, 0.0], atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_branch_bound_matches_twin(seed):
+    rng = np.random.default_rng(200 + seed)
+    for _ in range(25):
+        grid, origin, res, pts, center, hx, hy, thetas, ms, depth = _case(rng)
+        st = pooled_grids(grid, depth)
+        got = branch_bound_search(st, origin, res, pts, center, hx, hy, thetas, ms)
+        want = branch_bound_search_dense(st, origin, res, pts, center, hx, hy, thetas, ms)
+        assert _same(got, want) and got[2] == want[2], (got, want)  # the same blocks, in the same order
+
+
+def test_brute_force_matches_twin():
+    rng = np.random.default_rng(300)
+    for _ in range(20):
+        grid, origin, res, pts, center, hx, hy, thetas, ms, _ = _case(rng)
+        got = brute_force_search(grid, origin, res, pts, center, hx, hy, thetas, ms)
+        want = brute_force_search_dense(grid, origin, res, pts, center, hx, hy, thetas, ms)
+        np.testing.assert_array_equal(got[0], want[0])
+        assert got[2] == want[2]
+        assert got[1] == pytest.approx(want[1], rel=0, abs=1e-12)  # the twin's scores are summed pairwise
+
+
+def test_min_score_none_reaches_it():
+    rng = np.random.default_rng(4)
+    grid = rng.random((20, 20)) * 0.5  # every score is below 0.5
+    pts = rng.uniform(-0.5, 0.5, (10, 2))
+    center = np.array([1.0, 1.0, 0.0])
+    thetas = np.linspace(-0.1, 0.1, 3)
+    st = pooled_grids(grid, 2)
+    for search, g in ((branch_bound_search, st), (brute_force_search, grid), (branch_bound_search_dense, st),
+                      (brute_force_search_dense, grid)):
+        pose, score, _ = search(g, np.zeros(2), 0.1, pts, center, 3, 3, thetas, 0.5)
+        assert np.all(np.isnan(pose)) and score == -np.inf
+    # reaching min_score is enough: the optimum itself as min_score is still found
+    _, best, _ = brute_force_search(grid, np.zeros(2), 0.1, pts, center, 3, 3, thetas, 0.0)
+    pose, score, _ = branch_bound_search(st, np.zeros(2), 0.1, pts, center, 3, 3, thetas, best)
+    assert score == best and np.all(np.isfinite(pose))
+    # no endpoints: no result
+    pose, score, nodes = branch_bound_search(st, np.zeros(2), 0.1, pts[:0], center, 3, 3, thetas, 0.0)
+    assert score == -np.inf and nodes == 0
+
+
+def test_heading_helpers():
+    for r, res in ((10.0, 0.05), (0.3, 0.05), (0.01, 0.05)):
+        assert angular_step(r, res) == angular_step_value(r, res)
+    step = angular_step(10.0, 0.05)
+    assert 2.0 * 10.0 * np.sin(step / 2.0) == pytest.approx(0.05)  # the farthest endpoint moves one cell
+    th = heading_offsets(np.radians(30.0), step)
+    np.testing.assert_array_equal(th, heading_offsets_dense(np.radians(30.0), step))
+    assert -th[0] == th[-1] == pytest.approx(np.radians(30.0)) and th[len(th) // 2] == 0.0
+    assert np.all(np.diff(th) <= step + 1e-15) and np.diff(th).max() > 0.9 * step
+    np.testing.assert_array_equal(heading_offsets(0.0, step), [0.0])
+
+
+def _room(pose):
+    maps = MapSet(1, MAP.resolution, MAP.tile_size)
+    pts, hit = scan_at(pose, n_beams=360, usable_range=6.0)
+    maps.prepare(pose[None, :], SENSOR, pts)
+    maps.insert(0, pose, SENSOR, pts, hit, *LOGODDS, 0.0)
+    lo, origin = maps.dense(0, 0)
+    return lo > 0.0, np.array(origin)
+
+
+def test_room_branch_bound_is_the_brute_force_optimum():
+    occ, origin = _room(np.array([-1.9, 0.8, 0.2]))
+    sig = 0.1 / MAP.resolution
+    grid = likelihood_grid(occ, int(np.ceil(3 * sig)), sig)
+    truth = np.array([-1.5, 0.6, -0.3])  # another pose in the same room
+    pts, hit = scan_at(truth, n_beams=180, usable_range=6.0)
+    guess = compose(truth, np.array([0.3, -0.25, 0.2]))
+    thetas = np.arange(-30, 31) * 0.01
+    bf = brute_force_search(grid, origin, MAP.resolution, pts[hit], guess, 12, 12, thetas, 0.0)
+    for depth in (1, 3, 5):
+        bb = branch_bound_search(pooled_grids(grid, depth), origin, MAP.resolution, pts[hit], guess, 12, 12, thetas,
+                                 0.0)
+        assert _same(bb, bf)
+        if depth >= 3:
+            assert bb[2] < bf[2] / 10  # it scored a fraction of the window
+    # and the optimum is the truth (to within a cell and a heading step)
+    d = bf[0] - truth
+    assert np.hypot(d[0], d[1]) < 0.06 and abs(d[2]) < 0.015
+
+
+def test_matcher_finds_the_scan_far_from_the_guess():
+    occ, origin = _room(np.array([-1.9, 0.8, 0.2]))
+    matcher = FastCorrelativeMatcher.from_occupancy(occ, origin, MAP.resolution, sigma=0.1, depth=5)
+    truth = np.array([-1.2, 0.3, 0.4])
+    pts, hit = scan_at(truth, n_beams=180, usable_range=6.0)
+    guess = compose(truth, np.array([-0.6, 0.5, -0.35]))  # 0.8 m and 20 degrees off
+    res = matcher.match(pts[hit], guess, 1.0, np.radians(30.0), min_score=0.5)
+    assert res is not None and res.score > 0.8
+    assert np.hypot(*(res.pose[:2] - truth[:2])) < 0.06 and abs(res.pose[2] - truth[2]) < 0.02
+    n_brute = (2 * 20 + 1) ** 2 * len(matcher.headings(pts[hit], np.radians(30.0)))
+    assert res.nodes < n_brute / 20
+    assert matcher.match(pts[hit], guess, 1.0, np.radians(30.0), min_score=0.99) is None
