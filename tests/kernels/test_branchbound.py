@@ -18,16 +18,19 @@ from coopslam.se2 import compose
 from tests.synthetic import LOGODDS, MAP, SENSOR, scan_at
 
 
-def _case(rng):
+def _case(rng, ties=False):
     """A random small search: grid (smooth, or quantized so that scores tie), origin, scan, centre,
-    window half widths, headings, min_score, depth."""
+    window half widths, headings, min_score, depth. ``ties``: a binary grid and 1-3 endpoints, so that
+    the optimum is mostly shared by several poses."""
     h, w = rng.integers(6, 36, 2)
     grid = rng.random((h, w)) ** 3
-    if rng.random() < 0.4:
+    if ties:
+        grid = (rng.random((h, w)) < 0.3).astype(np.float64)
+    elif rng.random() < 0.4:
         grid = np.round(grid * 3) / 3  # few levels: many exactly equal scores, the tie rule decides
     res = 0.1
     origin = rng.uniform(-2.0, 2.0, 2)
-    pts = rng.uniform(-1.2, 1.2, (int(rng.integers(1, 25)), 2))
+    pts = rng.uniform(-1.2, 1.2, (int(rng.integers(1, 4 if ties else 25)), 2))
     # centres near the grid's middle or its edge: some blocks and endpoints fall off the grid
     center = np.array([origin[0] + rng.uniform(0.0, w * res), origin[1] + rng.uniform(0.0, h * res),
                        rng.uniform(-np.pi, np.pi)])
@@ -78,6 +81,20 @@ def test_branch_bound_is_the_brute_force_optimum(seed):
     assert found > 30  # most cases have a result: the comparison is not only of sentinels
 
 
+def test_branch_bound_breaks_ties_as_the_brute_force():
+    rng = np.random.default_rng(400)
+    shared = 0
+    for _ in range(150):
+        grid, origin, res, pts, center, hx, hy, thetas, ms, depth = _case(rng, ties=True)
+        bb = branch_bound_search(pooled_grids(grid, depth), origin, res, pts, center, hx, hy, thetas, ms)
+        bf = brute_force_search(grid, origin, res, pts, center, hx, hy, thetas, ms)
+        assert _same(bb, bf), (bb, bf)
+        h = max(hx, hy)
+        sc = correlative_scores(grid, origin, res, pts, center, h, thetas)[:, h - hy: h + hy + 1, h - hx: h + hx + 1]
+        shared += np.isfinite(bf[1]) and np.count_nonzero(sc == bf[1]) > 1
+    assert shared > 75  # most optima are shared: the tie rule was exercised
+
+
 def test_brute_force_is_the_best_of_the_scores():
     """The reference itself: its score is the maximum of correlative_scores, and its pose is the one the
     tie rule picks among the poses scoring that (nearest the centre, then the lowest heading index)."""
@@ -114,6 +131,16 @@ def test_ties_go_to_the_centre_then_the_first_heading():
     grid[20, 23] = grid[18, 20] = 1.0  # 3 cells right, 2 cells down
     pose, score, _ = branch_bound_search(pooled_grids(grid, 3), np.zeros(2), 0.1, pts, center, 6, 6, np.zeros(1), 0.0)
     np.testing.assert_allclose(pose, [2.05, 1.85, 0.0], atol=1e-12)
+    # equally near: the lowest dy, then the lowest dx
+    for peaks, want in ((((3, 0), (0, 3)), (3, 0)), (((3, 0), (-3, 0)), (-3, 0)), (((0, 3), (3, 0), (-3, 0)), (-3, 0)),
+                        (((0, -3), (0, 3)), (0, -3))):
+        grid = np.zeros((40, 40))
+        for dx, dy in peaks:
+            grid[20 + dy, 20 + dx] = 1.0
+        for depth in (0, 1, 2, 3):
+            pose, _, _ = branch_bound_search(pooled_grids(grid, depth), np.zeros(2), 0.1, pts, center, 6, 6,
+                                             np.zeros(1), 0.0)
+            np.testing.assert_allclose(pose[:2], center[:2] + 0.1 * np.array(want), atol=1e-12)
 
 
 @pytest.mark.parametrize("seed", range(2))
