@@ -61,13 +61,13 @@ def main() -> int:
     sys.path.insert(0, str(ROOT / "src"))
     from coopslam.config import preset
     from coopslam.datasets.carmen import CarmenLog
-    from coopslam.evaluation.trajectory import read_tum
+    from coopslam.io.tum import read_tum
     from coopslam.filter.rbpf import voxel_subsample
     from coopslam.kernels.branchbound import branch_bound_search, brute_force_search
     from coopslam.kernels.correlative import correlative_scores, likelihood_grid
     from coopslam.mapping.grid import MapSet
     from coopslam.matching.correlative import FastCorrelativeMatcher
-    from coopslam.pipeline import _scan_arrays
+    from coopslam.scanpoints import scan_points
     from coopslam.se2 import compose
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -110,7 +110,8 @@ def main() -> int:
     for s, j in cases:
         maps = MapSet(1, res, mc.tile_size)
         for i in range(s, s + span, args.stride):
-            pts, hit = _scan_arrays(scans[i], None)[:2]
+            sp = scan_points(scans[i])
+            pts, hit = sp.pts, sp.hit
             sensor = np.ascontiguousarray(scans[i].laser_offset[:2])
             maps.prepare(poses[i][None, :], sensor, pts)
             maps.insert(0, poses[i], sensor, pts, hit, mc.l_occ, mc.l_free, mc.l_min, mc.l_max, mc.free_margin)
@@ -122,7 +123,8 @@ def main() -> int:
         matcher = FastCorrelativeMatcher(grid, origin, res, args.depth)
         t_pyr = time.perf_counter() - t0
 
-        pts, hit = _scan_arrays(scans[j], None)[:2]
+        sp = scan_points(scans[j])
+        pts, hit = sp.pts, sp.hit
         pts = voxel_subsample(pts[hit], args.voxel)
         offset = np.array([rng.uniform(-0.5, 0.5) * args.window, rng.uniform(-0.5, 0.5) * args.window,
                            rng.uniform(-0.5, 0.5) * window_rad])
