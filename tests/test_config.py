@@ -79,7 +79,7 @@ def test_load_config_round_trip(tmp_path):
     back = load_config(path)
     assert back == cfg
     assert back.to_yaml() == cfg.to_yaml()
-    assert list(yaml.safe_load(cfg.to_yaml())) == ["preset", "input", "filter", "motion", "map", "matcher", "resampler", "smoother"]
+    assert list(yaml.safe_load(cfg.to_yaml())) == ["preset", "input", "filter", "motion", "map", "matcher", "resampler", "backend"]
 
 
 def test_load_config_subset_on_its_preset(tmp_path):

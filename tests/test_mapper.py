@@ -29,7 +29,7 @@ def test_streaming_gives_the_batch_result():
     batch = pipeline.build_map(open_dataset(EXAMPLE, pipeline.dataset_options(CFG)), CFG)
     np.testing.assert_array_equal(result.trajectory.poses, batch.trajectory.poses)
     np.testing.assert_array_equal(np.nan_to_num(result.map.occupancy, nan=-1), np.nan_to_num(batch.map.occupancy, nan=-1))
-    # the live estimate is the filter's pose then: near the final (smoothed) trajectory, not equal to it
+    # the live estimate is the pose known then: near the final trajectory, not equal to it
     d = relative(result.trajectory.poses, live)
     assert np.hypot(d[:, 0], d[:, 1]).max() < 0.5
 

@@ -152,9 +152,9 @@ def test_fill_smoothing_keeps_processed_poses_and_the_map(tmp_path):
 
 def test_export_settings_change_the_map_not_the_trajectory():
     """The written map is drawn again from the best trajectory with its own cell size and free margin;
-    the filter, and so the trajectory, does not see those settings (the smoother off: a smoothed
-    trajectory always has its map drawn again)."""
-    base = preset("improved").updated(FAST).updated({"smoother": {"enabled": False}})
+    the filter, and so the trajectory, does not see those settings (the back end off: a trajectory it
+    moved always has its map drawn again)."""
+    base = preset("improved").updated(FAST).updated({"backend": {"enabled": False}})
     own = pipeline.run(EXAMPLE, None, base.updated({"map": {"export_free_margin": base.map.free_margin}}))
     fine = pipeline.run(EXAMPLE, None, base.updated({"map": {"export_resolution": 0.025}}))
     assert not own.report["map_drawn_from_trajectory"] and fine.report["map_drawn_from_trajectory"]
@@ -209,36 +209,21 @@ def test_export_l_free_draws_faces_less_towards_the_laser():
     assert biased + 0.01 < unbiased < 0.005
 
 
-def test_smoother_is_in_the_improved_preset_only_and_redraws_the_map_from_its_poses():
-    assert preset("improved").smoother.enabled and not preset("gmapping").smoother.enabled
-    base = preset("improved").updated(FAST).updated({"smoother": {"enabled": False}})
-    off = pipeline.run(EXAMPLE, None, base.updated({"map": {"export_free_margin": base.map.free_margin}}))
-    on = pipeline.run(EXAMPLE, None, base.updated({"map": {"export_free_margin": base.map.free_margin},
-                                                   "smoother": {"enabled": True, "submap_nodes": 3}}))
-    assert off.report["smoother"] is None
-    rep = on.report["smoother"]
-    assert rep["nodes"] == on.report["scans_processed"] and rep["submaps"] >= 2 and rep["local_edges"] > 0
-    assert on.report["map_drawn_from_trajectory"]  # a smoothed trajectory needs its own map
-    moved = np.hypot(*(on.processed.poses[:, :2] - off.processed.poses[:, :2]).T)
-    assert moved.max() == pytest.approx(rep["max_shift_m"], abs=1e-9)
-    gt = read_tum(EXAMPLE.parent / "groundtruth.tum")
-    err = np.hypot(*(gt.poses[:, :2] - on.trajectory.poses[:, :2]).T)
-    assert err.max() < 0.08
-
-
-def test_keep_scans_gives_the_smoother_its_input():
-    """build_map(keep_scans=True) returns the processed scans as inserted: drawn at the filter's poses
-    they give its map, and smoothed they give the poses a run with the smoother gets."""
-    from coopslam.posegraph.smoother import smooth
-
-    base = preset("improved").updated(FAST).updated({"smoother": {"enabled": False}})
+def test_the_back_end_is_in_the_improved_preset_only_and_redraws_the_map_from_its_poses():
+    assert preset("improved").backend.enabled and not preset("gmapping").backend.enabled
+    base = preset("improved").updated(FAST).updated({"backend": {"enabled": False}})
     base = base.updated({"map": {"export_free_margin": base.map.free_margin}})
     off = pipeline.build_map(open_dataset(EXAMPLE, pipeline.dataset_options(base)), base, keep_scans=True)
-    assert len(off.scans) == len(off.processed.stamps) == off.report["scans_processed"]
-    assert pipeline.run(EXAMPLE, None, base).scans is None
-    redrawn = render_map(off.scans, off.processed.poses, base.map)
-    np.testing.assert_array_equal(redrawn.occupancy, off.map.occupancy)
-    on_cfg = base.updated({"smoother": {"enabled": True, "submap_nodes": 3}})
-    on = pipeline.run(EXAMPLE, None, on_cfg)
-    new, _ = smooth(off.scans, off.processed.poses, on_cfg)
-    np.testing.assert_array_equal(new, on.processed.poses)
+    on = pipeline.run(EXAMPLE, None, base.updated({"backend": {"enabled": True, "submap_nodes": 4,
+                                                               "loop_min_gap_nodes": 8}}))
+    assert off.report["backend"] is None and len(off.scans) == off.report["scans_processed"]
+    rep = on.report["backend"]
+    assert rep["nodes"] == on.report["scans_processed"] and rep["submaps"] >= 2
+    assert rep["relocate"]["moved"] > 0.9 * on.report["scans_read"]
+    assert on.report["map_drawn_from_trajectory"]  # a trajectory the back end moved needs its own map
+    redrawn = render_map(off.scans, on.processed.poses, base.map)
+    np.testing.assert_array_equal(redrawn.occupancy, on.map.occupancy)
+    gt = read_tum(EXAMPLE.parent / "groundtruth.tum")
+    err = lambda t: np.hypot(*(gt.poses[:, :2] - t.poses[:, :2]).T)  # noqa: E731
+    assert err(on.trajectory).max() < 0.08
+    assert np.sqrt(np.mean(err(on.trajectory) ** 2)) < np.sqrt(np.mean(err(off.trajectory) ** 2))

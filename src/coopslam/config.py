@@ -23,7 +23,7 @@ __all__ = [
     "MapConfig",
     "MatcherConfig",
     "ResamplerConfig",
-    "SmootherConfig",
+    "BackendConfig",
     "FilterConfig",
     "InputConfig",
     "Config",
@@ -187,47 +187,54 @@ class FilterConfig(_Section):
     laser_window_theta: float = Field(0.4, ge=0, le=3.14)  # rad
 
 
-class SmootherConfig(_Section):
-    """The pose graph over the processed scans that smooths the filter's trajectory afterwards
-    (:mod:`coopslam.posegraph.smoother`); the exported map is then drawn from the smoothed poses.
-    On in the improved preset, which holds each pose weakly where the filter put it (``prior_sigma``)
-    and weighs the filter's steps as measured (``step_sigma``). On the paper hen house it lowers the
-    preset's errors; the median relations error over seeds 0-2 is lower on Intel (0.0263 against 0.0274
-    m for the filter alone) and a little higher on ACES (0.0875 against 0.0864 m) and MIT (0.0338
-    against 0.0337 m); docs/RESULTS.md, "the smoother's steps weighed as measured"."""
+class BackendConfig(_Section):
+    """The back end (:mod:`coopslam.posegraph`): a pose graph over the processed scans that closes the
+    loops the filter missed, and every scan located again in the final map.
+
+    Nodes are the processed scans, tied in sequence by the filter's steps between them; groups of
+    ``submap_nodes`` consecutive scans are drawn into submaps; each new node is searched in the earlier
+    submaps near it (branch and bound over a wide window, PL-ICP, confirmation by a second match:
+    :mod:`coopslam.posegraph.loops`); the graph is solved every ``optimize_every`` nodes once new
+    loops are in, and at the end, robustly (:mod:`coopslam.posegraph.graph`). Measured in
+    docs/RESULTS.md, "Loop closure"."""
 
     enabled: bool = False
     submap_nodes: int = Field(10, ge=2)  # consecutive processed scans per submap
-    min_gap_nodes: int = Field(20, ge=1)  # a loop submap's scans lie at least this many processed scans away
-    radius: float = Field(15.0, gt=0)  # m: ... and its scans' centre within this of the scan
-    loop_submaps: int = Field(4, ge=0)  # at most this many loop submaps per scan, nearest first
-    max_correction_xy: float = Field(0.3, gt=0)  # m: a match moving the scan farther is no constraint
-    max_correction_theta: float = Field(0.05, gt=0)  # rad
-    iterations: int = Field(20, ge=1)
-    loop_min_information: float = Field(25.0, ge=0)  # a loop match's smallest xy information (PL-ICP's J^T J)
-    match_sigma: float = Field(0.05, gt=0)  # m: a PL-ICP pair's residual, scales a match's J^T J to information
-    # the filter's step between two processed scans, its standard deviations: along, across, heading (rad).
-    # Against the truth of simulated hen-house runs (bench/smoother_edges.py) the improved preset's steps
-    # are off by 0.6-0.9 cm along, 0.2-0.4 cm across and 0.02-0.03 degrees. (0.01, 0.005, 0.005) is that
-    # along and across, and 0.29 degrees in heading: at 0.001 rad the 2.3 degree jump of
-    # tests/posegraph/test_smoother.py::test_a_jumped_pose_is_taken_back stayed in place, the Huber cost
-    # of the two steps outweighing the scan's matches; (0.01, 0.05, 0.0175) claims ten to fifty times
-    # the error across and in heading (docs/RESULTS.md, "the smoother's steps weighed as measured")
+    # the filter's step between two processed scans, its standard deviations: along, across, heading (rad),
+    # as measured against simulated hen-house truth (bench/graph_edges.py)
     step_sigma: tuple[float, float, float] = (0.01, 0.005, 0.005)
-    huber: float = Field(3.0, gt=0)  # robust kernel of the constraints, in units of chi
-    outlier_chi2: float = Field(50.0, gt=0)  # loop constraints above this after solving are dropped
-    # each processed pose held weakly where the filter put it: standard deviations (xy m, heading rad);
-    # None: not held. Without the hold the chain of local matches drifts where no far match holds it,
-    # and opens a loop the filter left open further. The improved preset holds them at (1.0, 0.05)
-    # (docs/RESULTS.md, "the smoother's steps weighed as measured")
-    prior_sigma: tuple[float, float] | None = None
+    loops: bool = True  # search for loop closures (False: the graph holds only the filter's steps)
+    loop_radius: float = Field(15.0, gt=0)  # m: submaps whose centre lies within this of the node's estimate
+    loop_min_gap_nodes: int = Field(20, ge=1)  # ... and whose scans lie at least this many nodes back
+    loop_candidates: int = Field(3, ge=1)  # at most this many submaps searched per node, nearest first
+    # the search window's half width: (at least, per metre along the graph between the two, at most)
+    loop_window_xy: tuple[float, float, float] = (1.0, 0.05, 5.0)  # m, m/m, m
+    loop_window_theta: tuple[float, float, float] = (0.1745, 0.005236, 0.5236)  # rad: 10 deg + 0.3 deg/m, 30 deg
+    loop_min_score: float = Field(0.6, gt=0, le=1)  # the search's best pose must score this (mean likelihood)
+    loop_confirm_nodes: int = Field(40, ge=1)  # a match is confirmed by another of a scan at most this far
+    loop_degenerate_ratio: float = Field(0.25, ge=0, lt=1)  # weaker directions of a match are left free
+    loop_sigma: float = Field(0.02, gt=0)  # m: the most a loop match claims in its strongest direction
+    match_sigma: float = Field(0.05, gt=0)  # m: a PL-ICP pair's residual, scales a match's J^T J to information
+    search_resolution: float = Field(0.1, gt=0)  # m: cell of the search's likelihood grid
+    search_sigma: float = Field(0.15, gt=0)  # m: its blur
+    search_range: float = Field(10.0, gt=0)  # m: endpoints searched with (the heading step follows from it)
+    search_radius: float = Field(25.0, gt=0)  # m: a submap's search grid holds its cells within this of its centre
+    search_depth: int = Field(5, ge=0, le=10)  # levels of the branch and bound's pyramid
+    optimize_every: int = Field(10, ge=1)  # nodes between solutions of the graph while mapping
+    robust_chi2: float = Field(9.0, gt=0)  # a loop edge above this chi-square at the solution is an outlier
+    iterations: int = Field(15, ge=1)  # Gauss-Newton steps per graduation step
+    # every scan located again (PL-ICP, the filter's matcher) in the map drawn from the processed scans'
+    # final poses, within the filter's track gates
+    relocate: bool = True
 
     @model_validator(mode="after")
-    def _check(self) -> "SmootherConfig":
+    def _check(self) -> "BackendConfig":
         if min(self.step_sigma) <= 0:
             raise ValueError("step_sigma must be positive")
-        if self.prior_sigma is not None and min(self.prior_sigma) <= 0:
-            raise ValueError("prior_sigma must be positive")
+        for name in ("loop_window_xy", "loop_window_theta"):
+            lo, rate, hi = getattr(self, name)
+            if not (0 < lo <= hi and rate >= 0):
+                raise ValueError(f"{name} must be (at least > 0, per metre >= 0, at most >= at least)")
         return self
 
 
@@ -249,7 +256,7 @@ class Config(_Section):
     map: MapConfig = MapConfig()
     matcher: MatcherConfig = MatcherConfig()
     resampler: ResamplerConfig = ResamplerConfig()
-    smoother: SmootherConfig = SmootherConfig()
+    backend: BackendConfig = BackendConfig()
 
     def updated(self, changes: dict) -> "Config":
         """A copy with nested ``{"section": {"key": value}}`` changes applied and validated."""
@@ -286,11 +293,9 @@ PRESETS: dict[str, dict] = {
                     "voxel": 0.05, "line_points": 5, "line_window": 2, "line_extension": 1.0},
         "resampler": {"kind": "classified"},
         "filter": {"fill": "matched", "fill_smoothing": True},
-        # and the pose-graph smoother afterwards (off: --no-smooth, the paper's method alone), each pose
-        # held weakly where the filter put it: without that hold the smoother's ACES median is 0.1010 m
-        # (the filter alone 0.0864), with it 0.0875 m (bench/run.py accuracy; docs/RESULTS.md, "the
-        # smoother's steps weighed as measured")
-        "smoother": {"enabled": True, "prior_sigma": (1.0, 0.05)},
+        # and the loop-closing back end (off: --no-loops, the paper's method alone; docs/RESULTS.md,
+        # "Loop closure")
+        "backend": {"enabled": True},
     },
 }
 

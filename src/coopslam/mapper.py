@@ -6,8 +6,10 @@ or from the laser itself (:class:`~coopslam.filter.laserodom.LaserOdometry`); a 
 the particle filter (:class:`~coopslam.filter.rbpf.RBPF`) once the robot moved ``filter.linear_update``
 or turned ``filter.angular_update`` since the last one (GMapping's rule), and every other scan only moves
 the particles by its odometry (and, with ``filter.fill: matched``, is located against the best map).
-At the end the best particle's trajectory may be smoothed (:mod:`coopslam.posegraph`), every scan gets
-its pose (:mod:`.scanposes`), and the exported map is drawn (:mod:`coopslam.mapping.render`).
+With the back end on (``backend.enabled``, :mod:`coopslam.posegraph`), every processed scan also
+becomes a node of a pose graph that closes the loops the filter missed, while mapping and at the end.
+At the end every scan gets its pose (:mod:`.scanposes`), is located again in the final map
+(``backend.relocate``), and the exported map is drawn (:mod:`coopslam.mapping.render`).
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ log = logging.getLogger("coopslam.mapper")
 class MappingResult:
     map: MapImage
     trajectory: Trajectory  # one pose per input scan
-    processed: Trajectory  # the best particle's poses at the processed scans (after the smoother, if on)
+    processed: Trajectory  # the processed scans' poses (the back end's, if on)
     report: dict
     config: Config
     odometry: np.ndarray | None = None  # (n, 3) wheel odometry per input scan, None with laser odometry
@@ -58,6 +60,10 @@ def warm_up(config: Config) -> float:
     for i in range(3):
         f.process(i, np.array([0.1 * i, 0.0, 0.0]), np.zeros(2), pts, hit)
     f.maps.dense(0)
+    if config.backend.enabled:
+        from .posegraph.backend import warm_up as backend_warm_up
+
+        backend_warm_up(config)
     return time.perf_counter() - t0
 
 def _peak_rss_mb() -> float:
@@ -67,7 +73,7 @@ class Mapper:
     """SLAM over a stream of scans (see the module docstring).
 
     ``name`` labels the input in messages and the report; ``keep_scans``: the result also holds the
-    processed scans (:attr:`MappingResult.scans`), e.g. to smooth or draw them again."""
+    processed scans (:attr:`MappingResult.scans`), e.g. to draw them again."""
 
     def __init__(self, config: Config, name: str = "input", keep_scans: bool = False):
         self.config = config
@@ -80,8 +86,18 @@ class Mapper:
         self._odoms: list[np.ndarray] = []
         # the processed scans (float32 endpoints) for drawing the exported map again: they grow with the
         # processed scans, like the trajectory (the paper hen house: 396 scans of 720 beams, 2.6 MB)
-        self._render = renders_export(config.map) or config.smoother.enabled  # a smoothed trajectory needs its own map
+        bc = config.backend
+        # a trajectory the back end moved needs its own map
+        self._render = renders_export(config.map) or bc.enabled
         self._keep = self._render or keep_scans
+        self._backend = None
+        if bc.enabled:
+            from .posegraph.backend import Backend  # scipy.sparse: only for a run that uses it
+
+            self._backend = Backend(config)
+        # every scan's matched endpoints (float32), to locate it again in the final map
+        self._relocate = bc.enabled and bc.relocate
+        self._match_points: list[tuple] = []
         self._keep_scans = keep_scans
         self._kept: dict[int, tuple] = {}
         self.notes: list[str] = []
@@ -92,7 +108,7 @@ class Mapper:
         self._last_update_stamp = -np.inf
         self._invalid = self._clipped = 0
         self._n_tracked = 0
-        self._t = {"filter": 0.0, "tracking": 0.0, "laser": 0.0}
+        self._t = {"filter": 0.0, "tracking": 0.0, "laser": 0.0, "backend": 0.0}
         self._finished = False
         self._t_start = time.perf_counter()
 
@@ -158,10 +174,18 @@ class Mapper:
         elif self._k_last >= 0:
             f.predict(odom=odom, scale=noise_scale)
         self._t["filter"] += time.perf_counter() - t0
+        if self._backend is not None and self._k_last == i:
+            t0 = time.perf_counter()
+            self._backend.add_node(self._kept[i], f.best_path()[1])
+            self._t["backend"] += time.perf_counter() - t0
         self._scans.add(scan.stamp, self._k_last, self._rel)
+        if self._relocate:
+            pts = f.match_points(sp.pts, sp.hit) if usable else np.zeros((0, 2))
+            self._match_points.append((sp.sensor, pts.astype(np.float32)))
         if self._k_last < 0:
             return np.zeros(3)
-        return compose(f.anchor[f.best], self._rel)
+        pose = compose(f.anchor[f.best], self._rel)
+        return pose if self._backend is None else self._backend.correct(pose)
 
     def _odometry(self, scan: Scan, sp) -> np.ndarray:
         if not self._laser:
@@ -193,20 +217,28 @@ class Mapper:
             raise InputError(self.name, "no scan had enough valid beams to map")
         self._finished = True
         idx, best = f.best_path()
-        smoothed = None
-        if config.smoother.enabled:
-            from .posegraph.smoother import smooth  # scipy.sparse: only for a run that smooths
-
-            t0 = time.perf_counter()
-            best, report = smooth([self._kept[int(k)] for k in idx], best, config)
-            smoothed = {**report.as_dict(), "seconds": time.perf_counter() - t0}
+        backend = None
+        t0 = time.perf_counter()
+        if self._backend is not None:
+            result = self._backend.finish(best)
+            best = result.poses
+            backend = result.report
         pose_of = {int(k): p for k, p in zip(idx, best)}
         stamps = np.asarray(self._scans.stamps)
         poses = self._scans.poses(pose_of, int(idx[0]), config.filter.fill_smoothing)
+        scans = [self._kept[int(k)] for k in idx] if self._keep else None
+        if self._relocate:
+            from .mapping.render import draw_scans
+            from .posegraph.relocate import relocate
+
+            poses, moved = relocate(poses, self._match_points, draw_scans(scans, best, config.map), config)
+            best = poses[idx]
+            backend["relocate"] = moved.as_dict()
+        if backend is not None:
+            backend["seconds_total"] = self._t["backend"] + time.perf_counter() - t0
         best_tiles = int((f.maps.tables[f.best] >= 0).sum())
         tiles_peak, tile_bytes = f.maps.peak_tiles, f.maps.tile_bytes
         t0 = time.perf_counter()
-        scans = [self._kept[int(k)] for k in idx] if self._keep else None
         if self._render:
             f.release_maps()  # the particles' maps are done with: free them before drawing the export
             m = render_map(scans, best, config.map)
@@ -214,7 +246,7 @@ class Mapper:
             m = map_image(f.maps, f.best)
         t_render = time.perf_counter() - t0
         wall = time.perf_counter() - self._t_start  # reading, filtering and drawing the map
-        report = self._report(read_stats or ReadStats(), stamps, wall, m, smoothed, t_render, best_tiles,
+        report = self._report(read_stats or ReadStats(), stamps, wall, m, backend, t_render, best_tiles,
                               tiles_peak, tile_bytes)
         if read_stats is not None and (read_stats.skipped_backwards_stamps or read_stats.skipped_duplicate_stamps):
             log.warning("%s: skipped %d backwards and %d duplicate stamps", self.name,
@@ -224,7 +256,7 @@ class Mapper:
                              report=report, config=config, odometry=odometry,
                              scans=scans if self._keep_scans else None)
 
-    def _report(self, stats: ReadStats, stamps: np.ndarray, wall: float, m: MapImage, smoothed, t_render: float,
+    def _report(self, stats: ReadStats, stamps: np.ndarray, wall: float, m: MapImage, backend, t_render: float,
                 best_tiles: int, tiles_peak: int, tile_bytes: int) -> dict:
         f, config, fc = self.filter, self.config, self.config.filter
         duration = float(stamps[-1] - stamps[0]) if len(stamps) > 1 else 0.0
@@ -262,7 +294,7 @@ class Mapper:
             "map_size_cells": list(m.shape),
             "map_resolution": m.resolution,
             "map_drawn_from_trajectory": self._render,
-            "smoother": smoothed,
+            "backend": backend,
             "map_render_seconds": t_render,
             "map_area_m2_known": float(np.isfinite(m.occupancy).sum() * m.resolution**2),
         }

@@ -12,18 +12,18 @@ def test_demo_end_to_end_tiny(tmp_path, capsys):
     assert main(["demo", "--out", str(out), "--size", "tiny", "--particles", "8"]) == 0
     captured = capsys.readouterr()
     assert "[1/6] simulating" in captured.err and "[6/6] writing the report" in captured.err
-    assert "gmapping:" in captured.out and "improved:" in captured.out and "improved-no-smoother:" in captured.out
-    assert "mapping with preset improved and the smoother" in captured.err
-    assert "mapping with preset improved without the smoother" in captured.err
+    assert "gmapping:" in captured.out and "improved:" in captured.out and "improved-no-loops:" in captured.out
+    assert "mapping with preset improved and the back end" in captured.err
+    assert "mapping with preset improved without the back end" in captured.err
     for name in ("maps.png", "trajectories.png", "tables.md", "tables.txt", "evaluation.json", "report.html",
                  "errors_house_length.png", "errors_aisle_width.png", "errors_row_length.png",
                  "sim/henhouse.clf", "sim/truth.yaml", "gmapping/map.yaml", "improved/map.yaml",
-                 "improved/trajectory.tum", "improved-no-smoother/map.yaml"):
+                 "improved/trajectory.tum", "improved-no-loops/map.yaml"):
         assert (out / name).is_file(), name
     ev = json.loads((out / "evaluation.json").read_text())
-    assert set(ev) == {"gmapping", "improved", "improved-no-smoother"}
-    assert json.loads((out / "improved" / "report.json").read_text())["smoother"]["nodes"] > 0
-    assert json.loads((out / "improved-no-smoother" / "report.json").read_text())["smoother"] is None
+    assert set(ev) == {"gmapping", "improved", "improved-no-loops"}
+    assert json.loads((out / "improved" / "report.json").read_text())["backend"]["nodes"] > 0
+    assert json.loads((out / "improved-no-loops" / "report.json").read_text())["backend"] is None
     for preset in ev.values():
         assert preset["ate"]["matched"] > 100 and preset["ate"]["rmse"] < 0.5
         for q in preset["quantities"]:

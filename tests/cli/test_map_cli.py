@@ -40,17 +40,18 @@ def test_export_resolution_sets_the_written_map(tmp_path):
     assert main(["map", str(pipeline.example_log()), "--out", str(tmp_path / "o"), "--export-resolution", "0"]) == 2
 
 
-def test_smooth_turns_the_smoother_on(tmp_path):
-    out = tmp_path / "smoothed"
-    assert main(["map", str(pipeline.example_log()), "--out", str(out), "--particles", "4", "-q", "--smooth"]) == 0
+def test_loops_turn_the_back_end_on_and_off(tmp_path):
+    out = tmp_path / "with-loops"
+    assert main(["map", str(pipeline.example_log()), "--out", str(out), "--particles", "4", "-q", "--preset",
+                 "gmapping", "--loops"]) == 0
     report = json.loads((out / "report.json").read_text())
-    assert report["smoother"]["nodes"] == report["scans_processed"]
+    assert report["backend"]["nodes"] == report["scans_processed"]
     assert "enabled: true" in (out / "config.yaml").read_text()
-    # --no-smooth turns it off again over a configuration that has it on
+    # --no-loops turns it off again over a configuration that has it on
     off = tmp_path / "filter-only"
     assert main(["map", str(pipeline.example_log()), "--out", str(off), "--particles", "4", "-q",
-                 "--config", str(out / "config.yaml"), "--no-smooth"]) == 0
-    assert json.loads((off / "report.json").read_text())["smoother"] is None
+                 "--config", str(out / "config.yaml"), "--no-loops"]) == 0
+    assert json.loads((off / "report.json").read_text())["backend"] is None
 
 
 def test_map_default_input_and_bag_out(tmp_path):

@@ -92,20 +92,38 @@ def test_a_loop_edge_takes_out_the_drift_and_node_0_stays():
     assert sol.cost_end < sol.cost_start
 
 
-def test_a_robust_edge_pulls_less_than_a_plain_one():
-    true = _square(10)  # a straight line of 10 steps, then a turn
+def _drifted_square(rng):
+    """The square's true poses, and a chain of noisy steps that ends far from where it began."""
+    true = _square()
     n = true.shape[0]
-    steps = relative(true[:-1], true[1:])
-    info = np.tile(np.eye(3) * 1e4, (n - 1, 1, 1))
-    wrong = relative(true[0], true[5]) + np.array([0.5, 0.0, 0.0])  # a bad loop match, 0.5 m off
-    moved = {}
-    for robust in (False, True):
-        e = _edges(np.r_[np.arange(n - 1), 0], np.r_[np.arange(1, n), 5], np.vstack((steps, wrong[None])),
-                   np.vstack((info, np.eye(3)[None] * 1e4)), np.r_[np.zeros(n - 1, bool), robust])
-        sol = optimize(true, e, huber=3.0)
-        moved[robust] = float(np.hypot(*(sol.poses[5, :2] - true[5, :2])))
-    assert moved[False] > 0.04  # a plain edge takes a share of its 0.5 m
-    assert moved[True] < 0.5 * moved[False]  # Huber: the pull grows no more than linearly
+    steps = relative(true[:-1], true[1:]) + rng.normal(0.0, [0.02, 0.02, 0.01], (n - 1, 3))
+    start = np.zeros((n, 3))
+    for k in range(1, n):
+        start[k] = compose(start[k - 1], steps[k - 1])
+    info = np.tile(np.diag([1 / 0.02**2, 1 / 0.02**2, 1 / 0.01**2]), (n - 1, 1, 1))
+    return true, steps, info, start
+
+
+def test_robust_loops_close_from_far_and_a_wrong_one_is_dropped():
+    """Graduated non-convexity: right loops whose error at the start is large still close (the first
+    solution is convex), and a wrong loop among them ends with no weight."""
+    rng = np.random.default_rng(0)
+    true, steps, info, start = _drifted_square(rng)
+    n = true.shape[0]
+    right = [(0, n - 1), (1, n - 2), (2, n - 3)]  # the end seen from the start
+    a = np.r_[np.arange(n - 1), [i for i, _ in right], 3]
+    b = np.r_[np.arange(1, n), [j for _, j in right], n - 5]
+    z = np.vstack((steps, [relative(true[i], true[j]) for i, j in right],
+                   relative(true[3], true[n - 5]) + np.array([1.5, -1.0, 0.4])))  # the wrong one: 1.8 m, 23 deg off
+    robust = np.r_[np.zeros(n - 1, bool), np.ones(len(right) + 1, bool)]
+    e = _edges(a, b, z, np.vstack((info, np.tile(np.eye(3) * 1e4, (len(right) + 1, 1, 1)))), robust)
+    sol = optimize(start, e)
+    assert np.hypot(*(start[-1, :2] - true[-1, :2])) > 0.5  # far off at the start
+    assert sol.inliers[robust].tolist() == [True, True, True, False]
+    assert np.hypot(*(sol.poses[-1, :2] - sol.poses[0, :2])) < 0.02  # the loop closes
+    plain = optimize(start, Edges(e.a, e.b, e.z, e.info, np.zeros(len(e), bool)))
+    err = lambda p: np.hypot(*(p[:, :2] - true[:, :2]).T).max()  # noqa: E731
+    assert err(sol.poses) < 0.5 * err(plain.poses)  # counted in full, the wrong loop bends the square
 
 
 def test_no_edges_leaves_the_poses():

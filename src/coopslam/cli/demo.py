@@ -1,5 +1,5 @@
 """``coopslam demo [--out DIR]``: the hen-house experiment, simulated, mapped with both presets (and the
-improved one without its smoother), measured."""
+improved one without its back end), measured."""
 
 from __future__ import annotations
 
@@ -12,11 +12,11 @@ __all__ = ["register", "run"]
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "demo",
-        help="simulate the paper's hen house, map it with both presets (and the improved one with --no-smooth), "
+        help="simulate the paper's hen house, map it with both presets (and the improved one with --no-loops), "
              "measure the maps (report.html)",
         description=(
             "Simulate the paper's hen house (98 m), map the log with --preset gmapping, --preset improved and "
-            "--preset improved --no-smooth, measure house length, aisle width and cage-row length on the maps and "
+            "--preset improved --no-loops, measure house length, aisle width and cage-row length on the maps and "
             "write the maps, a picture of them with the true outline, the tables and report.html into --out."
         ),
     )

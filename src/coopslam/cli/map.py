@@ -30,9 +30,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--export-l-free", type=float, metavar="L",
                    help="log-odds of a traversed cell in the written map (default: the filter's, -0.4; "
                         "-0.6 for measuring a hen house: faces where they are, not a few mm towards the laser)")
-    p.add_argument("--smooth", action=argparse.BooleanOptionalAction, default=None,
-                   help="smooth the trajectory afterwards with a pose graph over the processed scans, and draw "
-                        "the map from it (smoother.enabled; on in the improved preset); --no-smooth: the filter's own")
+    p.add_argument("--loops", action=argparse.BooleanOptionalAction, default=None,
+                   help="the loop-closing back end: a pose graph over the processed scans, every scan located again "
+                        "in its map (backend.enabled; on in the improved preset); --no-loops: the filter alone")
     p.add_argument("--max-range", type=float, metavar="M", help="readings at or beyond are no-hits")
     p.add_argument("--usable-range", type=float, metavar="M", help="beams beyond only clear free space")
     p.add_argument("--no-return-free", type=float, metavar="M",
@@ -81,7 +81,7 @@ def config_from_args(args: argparse.Namespace):
     put("map", "resolution", args.resolution)
     put("map", "export_resolution", args.export_resolution)
     put("map", "export_l_free", args.export_l_free)
-    put("smoother", "enabled", args.smooth)
+    put("backend", "enabled", args.loops)
     put("input", "max_range", args.max_range)
     put("input", "usable_range", args.usable_range)
     put("input", "no_return_free", args.no_return_free)

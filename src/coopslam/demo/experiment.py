@@ -4,7 +4,7 @@ Output folder::
 
     sim/                      henhouse.clf, groundtruth.tum, truth.yaml (coopslam.sim.run)
     gmapping/, improved/      each preset's run (coopslam.pipeline outputs: map.pgm/.yaml, trajectory.tum, ...)
-    improved-no-smoother/     the improved preset's without its pose-graph smoother (coopslam map --no-smooth):
+    improved-no-loops/        the improved preset's without its loop-closing back end (coopslam map --no-loops):
                               the paper's method alone
     maps.png                  the maps, with the true outline of the house
     errors_<quantity>.png     measurement errors per preset (the paper's Figures 13–15)
@@ -30,10 +30,10 @@ from ..sim.params import MAP_FREE_LOGODDS, MAP_RESOLUTION, NO_RETURN_FREE, Simul
 
 __all__ = ["DemoResult", "run_demo", "VARIANTS"]
 
-# the demo's runs: name -> (preset, configuration changes). The improved preset smooths its trajectory
-# with a pose graph (docs/RESULTS.md, the smoother); the third run is the paper's method alone, without it
+# the demo's runs: name -> (preset, configuration changes). The improved preset closes loops with a pose
+# graph (docs/RESULTS.md, "Loop closure"); the third run is the paper's method alone, without it
 VARIANTS = {"gmapping": ("gmapping", {}), "improved": ("improved", {}),
-            "improved-no-smoother": ("improved", {"smoother": {"enabled": False}})}
+            "improved-no-loops": ("improved", {"backend": {"enabled": False}})}
 
 Say = Callable[[str], None]
 
@@ -102,7 +102,7 @@ def run_demo(
                                     **changes})
         if particles is not None:
             cfg = cfg.updated({"filter": {"particles": particles}})
-        extra = " and the smoother" if cfg.smoother.enabled else " without the smoother" if base == "improved" else ""
+        extra = " and the back end" if cfg.backend.enabled else " without the back end" if base == "improved" else ""
         tell(f"[{k}/{steps}] mapping with preset {base}{extra} ({cfg.filter.particles} particles)")
         t = time.perf_counter()
         result = pipeline.run(sim.log, out / name, cfg, progress=progress)

@@ -29,7 +29,9 @@ def voxel_subsample(pts: np.ndarray, voxel: float | None) -> np.ndarray:
     if voxel is None or len(pts) == 0:
         return np.ascontiguousarray(pts)
     cells = np.floor(pts / voxel).astype(np.int64)
-    _, first = np.unique(cells, axis=0, return_index=True)
+    cells -= cells.min(axis=0)
+    key = cells[:, 0] * (int(cells[:, 1].max()) + 1) + cells[:, 1]  # one integer per voxel: a 1-D unique is fast
+    _, first = np.unique(key, return_index=True)
     return np.ascontiguousarray(pts[np.sort(first)])
 
 

@@ -38,19 +38,20 @@ __all__ = ["pooled_grids", "branch_bound_search", "brute_force_search", "angular
 
 @njit(cache=True)
 def pooled_grids(grid, depth):
-    """The max-pooled pyramid (see the module docstring) of a likelihood grid float64 (H, W), values in
-    [0, 1], for depths 0..``depth``: float64 (depth + 1, H + P, W + P), P = 2^depth - 1.
+    """The max-pooled pyramid (see the module docstring) of a likelihood grid (H, W), values in [0, 1],
+    for depths 0..``depth``: (depth + 1, H + P, W + P) of the grid's dtype (float64, or float32 for half
+    the memory), P = 2^depth - 1.
 
     Level d is the maximum of two level d - 1 blocks 2^(d-1) apart, first along x then along y: two reads
     per cell and level, O(H W) per level."""
     h, w = grid.shape
     p = (1 << depth) - 1
     hp, wp = h + p, w + p
-    out = np.zeros((depth + 1, hp, wp))
+    out = np.zeros((depth + 1, hp, wp), dtype=grid.dtype)
     for y in range(h):
         for x in range(w):
             out[0, y + p, x + p] = grid[y, x]
-    along_x = np.empty((hp, wp))
+    along_x = np.empty((hp, wp), dtype=grid.dtype)
     for d in range(1, depth + 1):
         half = 1 << (d - 1)
         prev = out[d - 1]

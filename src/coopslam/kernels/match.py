@@ -17,7 +17,7 @@ from .params import Param
 from .plicp import plicp_match_from
 from .scoring import score_with_params
 
-__all__ = ["KIND_CODES", "coarse_start", "match_one", "match_all"]
+__all__ = ["KIND_CODES", "coarse_start", "match_one", "match_all", "match_scans"]
 
 KIND_CODES = {"hillclimb": 0, "icp": 1, "plicp": 2}
 
@@ -90,3 +90,22 @@ def match_all(kind, tables, data, geom, poses, sensor, pts, prm, priors):
         loglik[k] = ll
         nmatch[k] = nm
     return out, iters, conv, used, score, loglik, nmatch
+
+
+@njit(cache=True, parallel=True)
+def match_scans(kind, table, data, geom, poses, sensors, pts, starts, prm):
+    """``match_one`` for many scans in one map (parallel over the scans): scan i has the endpoints
+    ``pts[starts[i]:starts[i + 1]]`` (float64 (total, 2); ``starts`` int64 (n + 1,)), its laser at
+    ``sensors[i]`` (float64 (n, 2)) and starts from ``poses[i]`` (float64 (n, 3)), the prior there.
+    Returns poses float64 (n, 3) and used_match bool (n,)."""
+    n = poses.shape[0]
+    out = np.empty((n, 3))
+    used = np.zeros(n, np.bool_)
+    for i in prange(n):
+        p, _, _, ok, _, _, _ = match_one(kind, table, data, geom, poses[i], sensors[i], pts[starts[i]:starts[i + 1]],
+                                         prm, poses[i])
+        out[i, 0] = p[0]
+        out[i, 1] = p[1]
+        out[i, 2] = p[2]
+        used[i] = ok
+    return out, used

@@ -9,7 +9,7 @@ from ..config import MapConfig
 from .grid import MapSet
 from .image import MapImage
 
-__all__ = ["map_image", "renders_export", "render_map"]
+__all__ = ["map_image", "renders_export", "render_map", "draw_scans"]
 
 
 def map_image(maps: MapSet, k: int) -> MapImage:
@@ -41,10 +41,21 @@ def render_map(scans, poses: np.ndarray, mc: MapConfig) -> MapImage:
     What a person measures is different: beams that graze a wire-mesh face on their way down an aisle
     clear the face's cells, and a margin that grows at grazing incidence keeps them (``bench/gtposes.py``).
     GMapping's ROS node draws its published map the same way, from the best particle's trajectory."""
-    maps = MapSet(1, mc.export_cell_size, mc.tile_size)
+    maps = draw_scans(scans, poses, mc, mc.export_cell_size, mc.export_free_logodds, mc.export_free_margin)
+    return map_image(maps, 0)
+
+
+def draw_scans(scans, poses: np.ndarray, mc: MapConfig, resolution: float | None = None,
+               l_free: float | None = None, free_margin: float | None = None) -> MapSet:
+    """One map of ``scans`` ((sensor, endpoints, hit) in the base frame) drawn at ``poses`` (k, 3), with
+    the map settings ``mc``; ``resolution``, ``l_free`` and ``free_margin`` replace the filter's own."""
+    res = mc.resolution if resolution is None else resolution
+    lf = mc.l_free if l_free is None else l_free
+    margin = mc.free_margin if free_margin is None else free_margin
+    maps = MapSet(1, res, mc.tile_size)
     for (sensor, pts, hit), pose in zip(scans, np.asarray(poses, dtype=np.float64)):
+        sensor = np.asarray(sensor, dtype=np.float64)
         pts = np.ascontiguousarray(pts, dtype=np.float64)
         maps.prepare(pose[None, :], sensor, pts)
-        maps.insert(0, pose, sensor, pts, hit, mc.l_occ, mc.export_free_logodds, mc.l_min, mc.l_max,
-                    mc.export_free_margin)
-    return map_image(maps, 0)
+        maps.insert(0, pose, sensor, pts, hit, mc.l_occ, lf, mc.l_min, mc.l_max, margin)
+    return maps

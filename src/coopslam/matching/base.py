@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import MapConfig, MatcherConfig
-from ..kernels.match import KIND_CODES, match_all, match_one
+from ..kernels.match import KIND_CODES, match_all, match_one, match_scans
 from ..kernels.params import MatchParams
 from ..kernels.plicp import plicp_information
 
@@ -96,6 +96,15 @@ class ScanMatcher:
         poses = np.ascontiguousarray(poses, dtype=np.float64)
         priors = poses if priors is None else np.ascontiguousarray(priors, dtype=np.float64)
         return BatchMatch(*match_all(self.code, tables, data, geom, poses, sensor, pts, self.params, priors))
+
+    def match_scans(self, tables_k: np.ndarray, data: np.ndarray, geom: np.ndarray, poses: np.ndarray,
+                    sensors: np.ndarray, pts: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """Match many scans against one map (in parallel): scan i's endpoints ``pts[i]`` (m_i, 2), its laser
+        ``sensors[i]``, from ``poses[i]`` (the prior there too). Returns the poses (n, 3) and which matched."""
+        starts = np.r_[0, np.cumsum([len(p) for p in pts])].astype(np.int64)
+        flat = np.ascontiguousarray(np.concatenate(pts) if pts else np.zeros((0, 2)), dtype=np.float64)
+        return match_scans(self.code, tables_k, data, geom, np.ascontiguousarray(poses, dtype=np.float64),
+                           np.ascontiguousarray(sensors, dtype=np.float64), flat, starts, self.params)
 
     def information(self, tables_k: np.ndarray, data: np.ndarray, geom: np.ndarray, pose: np.ndarray,
                     pts: np.ndarray) -> np.ndarray:

@@ -32,13 +32,14 @@ class FastCorrelativeMatcher:
 
     likelihood: float64 (H, W), values in [0, 1], row = y cell, column = x cell; origin: the world (x, y)
     of the lower-left corner of cell (0, 0); resolution: metres per cell; depth: levels of max pooling
-    above the grid (blocks of up to 2^depth cells a side; 7 is Cartographer's choice for 5 cm cells).
+    above the grid (blocks of up to 2^depth cells a side; 7 is Cartographer's choice for 5 cm cells);
+    dtype: of the pyramid (float32: half the memory of float64, scores rounded to it).
     """
 
-    def __init__(self, likelihood: np.ndarray, origin, resolution: float, depth: int = 7):
+    def __init__(self, likelihood: np.ndarray, origin, resolution: float, depth: int = 7, dtype=np.float64):
         if depth < 0:
             raise ValueError("depth must be at least 0")
-        grid = np.ascontiguousarray(likelihood, dtype=np.float64)
+        grid = np.ascontiguousarray(likelihood, dtype=dtype)
         if grid.ndim != 2:
             raise ValueError("the likelihood grid must be 2-D")
         self.origin = np.ascontiguousarray(origin, dtype=np.float64).reshape(2)
@@ -49,12 +50,12 @@ class FastCorrelativeMatcher:
 
     @classmethod
     def from_occupancy(cls, occupied: np.ndarray, origin, resolution: float, sigma: float = 0.1,
-                       depth: int = 7) -> FastCorrelativeMatcher:
+                       depth: int = 7, dtype=np.float64) -> FastCorrelativeMatcher:
         """From a boolean (H, W) occupancy mask, blurred by :func:`~coopslam.kernels.correlative.likelihood_grid`
         with a Gaussian of ``sigma`` metres cut at 3 sigma."""
         sig = float(sigma) / float(resolution)
         grid = likelihood_grid(np.ascontiguousarray(occupied, dtype=np.bool_), int(np.ceil(3.0 * sig)), sig)
-        return cls(grid, origin, resolution, depth)
+        return cls(grid, origin, resolution, depth, dtype)
 
     def headings(self, points: np.ndarray, angular_window_rad: float) -> np.ndarray:
         """The heading offsets searched for these endpoints: over ±``angular_window_rad``, spaced so that

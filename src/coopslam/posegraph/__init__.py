@@ -1,2 +1,3 @@
-"""Smoothing a filter's trajectory with a pose graph (:mod:`.graph`: the least squares; :mod:`.smoother`:
-the constraints from scan matching against submaps)."""
+"""The back end: a pose graph over the filter's processed scans that closes loops (:mod:`.backend`, with
+:mod:`.submaps`, :mod:`.loops` and the robust least squares of :mod:`.graph`), and every scan located
+again in the final map (:mod:`.relocate`)."""

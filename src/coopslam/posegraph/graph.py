@@ -3,7 +3,14 @@
 An edge (a, b, z, info) says: pose b seen from pose a is z, with information ``info`` (3 x 3, over x,
 y, theta of z's frame). Its error is e = [Rz^T (Ra^T (tb - ta) - tz); wrap(theta_b - theta_a -
 theta_z)], the form of Grisetti et al.'s tutorial on graph-based SLAM; the solver minimizes the sum
-of e^T info e, robustly (Huber) for the edges marked so, with node 0 held where it is.
+of e^T info e with node 0 held where it is.
+
+Edges marked ``robust`` (loop closures) may be wrong. They are weighed by graduated non-convexity with
+a truncated-least-squares cost (Yang et al., "Graduated non-convexity for robust spatial perception",
+2020): the first solution weighs every edge in full; then, step by step, an edge whose chi-square is
+above ``robust_chi2`` loses its weight, the cut growing sharper at each step until each robust edge
+counts fully or not at all. It starts convex, so it needs no good first guess (a loop the odometry
+missed by metres still closes), and it ends with the largest set of loops the other edges agree with.
 """
 
 from __future__ import annotations
@@ -18,11 +25,14 @@ from ..se2 import wrap_angle
 
 __all__ = ["Edges", "edge_errors", "optimize", "Solution", "information_in_pose_frame"]
 
+GNC_STEP = 1.4  # growth of the truncation's sharpness per graduation step (Yang et al.'s value)
+
 
 @dataclass(frozen=True)
 class Edges:
     """E edges as arrays: ``a``, ``b`` int64 (E,) node indices, ``z`` float64 (E, 3) pose of b in a,
-    ``info`` float64 (E, 3, 3), ``robust`` bool (E,) (Huber-weighted; the others count in full)."""
+    ``info`` float64 (E, 3, 3), ``robust`` bool (E,) (edges that may be outliers, see the module
+    docstring; the others always count in full)."""
 
     a: np.ndarray
     b: np.ndarray
@@ -32,6 +42,16 @@ class Edges:
 
     def __len__(self) -> int:
         return int(self.a.shape[0])
+
+    @staticmethod
+    def empty() -> "Edges":
+        return Edges(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3, 3)),
+                     np.zeros(0, bool))
+
+    @staticmethod
+    def concat(parts: list["Edges"]) -> "Edges":
+        parts = [p for p in parts if len(p)] or [Edges.empty()]
+        return Edges(*(np.concatenate([getattr(p, f) for p in parts]) for f in ("a", "b", "z", "info", "robust")))
 
     def subset(self, keep: np.ndarray) -> "Edges":
         return Edges(self.a[keep], self.b[keep], self.z[keep], self.info[keep], self.robust[keep])
@@ -76,61 +96,109 @@ def edge_errors(poses: np.ndarray, edges: Edges) -> tuple[np.ndarray, np.ndarray
     return e, ja, jb
 
 
+def _chi2(poses: np.ndarray, edges: Edges) -> np.ndarray:
+    e, _, _ = edge_errors(poses, edges)
+    return np.einsum("ei,eij,ej->e", e, edges.info, e)
+
+
 @dataclass(frozen=True)
 class Solution:
     poses: np.ndarray  # float64 (n, 3)
-    iterations: int
+    iterations: int  # Gauss-Newton steps, over all graduation steps
     chi2: np.ndarray  # per edge, e^T info e at the solution (E,)
-    cost_start: float  # sum of the (robust) costs before and after
+    weight: np.ndarray  # per edge, its weight at the solution: 1, or for robust edges 0..1 (E,)
+    cost_start: float  # summed weighted chi-square before and after
     cost_end: float
 
-
-def _costs(chi2: np.ndarray, robust: np.ndarray, delta: float) -> tuple[np.ndarray, np.ndarray]:
-    """Huber: each edge's cost and its weight (1 inside delta^2, delta / sqrt(chi2) beyond), robust edges only."""
-    w = np.ones_like(chi2)
-    cost = chi2.copy()
-    big = robust & (chi2 > delta * delta)
-    r = np.sqrt(chi2[big])
-    w[big] = delta / r
-    cost[big] = 2.0 * delta * r - delta * delta
-    return cost, w
+    @property
+    def inliers(self) -> np.ndarray:
+        """The robust edges the solution kept (weight above one half), bool (E,); False elsewhere."""
+        return self.weight > 0.5
 
 
-def optimize(poses: np.ndarray, edges: Edges, iterations: int = 20, huber: float = 3.0,
-             tolerance: float = 1e-6) -> Solution:
-    """Minimize the edges' summed (robust) squared errors over the poses, node 0 fixed. ``poses`` float64
-    (n, 3) is the start (not changed); ``huber``: the robust edges' kernel width (in units of chi)."""
+def _tls_weights(chi2: np.ndarray, mu: float, bound: float) -> np.ndarray:
+    """Graduated truncated least squares: 1 well inside the bound, 0 well outside, a ramp between whose
+    width shrinks as ``mu`` grows."""
+    lo = bound * mu / (mu + 1.0)
+    hi = bound * (mu + 1.0) / mu
+    with np.errstate(over="ignore", divide="ignore"):  # chi2 near 0: the ramp is not used there
+        ramp = np.sqrt(bound * mu * (mu + 1.0) / chi2) - mu
+    return np.clip(np.where(chi2 <= lo, 1.0, np.where(chi2 >= hi, 0.0, ramp)), 0.0, 1.0)
+
+
+class _Normal:
+    """The sparse normal equations of a fixed set of edges, their structure built once."""
+
+    def __init__(self, n: int, edges: Edges):
+        self.n = n
+        self.edges = edges
+        self.idx = np.hstack((3 * edges.a[:, None] + np.arange(3), 3 * edges.b[:, None] + np.arange(3)))  # (E, 6)
+        rows = np.repeat(self.idx[:, :, None], 6, axis=2).ravel()
+        cols = np.repeat(self.idx[:, None, :], 6, axis=1).ravel()
+        # node 0 held where it is; a tiny diagonal keeps a node no edge reaches solvable
+        self.diag = np.r_[np.full(3, 1e12), np.full(3 * n - 3, 1e-9)]
+        self.rows = np.r_[rows, np.arange(3 * n)]
+        self.cols = np.r_[cols, np.arange(3 * n)]
+
+    def step(self, x: np.ndarray, weight: np.ndarray) -> np.ndarray:
+        """One Gauss-Newton step from ``x`` with each edge's information times ``weight``."""
+        e, ja, jb = edge_errors(x, self.edges)
+        jac = np.concatenate((ja, jb), axis=2)  # (E, 3, 6): the error's Jacobian over both poses
+        om = self.edges.info * weight[:, None, None]
+        h = np.einsum("eki,ekl,elj->eij", jac, om, jac)
+        grad = np.einsum("eki,ekl,el->ei", jac, om, e)
+        g = np.zeros(3 * self.n)
+        np.add.at(g, self.idx.ravel(), grad.ravel())
+        hm = sp.csc_matrix((np.r_[h.ravel(), self.diag], (self.rows, self.cols)), shape=(3 * self.n, 3 * self.n))
+        return spla.spsolve(hm, -g).reshape(self.n, 3)
+
+
+def optimize(poses: np.ndarray, edges: Edges, iterations: int = 20, robust_chi2: float = 9.0,
+             graduation_steps: int = 30, graduation: float = GNC_STEP, tolerance: float = 1e-6) -> Solution:
+    """Minimize the edges' summed squared errors over the poses, node 0 fixed, robust edges by graduated
+    non-convexity (module docstring). ``poses`` float64 (n, 3) is the start (not changed);
+    ``iterations``: Gauss-Newton steps at most per graduation step; ``robust_chi2``: the chi-square above
+    which a robust edge is an outlier; ``graduation_steps``: at most this many, each sharpening the cut
+    by ``graduation`` (coarser steps: a quicker, rougher solution)."""
     x = np.array(poses, dtype=np.float64)
     n = x.shape[0]
-    e, ja, jb = edge_errors(x, edges)
-    chi2 = np.einsum("ei,eij,ej->e", e, edges.info, e)
-    cost, w = _costs(chi2, edges.robust, huber)
-    start = float(cost.sum())
-    it = 0
+    weight = np.ones(len(edges))
+    chi2 = _chi2(x, edges) if len(edges) else np.zeros(0)
+    start = float(chi2.sum())
     if len(edges) == 0 or n < 2:
-        return Solution(x, 0, chi2, start, start)
-    idx = np.hstack((3 * edges.a[:, None] + np.arange(3), 3 * edges.b[:, None] + np.arange(3)))  # (E, 6)
-    blocks = ((slice(0, 3), slice(0, 3)), (slice(0, 3), slice(3, 6)), (slice(3, 6), slice(0, 3)),
-              (slice(3, 6), slice(3, 6)))  # H's 3 x 3 blocks of each edge: (a, a), (a, b), (b, a), (b, b)
-    rows = np.concatenate([np.repeat(idx[:, i, None], 3, axis=2).ravel() for i, _ in blocks])
-    cols = np.concatenate([np.repeat(idx[:, None, j], 3, axis=1).ravel() for _, j in blocks])
-    for it in range(1, iterations + 1):
-        jac = np.concatenate((ja, jb), axis=2)  # (E, 3, 6): the error's Jacobian over both poses
-        om = edges.info * w[:, None, None]
-        h = np.einsum("eki,ekl,elj->eij", jac, om, jac)
-        g = np.zeros(3 * n)
-        grad = np.einsum("eki,ekl,el->ei", jac, om, e)
-        np.add.at(g, idx[:, :3].ravel(), grad[:, :3].ravel())
-        np.add.at(g, idx[:, 3:].ravel(), grad[:, 3:].ravel())
-        hm = sp.coo_matrix((np.concatenate([h[:, i, j].ravel() for i, j in blocks]), (rows, cols)),
-                           shape=(3 * n, 3 * n)).tocsr()
-        hm = hm + sp.diags(np.r_[np.full(3, 1e12), np.full(3 * n - 3, 1e-9)])  # node 0 held; no singular H
-        dx = spla.spsolve(hm.tocsc(), -g)
-        x += dx.reshape(n, 3)
+        return Solution(x, 0, chi2, weight, start, start)
+    normal = _Normal(n, edges)
+    robust = edges.robust
+    steps = 0
+    mu = None
+    for _ in range(graduation_steps if robust.any() else 1):
+        for _ in range(iterations):
+            dx = normal.step(x, weight)
+            x += dx
+            x[:, 2] = wrap_angle(x[:, 2])
+            steps += 1
+            if np.abs(dx).max() < tolerance:
+                break
+        if not robust.any():
+            break
+        chi2 = _chi2(x, edges)
+        if mu is None:  # the first, convex, solution sets where the graduation starts
+            worst = float(chi2[robust].max())
+            mu = robust_chi2 / max(2.0 * worst - robust_chi2, 1e-12)
+        else:
+            mu *= graduation
+        new = np.where(robust, _tls_weights(chi2, mu, robust_chi2), 1.0)
+        settled = np.all((new[robust] == 0.0) | (new[robust] == 1.0)) and np.array_equal(new, weight)
+        weight = new
+        if settled:
+            break
+    # the last weights' solution
+    for _ in range(iterations):
+        dx = normal.step(x, weight)
+        x += dx
         x[:, 2] = wrap_angle(x[:, 2])
-        e, ja, jb = edge_errors(x, edges)
-        chi2 = np.einsum("ei,eij,ej->e", e, edges.info, e)
-        cost, w = _costs(chi2, edges.robust, huber)
+        steps += 1
         if np.abs(dx).max() < tolerance:
             break
-    return Solution(x, it, chi2, start, float(cost.sum()))
+    chi2 = _chi2(x, edges)
+    return Solution(x, steps, chi2, weight, start, float((weight * chi2).sum()))

@@ -1,0 +1,203 @@
+"""Loop closure: a processed scan searched for in earlier submaps near it, verified, and confirmed.
+
+For a new node, every finished submap whose scans lie ``loop_min_gap_nodes`` or more back and whose
+centre lies within ``loop_radius`` of the node's current estimate is a candidate (nearest first, at
+most ``loop_candidates``). Each is searched in three steps:
+
+1. **Search.** A branch-and-bound correlative search (:class:`~coopslam.matching.correlative.FastCorrelativeMatcher`)
+   over a window around where the node's estimate puts the scan in the submap. The window grows with
+   how far the two are apart along the graph (travel along the filter's steps, none across a loop
+   already closed): ``loop_window_xy`` and ``loop_window_theta`` are (at least, per metre, at most).
+   The best pose must score ``loop_min_score`` (the mean likelihood under the scan's endpoints).
+2. **Verification.** PL-ICP refines the pose against the submap's fine map; it must hold on to the
+   scan and stay within two search cells (and 3 degrees) of the search's pose. Its information J^T J is the edge's,
+   scaled to the residuals' variance (``match_sigma``), turned into the edge's frame, with any
+   direction the scan hardly holds (a corridor's axis: under ``loop_degenerate_ratio`` of the strong
+   one) taken out, since there the search's pose is a guess; and it claims at most ``loop_sigma``.
+3. **Confirmation.** A match counts only once another match of a scan at most
+   ``loop_confirm_nodes`` away agrees with it: the cycle through both matches and the filter's steps
+   between their scans must close within a tolerance that grows with the steps' length. A place that
+   merely looks alike (a second corridor, a repeated bay of cages) rarely gives two matches that agree.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..config import Config
+from ..filter.rbpf import select_match_points, voxel_subsample
+from ..matching.base import make_matcher
+from ..se2 import compose, inverse, relative, wrap_angle
+from .graph import information_in_pose_frame
+from .submaps import Submap
+
+__all__ = ["LoopMatch", "LoopSearch", "LoopStats"]
+
+# the cycle of two matches must close within this, plus a share of the filter's steps between them
+CONFIRM_XY = 0.15  # m
+CONFIRM_XY_PER_M = 0.02
+CONFIRM_THETA = np.radians(2.0)
+CONFIRM_THETA_PER_M = np.radians(0.1)
+MIN_SEARCH_POINTS = 10
+VERIFY_THETA = 0.05  # rad: PL-ICP may turn the search's pose this far (a few of its heading steps)
+
+
+@dataclass(frozen=True, eq=False)
+class LoopMatch:
+    """Node ``b`` found in submap ``submap``: its pose ``z`` seen from the submap's anchor node ``a``,
+    with information ``info`` (3 x 3, in z's frame) and the search's ``score``."""
+
+    submap: int
+    a: int
+    b: int
+    z: np.ndarray
+    info: np.ndarray
+    score: float
+
+
+@dataclass
+class LoopStats:
+    searched: int = 0  # node-submap pairs searched
+    below_score: int = 0  # the search's best pose scored under loop_min_score
+    not_verified: int = 0  # PL-ICP let go or moved away from the search's pose
+    found: int = 0  # matches that passed
+    confirmed: int = 0  # ... and that another match agreed with
+    search_seconds: float = 0.0
+    window_xy: list[float] = field(default_factory=list)  # the windows searched (m)
+
+    def as_dict(self) -> dict:
+        w = np.asarray(self.window_xy)
+        return {"searched": self.searched, "below_score": self.below_score, "not_verified": self.not_verified,
+                "found": self.found, "confirmed": self.confirmed, "search_seconds": self.search_seconds,
+                "window_xy_m": None if w.size == 0 else {"min": float(w.min()), "median": float(np.median(w)),
+                                                         "max": float(w.max())}}
+
+
+class LoopSearch:
+    """The search, verification and confirmation of loop matches (module docstring)."""
+
+    def __init__(self, config: Config):
+        self.config = config
+        self.bc = config.backend
+        # PL-ICP with the filter's settings, but saying only what the scan says: no pull towards a
+        # prediction, no coarse start (the search gave the start)
+        self.matcher = make_matcher(config.matcher.model_copy(update={
+            "kind": "plicp", "prior_weight_xy": 0.0, "prior_weight_theta": 0.0, "coarse_refinements": 0}), config.map)
+        self.stats = LoopStats()
+        self._recent: list[LoopMatch] = []  # found matches that may still confirm or be confirmed
+        self._confirmed: set[int] = set()  # ids of the recent matches already handed out
+
+    def candidates(self, n: int, estimate, submaps: list[Submap]) -> list[Submap]:
+        """The submaps node ``n`` is searched in: far enough back, centre near its estimate, nearest first."""
+        bc = self.bc
+        here = estimate(n)[:2]
+        near = []
+        for s in submaps:
+            if s.search is None or n - s.last < bc.loop_min_gap_nodes:
+                continue
+            centre = compose(estimate(s.anchor), np.r_[relative(s.anchor_pose, np.r_[s.centre, 0.0])[:2], 0.0])
+            d = float(np.hypot(*(centre[:2] - here)))
+            if d <= bc.loop_radius:
+                near.append((d, s.index, s))
+        near.sort(key=lambda t: t[:2])
+        return [s for _, _, s in near[: bc.loop_candidates]]
+
+    def search(self, n: int, scan, estimate, submaps: list[Submap], graph_distance: np.ndarray,
+               chain: np.ndarray, travel: np.ndarray) -> list[LoopMatch]:
+        """Search node ``n`` (its ``scan``: sensor, endpoints, hit) in its candidate submaps; returns the
+        matches confirmed by this search (this node's, and earlier ones it agreed with).
+        ``estimate(k)``: node k's current pose; ``graph_distance``: metres along the graph from n to each
+        node; ``chain``: the filter's poses of the nodes (k, 3), ``travel``: its cumulative travel (k,)."""
+        cands = self.candidates(n, estimate, submaps)
+        if not cands:
+            return []
+        bc = self.bc
+        sensor, pts, hit = scan
+        sensor = np.asarray(sensor, dtype=np.float64)
+        pts = select_match_points(pts, hit, self.config.matcher)
+        far = np.hypot(pts[:, 0] - sensor[0], pts[:, 1] - sensor[1]) <= bc.search_range
+        probe = np.ascontiguousarray(voxel_subsample(pts[far], bc.search_resolution / 2))
+        if probe.shape[0] < MIN_SEARCH_POINTS:
+            return []
+        out: list[LoopMatch] = []
+        here = estimate(n)
+        for s in cands:
+            self.stats.searched += 1
+            d = float(graph_distance[s.anchor])
+            wxy = float(np.clip(bc.loop_window_xy[0] + bc.loop_window_xy[1] * d, bc.loop_window_xy[0],
+                                bc.loop_window_xy[2]))
+            wth = float(np.clip(bc.loop_window_theta[0] + bc.loop_window_theta[1] * d, bc.loop_window_theta[0],
+                                bc.loop_window_theta[2]))
+            self.stats.window_xy.append(wxy)
+            start = compose(s.anchor_pose, relative(estimate(s.anchor), here))
+            t0 = time.perf_counter()
+            found = s.search.match(probe, start, wxy, wth, bc.loop_min_score)
+            self.stats.search_seconds += time.perf_counter() - t0
+            if found is None:
+                self.stats.below_score += 1
+                continue
+            match = self._verify(s, n, found.pose, sensor, pts, found.score)
+            if match is None:
+                self.stats.not_verified += 1
+                continue
+            self.stats.found += 1
+            out += self._confirm(match, chain, travel)
+        return out
+
+    def _verify(self, s: Submap, n: int, pose: np.ndarray, sensor: np.ndarray, pts: np.ndarray,
+                score: float) -> LoopMatch | None:
+        bc = self.bc
+        m = s.maps
+        r = self.matcher.match(m.tables[0], m.data, m.geom, pose, sensor, pts)
+        moved = relative(pose, r.pose)
+        if (not r.used_match or np.hypot(moved[0], moved[1]) > 2.0 * bc.search_resolution
+                or abs(moved[2]) > VERIFY_THETA):
+            return None
+        info = self.matcher.information(m.tables[0], m.data, m.geom, r.pose, pts) / bc.match_sigma**2
+        info = information_in_pose_frame(info, r.pose[2])
+        ev, vec = np.linalg.eigh(info[:2, :2])
+        if ev[0] < bc.loop_degenerate_ratio * ev[1]:  # along a corridor: the search's position is a guess
+            v = np.r_[vec[:, 0], 0.0]
+            keep = np.eye(3) - np.outer(v, v)
+            info = keep @ info @ keep
+        strongest = float(np.linalg.eigvalsh(info[:2, :2])[-1])
+        cap = 1.0 / bc.loop_sigma**2
+        if strongest > cap:
+            info = info * (cap / strongest)
+        return LoopMatch(s.index, s.anchor, n, relative(s.anchor_pose, r.pose), info, float(score))
+
+    def _confirm(self, match: LoopMatch, chain: np.ndarray, travel: np.ndarray) -> list[LoopMatch]:
+        """``match`` and the recent matches it agrees with, those not yet confirmed; ``match`` stays
+        among the recent ones either way."""
+        self._recent = [m for m in self._recent if match.b - m.b <= self.bc.loop_confirm_nodes]
+        out = []
+        if self._recent:
+            agree = self._agree(match, self._recent, chain, travel)
+            for other in (m for m, ok in zip(self._recent, agree) if ok):
+                if id(other) not in self._confirmed:
+                    self._confirmed.add(id(other))
+                    out.append(other)
+            if agree.any():
+                self._confirmed.add(id(match))
+                out.append(match)
+        self._recent.append(match)
+        self._confirmed &= {id(m) for m in self._recent}
+        self.stats.confirmed += len(out)
+        return out
+
+    @staticmethod
+    def _agree(m1: LoopMatch, others: list[LoopMatch], chain: np.ndarray, travel: np.ndarray) -> np.ndarray:
+        """For each other match m2: whether the cycle a1 -> a2 (the filter's steps) -> b2 (match 2) -> b1
+        (steps) -> a1 (match 1 reversed) closes, within a tolerance growing with the steps' travel."""
+        a2 = np.array([m.a for m in others])
+        b2 = np.array([m.b for m in others])
+        z2 = np.array([m.z for m in others])
+        rel_a = relative(chain[m1.a], chain[a2])
+        rel_b = relative(chain[b2], chain[m1.b])
+        cycle = compose(compose(compose(rel_a, z2), rel_b), inverse(m1.z))
+        length = np.abs(travel[a2] - travel[m1.a]) + np.abs(travel[m1.b] - travel[b2])
+        return ((np.hypot(cycle[:, 0], cycle[:, 1]) < CONFIRM_XY + CONFIRM_XY_PER_M * length)
+                & (np.abs(wrap_angle(cycle[:, 2])) < CONFIRM_THETA + CONFIRM_THETA_PER_M * length))

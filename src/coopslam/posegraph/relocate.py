@@ -1,0 +1,59 @@
+"""Every scan located again in the final map.
+
+While mapping, a scan between two processed ones is matched against the best particle's map as it was
+then: half of what it sees may not be mapped yet, and the map may still hold the errors the back end
+later corrects. Once the processed scans' poses are final, they are drawn into one map, and each scan
+is matched against it (the filter's matcher, from the pose the run gave it). A match that moves the
+scan farther than the filter's track gates (``filter.track_gate_xy``, ``track_gate_theta``) is not
+taken: the scan keeps its pose.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config import Config
+from ..mapping.grid import MapSet
+from ..matching.base import make_matcher
+from ..se2 import relative
+
+__all__ = ["relocate", "RelocateStats"]
+
+MIN_POINTS = 20  # a scan with fewer matched endpoints keeps its pose
+
+
+@dataclass
+class RelocateStats:
+    scans: int = 0
+    moved: int = 0  # scans whose pose the match changed
+    gated: int = 0  # matches that moved farther than the gates, not taken
+    median_move_m: float = 0.0
+
+    def as_dict(self) -> dict:
+        return dict(vars(self))
+
+
+def relocate(poses: np.ndarray, match_points: list, maps: MapSet, config: Config) -> tuple[np.ndarray, RelocateStats]:
+    """Each pose of ``poses`` (n, 3) matched again in ``maps`` with the scan's ``match_points[i]``
+    ((sensor, endpoints float32 (m, 2)) in the base frame: the points the filter matches); returns the
+    new poses and what happened."""
+    fc = config.filter
+    out = np.array(poses, dtype=np.float64)
+    todo = [i for i, (_, pts) in enumerate(match_points) if pts.shape[0] >= MIN_POINTS]
+    stats = RelocateStats(scans=len(todo))
+    if not todo:
+        return out, stats
+    matcher = make_matcher(config.matcher, config.map)
+    found, used = matcher.match_scans(maps.tables[0], maps.data, maps.geom, out[todo],
+                                      np.array([match_points[i][0] for i in todo]), [match_points[i][1] for i in todo])
+    d = relative(out[todo], found)
+    step = np.hypot(d[:, 0], d[:, 1])
+    inside = (step <= fc.track_gate_xy) & (np.abs(d[:, 2]) <= fc.track_gate_theta)
+    take = used & inside
+    out[np.asarray(todo)[take]] = found[take]
+    stats.moved = int(take.sum())
+    stats.gated = int((used & ~inside).sum())
+    stats.median_move_m = float(np.median(step[take])) if take.any() else 0.0
+    return out, stats

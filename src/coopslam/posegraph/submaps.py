@@ -1,0 +1,73 @@
+"""Submaps: a few consecutive processed scans drawn into one small map, in the frame of one of them.
+
+A submap is drawn once, when its last scan is in, at the poses the filter had for its scans then, and
+never changes after: what a loop closure moves is the submap as a whole, through its anchor scan. Each
+keeps two views of its scans:
+
+- the occupancy map at the filter's cell size (:class:`~coopslam.mapping.grid.MapSet`), which PL-ICP
+  refines a match against;
+- for the wide search, a likelihood grid at a coarser cell (``search_resolution``): each occupied cell
+  blurred by a Gaussian (``search_sigma``), cut to the occupied cells within ``search_radius`` of the
+  submap's centre, under a branch-and-bound matcher (:class:`~coopslam.matching.correlative.FastCorrelativeMatcher`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config import MapConfig
+from ..mapping.grid import MapSet
+from ..mapping.render import draw_scans
+from ..matching.correlative import FastCorrelativeMatcher
+
+__all__ = ["Submap", "draw_submap"]
+
+
+@dataclass(eq=False)
+class Submap:
+    index: int
+    first: int  # its first and last node (processed-scan number)
+    last: int
+    anchor: int  # the node whose frame it is drawn in
+    anchor_pose: np.ndarray  # that node's pose when the submap was drawn: the grid's frame
+    centre: np.ndarray  # the mean position of its scans, in the grid's frame (2,)
+    maps: MapSet  # one map, at the filter's cell size
+    search: FastCorrelativeMatcher | None  # None where it holds no occupied cell
+
+
+def draw_submap(index: int, nodes: np.ndarray, scans: list, poses: np.ndarray, mc: MapConfig,
+                search_resolution: float, search_sigma: float, search_radius: float, depth: int) -> Submap:
+    """The submap of ``nodes`` (consecutive node numbers), their ``scans`` ((sensor, endpoints, hit),
+    base frame) at ``poses`` (float64 (k, 3)); anchored at the middle node (the shortest lever to
+    every scan of it)."""
+    maps = draw_scans(scans, poses, mc)
+    mid = len(nodes) // 2
+    centre = poses[:, :2].mean(axis=0)
+    search = _search_grid(maps, mc, centre, search_resolution, search_sigma, search_radius, depth)
+    return Submap(index, int(nodes[0]), int(nodes[-1]), int(nodes[mid]), np.array(poses[mid], dtype=np.float64),
+                  centre, maps, search)
+
+
+def _search_grid(maps: MapSet, mc: MapConfig, centre: np.ndarray, resolution: float, sigma: float,
+                 radius: float, depth: int) -> FastCorrelativeMatcher | None:
+    """The branch-and-bound matcher over the submap's occupied cells within ``radius`` of ``centre``,
+    each marking the coarse cell (``resolution``) it falls in."""
+    lo, origin = maps.dense(0, 0)
+    ys, xs = np.nonzero(lo > mc.occupied_logodds)
+    if ys.size == 0:
+        return None
+    wx = origin[0] + (xs + 0.5) * mc.resolution
+    wy = origin[1] + (ys + 0.5) * mc.resolution
+    near = np.hypot(wx - centre[0], wy - centre[1]) <= radius
+    if not near.any():
+        return None
+    pad = int(np.ceil(3.0 * sigma / resolution)) + 1  # the blur's reach
+    cx = np.floor(wx[near] / resolution).astype(np.int64)
+    cy = np.floor(wy[near] / resolution).astype(np.int64)
+    x0, y0 = cx.min() - pad, cy.min() - pad
+    grid = np.zeros((cy.max() - y0 + pad + 1, cx.max() - x0 + pad + 1), dtype=bool)
+    grid[cy - y0, cx - x0] = True
+    return FastCorrelativeMatcher.from_occupancy(grid, np.array([x0 * resolution, y0 * resolution]), resolution,
+                                                 sigma=sigma, depth=depth, dtype=np.float32)
