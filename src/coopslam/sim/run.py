@@ -19,12 +19,13 @@ from ..errors import ConfigError, OutputError
 from ..se2 import compose, relative, transform_points, inverse, wrap_angle
 from .henhouse import OUTLINE_KINDS, Henhouse
 from .odometry import simulate_odometry
-from .params import SimulationParams
+from .params import OdometryParams, SensorParams, SimulationParams
 from .path import Route, route_clearance, smooth_route
 from .sensor import ANGLE_MIN, scan_ranges
 from .truth import HenhouseTruth, TruthLine, TruthQuantity, write_truth
+from .world import World
 
-__all__ = ["SimulationResult", "simulate_henhouse", "plan_route", "henhouse_truth"]
+__all__ = ["SimulationResult", "RunLog", "simulate_henhouse", "plan_route", "henhouse_truth", "write_run"]
 
 CLEARANCE_STEP = 0.25  # metres of route between clearance checks
 
@@ -124,6 +125,82 @@ def prepare_run(rng: np.random.Generator | int, out_dir: str | Path):
     return seed, streams, out
 
 
+@dataclass(frozen=True, eq=False)
+class RunLog:
+    """What :func:`write_run` wrote. stamps: float64 (n,); truth, odometry: float64 (n, 3), the robot's
+    true and odometry poses in the ground-truth frame (both start at (0, 0, 0))."""
+
+    log: Path
+    groundtruth: Path
+    stamps: np.ndarray
+    truth: np.ndarray
+    odometry: np.ndarray
+
+
+def write_run(
+    log_path: Path,
+    world: World,
+    true_poses: np.ndarray,
+    sensor: SensorParams,
+    odometry: OdometryParams,
+    rng_sensor: np.random.Generator,
+    rng_odom: np.random.Generator,
+    *,
+    start_stamp: float,
+    comment: str,
+    angle_min: float = ANGLE_MIN,
+    progress: Progress | None = None,
+) -> RunLog:
+    """Drive ``true_poses`` (n, 3; the world's frame, one per scan at ``sensor.rate_hz``) through
+    ``world``: the CARMEN log at ``log_path`` (ODOM + ROBOTLASER1 per scan, beam 0 at ``angle_min``
+    in the laser frame) and ``groundtruth.tum`` beside it. Odometry draws from ``rng_odom`` first,
+    then each scan from ``rng_sensor`` in turn."""
+    from ..datasets.carmen_writer import CarmenWriter, format_robotlaser1
+    from ..evaluation.trajectory import Trajectory, write_tum
+
+    start = true_poses[0]
+    truth_poses = relative(start, true_poses)
+    odom = simulate_odometry(truth_poses, odometry, rng_odom)
+    n = true_poses.shape[0]
+    stamps = start_stamp + np.arange(n) / sensor.rate_hz
+    dt = 1.0 / sensor.rate_hz
+    steps = relative(odom[:-1], odom[1:])
+    tv = np.concatenate(([0.0], np.hypot(steps[:, 0], steps[:, 1]) / dt))
+    rv = np.concatenate(([0.0], steps[:, 2] / dt))
+    offset = np.asarray(sensor.offset, dtype=np.float64)
+    inc = np.deg2rad(sensor.angular_resolution_deg)
+
+    with CarmenWriter(log_path) as w:
+        w.comment(comment)
+        w.param("robot_front_laser_max", float(sensor.range_max))
+        every = max(n // 100, 1)
+        for k in range(n):
+            t = float(stamps[k] - start_stamp)
+            ranges = scan_ranges(world, true_poses[k], sensor, t, rng_sensor, angle_min=angle_min)
+            w.odom(odom[k], float(stamps[k]), tv=float(tv[k]), rv=float(rv[k]))
+            w.write(
+                format_robotlaser1(
+                    ranges,
+                    compose(odom[k], offset),
+                    odom[k],
+                    float(stamps[k]),
+                    start_angle=angle_min,
+                    angular_resolution=inc,
+                    maximum_range=sensor.range_max,
+                    accuracy=sensor.range_noise,
+                    tv=float(tv[k]),
+                    rv=float(rv[k]),
+                    hostname=w.hostname,
+                )
+            )
+            if progress is not None and (k % every == 0 or k == n - 1):
+                progress(k + 1, n)
+
+    gt_path = log_path.parent / "groundtruth.tum"
+    write_tum(gt_path, Trajectory(stamps, np.column_stack((truth_poses[:, :2], wrap_angle(truth_poses[:, 2])))))
+    return RunLog(log_path, gt_path, stamps, truth_poses, odom)
+
+
 def simulate_henhouse(
     params: SimulationParams,
     out_dir: str | Path,
@@ -138,61 +215,25 @@ def simulate_henhouse(
     spawned from it: movers, sensor, odometry and the path's placement (:func:`path_offset`).
     log_name: ending in ``.gz`` writes a gzipped log.
     progress: called as ``progress(scans_done, scans_total)`` while the log is written."""
-    from ..datasets.carmen_writer import CarmenWriter, format_robotlaser1
-    from ..evaluation.trajectory import Trajectory, write_tum
-
     seed, (rng_world, rng_sensor, rng_odom, rng_place), out = prepare_run(rng, out_dir)
 
     house = Henhouse(params.layout)
     offset = path_offset(params, rng_place)
     route, gap = plan_route(house, params, offset)
-    sensor = params.sensor
-    true_house = route.sample(params.path.speed, sensor.rate_hz)
+    true_house = route.sample(params.path.speed, params.sensor.rate_hz)
     world = house.world(rng_world)
-    start = true_house[0]
-    truth_poses = relative(start, true_house)
-    odom = simulate_odometry(truth_poses, params.odometry, rng_odom)
-    n = true_house.shape[0]
-    stamps = params.start_stamp + np.arange(n) / sensor.rate_hz
-    dt = 1.0 / sensor.rate_hz
-    steps = relative(odom[:-1], odom[1:])
-    tv = np.concatenate(([0.0], np.hypot(steps[:, 0], steps[:, 1]) / dt))
-    rv = np.concatenate(([0.0], steps[:, 2] / dt))
-    offset = np.asarray(sensor.offset, dtype=np.float64)
-    inc = np.deg2rad(sensor.angular_resolution_deg)
-
-    log_path = out / log_name
-    with CarmenWriter(log_path) as w:
-        w.comment(
-            "coopslam simulated hen house: Livox Mid-360 as a 2D scan, wheel odometry\n"
-            f"seed {seed if seed is not None else 'from a generator'}; truth in truth.yaml, poses in groundtruth.tum"
-        )
-        w.param("robot_front_laser_max", float(sensor.range_max))
-        every = max(n // 100, 1)
-        for k in range(n):
-            ranges = scan_ranges(world, true_house[k], sensor, float(stamps[k] - params.start_stamp), rng_sensor)
-            w.odom(odom[k], float(stamps[k]), tv=float(tv[k]), rv=float(rv[k]))
-            w.write(
-                format_robotlaser1(
-                    ranges,
-                    compose(odom[k], offset),
-                    odom[k],
-                    float(stamps[k]),
-                    start_angle=ANGLE_MIN,
-                    angular_resolution=inc,
-                    maximum_range=sensor.range_max,
-                    accuracy=sensor.range_noise,
-                    tv=float(tv[k]),
-                    rv=float(rv[k]),
-                    hostname=w.hostname,
-                )
-            )
-            if progress is not None and (k % every == 0 or k == n - 1):
-                progress(k + 1, n)
-
-    gt_path = out / "groundtruth.tum"
-    write_tum(gt_path, Trajectory(stamps, np.column_stack((truth_poses[:, :2], wrap_angle(truth_poses[:, 2])))))
+    comment = (
+        "coopslam simulated hen house: Livox Mid-360 as a 2D scan, wheel odometry\n"
+        f"seed {seed if seed is not None else 'from a generator'}; truth in truth.yaml, poses in groundtruth.tum"
+    )
+    run = write_run(
+        out / log_name, world, true_house, params.sensor, params.odometry, rng_sensor, rng_odom,
+        start_stamp=params.start_stamp, comment=comment, progress=progress,
+    )
+    log_path, gt_path, stamps, start = run.log, run.groundtruth, run.stamps, true_house[0]
     files = {"log": log_path.name, "groundtruth": gt_path.name}
     truth = henhouse_truth(house, start, params, None if seed is None else int(seed), files)
     truth_path = write_truth(out / "truth.yaml", truth)
-    return SimulationResult(log_path, gt_path, truth_path, n, route.distance, float(stamps[-1] - stamps[0]), gap)
+    return SimulationResult(
+        log_path, gt_path, truth_path, len(stamps), route.distance, float(stamps[-1] - stamps[0]), gap
+    )
