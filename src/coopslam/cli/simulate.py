@@ -61,9 +61,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=run)
 
-    from . import simulate3d
+    from . import simulate3d, simulate_building
 
     simulate3d.register_world(worlds)
+    simulate_building.register_world(worlds)
 
 
 def _params(args: argparse.Namespace):
