@@ -35,7 +35,7 @@ def register_world(worlds: argparse._SubParsersAction) -> None:
         "building",
         help="an office floor: a ring corridor round a block of rooms (a loop to close)",
         description=(
-            "Simulate a robot with a planar laser (270 deg, 0.5 deg, 30 m) and drifting wheel odometry going round "
+            "Simulate a robot with a planar laser (180 deg, 0.5 deg, 30 m) and drifting wheel odometry going round "
             "the ring corridor of an office floor and on past its start: the odometry misses the start by metres. "
             "Writes DIR/building.clf (CARMEN ODOM + ROBOTLASER1), DIR/groundtruth.tum and DIR/truth.yaml "
             "(corridor widths, building length and width: `coopslam eval henhouse` measures them and the ATE). "
@@ -45,7 +45,7 @@ def register_world(worlds: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
     p.add_argument(
         "--size", choices=list(BUILDING_SIZES), default="office",
-        help="office (ring 132 m round, default), large (184 m), tiny (40 m, coarse laser: for tests)",
+        help="office (ring 144 m round, default), large (200 m), tiny (40 m, coarse laser: for tests)",
     )
     p.add_argument(
         "--layout", choices=list(PLANS), default=None,

@@ -39,13 +39,13 @@ class BuildingLayoutParams(_Section):
     Off the outer walls: alcoves, dead-end side corridors (junctions on the loop) and pilasters."""
 
     plan: Literal["ring", "eight"] = Field("ring", description="ring: one loop; eight: a cross corridor too")
-    block_length: float = Field(42.0, ge=4.0, le=200.0, description="the block of rooms along x")
-    block_width: float = Field(20.0, ge=4.0, le=100.0, description="the block of rooms along y")
+    block_length: float = Field(54.0, ge=4.0, le=200.0, description="the block of rooms along x")
+    block_width: float = Field(14.0, ge=4.0, le=100.0, description="the block of rooms along y")
     corridor_width: float = Field(2.0, ge=1.2, le=4.0, description="wall to wall, for every corridor")
     room_width: float = Field(6.0, ge=2.0, le=20.0, description="widest room along the corridor (rooms split the block evenly)")
     door_width: float = Field(0.9, ge=0.6, le=2.0)
-    open_doors: float = Field(0.5, ge=0.0, le=1.0, description="share of the doors standing open")
-    door_recess: float = Field(0.05, ge=0.0, le=0.3, description="how far a shut door sits back from the wall")
+    open_doors: float = Field(0.3, ge=0.0, le=1.0, description="share of the doors standing open")
+    door_recess: float = Field(0.02, ge=0.0, le=0.3, description="how far a shut door sits back from the wall")
     alcoves: int = Field(2, ge=0, le=8, description="recesses in each long outer wall")
     alcove_width: float = Field(2.0, gt=0.0, le=6.0)
     alcove_depth: float = Field(0.8, gt=0.0, le=3.0)
@@ -88,12 +88,13 @@ class BuildingLayoutParams(_Section):
 
 
 class LaserParams(SensorParams):
-    """A planar laser scanner (SICK LMS1xx / Hokuyo UTM class): a fan of ``fov_deg`` centred on the
-    robot's heading, one beam every ``angular_resolution_deg`` from edge to edge. No-returns as for
+    """A planar laser scanner (by default as a SICK LMS200 of the Freiburg logs: 180°, 0.5°; a Hokuyo
+    UTM-30LX is 270°): a fan of ``fov_deg`` centred on the robot's heading, one beam every
+    ``angular_resolution_deg`` from edge to edge. No-returns as for
     :class:`~coopslam.sim.params.SensorParams`: nothing within range_max → range_max; a dropout or a
     hit closer than range_min → 0."""
 
-    fov_deg: float = Field(270.0, gt=0.0, le=360.0, description="field of view, centred ahead")
+    fov_deg: float = Field(180.0, gt=0.0, le=360.0, description="field of view, centred ahead")
     range_min: float = Field(0.05, ge=0)
     range_max: float = Field(30.0, gt=0, le=100.0)
     range_noise: float = Field(0.015, ge=0, le=0.1, description="standard deviation, m")
@@ -134,7 +135,7 @@ class BuildingPathParams(_Section):
     turn_radius: float = Field(0.7, gt=0, le=2.0)
     start_at: float = Field(0.25, ge=0.05, le=0.95, description="fraction of the south corridor from its west end")
     laps: int = Field(1, ge=1, le=5, description="times round the ring")
-    overlap: float = Field(20.0, ge=0, le=500.0, description="metres on past the start at the end")
+    overlap: float = Field(25.0, ge=0, le=500.0, description="metres on past the start at the end")
     robot_length: float = Field(0.5, gt=0)
     robot_width: float = Field(0.45, gt=0)
     min_clearance: float = Field(0.15, ge=0, description="robot outline to any obstacle")
@@ -145,10 +146,11 @@ class BuildingPathParams(_Section):
     )
 
 
-# Wheel odometry for the building: a heading that drifts by 0.12 degrees a metre (16 degrees once
-# round the office floor's 132 m) and 1 % scale error put the odometry 3 m or more from the truth
-# when the robot is back at its start (tests/sim/test_building.py measures it).
-BUILDING_ODOMETRY = OdometryParams(scale_error=0.01, heading_drift_deg_per_m=0.12)
+# Wheel odometry for the building: a heading that drifts by 0.12 degrees a metre (17 degrees once
+# round the office floor's 144 m) puts the odometry 4-5.4 m from the truth when the robot is back at
+# its start (seeds 0-7; tests/sim/test_building.py checks 3 m). The 2 % scale error is what the
+# filter cannot see along a corridor whose ends are out of range (docs/RESULTS.md, "The building").
+BUILDING_ODOMETRY = OdometryParams(scale_error=0.02, heading_drift_deg_per_m=0.12)
 
 
 class BuildingParams(_Section):
@@ -171,10 +173,11 @@ class BuildingParams(_Section):
 
 # Sections that differ from the defaults, per size.
 BUILDING_SIZES: dict[str, dict] = {
-    # An office floor: a 42 x 20 m block of rooms, 2 m corridors, the ring 132 m round.
+    # An office floor: a 54 x 14 m block of rooms, 2 m corridors, the ring 144 m round; its 56 m
+    # corridors outreach the 30 m laser.
     "office": {},
-    # A longer floor, 184 m round, whose long corridors outreach the laser.
-    "large": {"layout": {"block_length": 64.0, "block_width": 24.0, "alcoves": 3}, "path": {"overlap": 30.0}},
+    # A longer floor, the ring 200 m round.
+    "large": {"layout": {"block_length": 80.0, "block_width": 16.0, "alcoves": 3}, "path": {"overlap": 30.0}},
     # For tests: a 10 x 6 m block (the ring 40 m round), a coarse and slow laser, a fast robot.
     "tiny": {
         "layout": {
