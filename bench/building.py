@@ -8,7 +8,8 @@ off when the robot is back at its start, and the mapper's ATE over the whole run
 
 For each plan and seed: ``coopslam simulate building``, ``coopslam map`` (the default preset, plus
 ``--map-args``), ``coopslam eval henhouse`` (the ATE after a rigid alignment, and the corridor widths
-and building length and width measured in the map). "Off at the return" is the distance from the
+and building length measured in the map: how many widths come within 5 cm of the truth; a width
+measured through a wall the map lost reads metres long). "Off at the return" is the distance from the
 ground truth, unaligned (both start at (0, 0, 0)), at the scan where the robot is first back at its
 start (:func:`coopslam.sim.building_run.loop_return`): for the odometry, the gap a loop closure has
 to take out; for the mapped trajectory, what is left of it. Writes the table into docs/RESULTS.md
@@ -38,6 +39,7 @@ from coopslam.sim.building_run import loop_return  # noqa: E402
 from coopslam.sim.truth import read_truth  # noqa: E402
 
 PY = sys.executable
+WITHIN = 0.05  # m: a corridor width measured this close to the truth counts as right
 
 
 def cli(*args: str) -> subprocess.CompletedProcess:
@@ -70,10 +72,9 @@ def one(sim: Path, out: Path, map_args: list[str]) -> dict:
         "mapped": off_at_return(sim, out / "trajectory.tum"),
         "ate": ev["ate"]["rmse"],
         "ate_max": ev["ate"]["max"],
-        "corridor": q["corridor_width"]["max_abs_error"],
+        "corridor_ok": sum(r["error"] is not None and abs(r["error"]) <= WITHIN for r in q["corridor_width"]["lines"]),
+        "corridor_lines": len(q["corridor_width"]["lines"]),
         "length": q["building_length"]["max_abs_error"] if "building_length" in q else float("nan"),
-        "measured": sum(len([r for r in d["lines"] if r["measured"] is not None]) for d in q.values()),
-        "lines": sum(len(d["lines"]) for d in q.values()),
         "wall": rep["wall_seconds"],
         "processed": rep["scans_processed"],
         "scans": rep["scans_read"],
@@ -95,9 +96,8 @@ def main() -> int:
     map_args = shlex.split(args.map_args)
     t0 = time.time()
     rows = ["| plan | seed | loop (m) | scans (processed) | odometry off at the return (m) | mapped: off at the return (m) "
-            "| ATE RMSE (m) | ATE max (m) | corridor width max err (cm) | building length max err (cm) "
-            "| lines measured | wall (s) |",
-            "|" + " --- |" * 12]
+            "| ATE RMSE (m) | ATE max (m) | corridor widths within 5 cm | building length max err (cm) | wall (s) |",
+            "|" + " --- |" * 11]
     with tempfile.TemporaryDirectory(prefix="coopslam-building-") as d:
         tmp = Path(d)
         for plan in args.layouts:
@@ -109,8 +109,8 @@ def main() -> int:
                 loop = read_truth(sim / "truth.yaml").lengths["loop_length"]
                 rows.append(
                     f"| {plan} | {seed} | {loop:.0f} | {r['scans']} ({r['processed']}) | {r['odometry']:.2f} "
-                    f"| {r['mapped']:.3f} | {r['ate']:.3f} | {r['ate_max']:.3f} | {cm(r['corridor'])} "
-                    f"| {cm(r['length'])} | {r['measured']}/{r['lines']} | {r['wall']:.0f} |"
+                    f"| {r['mapped']:.3f} | {r['ate']:.3f} | {r['ate_max']:.3f} | {r['corridor_ok']}/{r['corridor_lines']} "
+                    f"| {cm(r['length'])} | {r['wall']:.0f} |"
                 )
                 print(rows[-1], flush=True)
     text = [f"### {args.size} floor, `coopslam map` default preset{' ' + args.map_args if args.map_args else ''}\n",

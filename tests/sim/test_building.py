@@ -200,3 +200,21 @@ def test_cli_writes_the_run_and_rejects_a_bad_option(tmp_path, capsys):
     assert truth.seed == 2 and next(iter(CarmenLog(tmp_path / "e" / "building.clf"))).n_beams == 271
     assert main(["simulate", "building", "--out", str(tmp_path / "x"), "--size", "tiny", "--corridor-width", "9"]) == 2
     assert "corridor_width" in capsys.readouterr().err
+
+
+def test_measuring_lines_keep_clear_of_doors_and_openings():
+    """`coopslam eval henhouse` finds each wall over a band 0.4 m across the line: a kept line has plain
+    walls over all of it, and lines are dropped where a door, alcove or opening is near."""
+    building = Building(BuildingParams().layout)
+    world = building.static_world()
+    # Candidates every 0.5 m: many fall just beside a door's or an opening's edge.
+    kept = [ln for ln in building.checked_truth_lines(spacing=0.5) if ln.quantity == "corridor_width"]
+    assert len(kept) > 100
+    for ln in kept:
+        a, b = np.array(ln.p_from), np.array(ln.p_to)
+        u = (b - a) / np.hypot(*(b - a))
+        for d in np.linspace(-0.2, 0.2, 9):
+            o = a + d * np.array([-u[1], u[0]])
+            fwd = world.cast_rays(o, [np.arctan2(u[1], u[0])], 30.0).ranges[0]
+            back = world.cast_rays(o, [np.arctan2(-u[1], -u[0])], 30.0).ranges[0]
+            assert fwd + back == pytest.approx(building.corridor, abs=1e-9), ln.label

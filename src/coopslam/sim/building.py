@@ -25,6 +25,9 @@ __all__ = ["Building", "Feature"]
 
 MARGIN = 0.5  # metres between a feature of the outer wall and a corner, or another feature
 DOOR_INSET = 0.4  # metres from a room's partition to its door
+# A measuring line is kept only where the walls are plain this far either side of it: more than half
+# the band over which `coopslam eval henhouse` finds a wall (0.4 m).
+SIDE_CHECK = 0.25
 
 # What each measurement's two edges may be (others in the way drop the line).
 _EDGE_KINDS = {
@@ -257,7 +260,7 @@ class Building:
             "block_width": lay.block_width,
         }
 
-    def truth_lines(self, spacing: float = 3.0) -> list[TruthLineSpec]:
+    def truth_lines(self, spacing: float = 2.0) -> list[TruthLineSpec]:
         """Candidate lines: across the ring corridors every ``spacing`` metres, and along the middle of
         each ring corridor from end wall to end wall (building length and width)."""
         L, W, w, c = self.length, self.width, self.corridor, self.corridor / 2.0
@@ -284,25 +287,36 @@ class Building:
         """Every wall is solid: a measurement sees through unknown cells (shadows) to it."""
         return 0.0
 
-    def checked_truth_lines(self, spacing: float = 3.0) -> list[TruthLineSpec]:
+    def checked_truth_lines(self, spacing: float = 2.0, side: float = SIDE_CHECK) -> list[TruthLineSpec]:
         """The :meth:`truth_lines` whose two edges, cast as solid rays in the world, are the intended
-        walls exactly the true length apart (a door, alcove or pilaster in the way drops a line)."""
+        walls exactly the true length apart, along the line and ``side`` metres either side of it
+        (a measurement finds the walls over a band across the line: a door, alcove, pilaster or
+        opening within it drops the line), with the edges on the line."""
         world = self.static_world()
         reach = float(np.hypot(self.length, self.width)) + 1.0
         out = []
         for ln in self.truth_lines(spacing):
             a, b = np.array(ln.p_from), np.array(ln.p_to)
             u = (b - a) / np.hypot(*(b - a))
-            fwd = world.cast_rays(a, [np.arctan2(u[1], u[0])], reach)
-            back = world.cast_rays(b, [np.arctan2(-u[1], -u[0])], reach)
-            if not (np.isfinite(fwd.ranges[0]) and np.isfinite(back.ranges[0])):
-                continue
-            e1, e2 = a + fwd.ranges[0] * u, b - back.ranges[0] * u
-            kinds = {world.kinds[fwd.kind[0]], world.kinds[back.kind[0]]}
-            right = abs(np.hypot(*(e1 - e2)) - self.true_length(ln.quantity)) < 1e-6
-            if right and kinds <= _EDGE_KINDS[ln.quantity]:
+            across = np.array([-u[1], u[0]])
+            edges = [self._edges(world, a + d * across, b + d * across, reach, ln.quantity) for d in (0.0, -side, side)]
+            if all(e is not None for e in edges):
+                e1, e2 = edges[0]
                 out.append(dataclasses.replace(ln, edge_from=tuple(e1.tolist()), edge_to=tuple(e2.tolist())))
         return out
+
+    def _edges(self, world: World, a: np.ndarray, b: np.ndarray, reach: float, quantity: str):
+        """The walls met from a towards b and from b back, when they are of the quantity's kinds and
+        its true length apart; else None."""
+        u = (b - a) / np.hypot(*(b - a))
+        fwd = world.cast_rays(a, [np.arctan2(u[1], u[0])], reach)
+        back = world.cast_rays(b, [np.arctan2(-u[1], -u[0])], reach)
+        if not (np.isfinite(fwd.ranges[0]) and np.isfinite(back.ranges[0])):
+            return None
+        e1, e2 = a + fwd.ranges[0] * u, b - back.ranges[0] * u
+        kinds = {world.kinds[fwd.kind[0]], world.kinds[back.kind[0]]}
+        right = abs(np.hypot(*(e1 - e2)) - self.true_length(quantity)) < 1e-6
+        return (e1, e2) if right and kinds <= _EDGE_KINDS[quantity] else None
 
 
 def _cut(points: np.ndarray, length: float) -> np.ndarray:
