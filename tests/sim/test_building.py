@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from coopslam.cli.main import main
+from coopslam.cli.main import build_parser, main
+from coopslam.cli.simulate_building import building_params
 from coopslam.datasets.carmen import CarmenLog
 from coopslam.evaluation.henhouse import evaluate_henhouse
 from coopslam.evaluation.truth import read_truth
@@ -200,6 +201,21 @@ def test_cli_writes_the_run_and_rejects_a_bad_option(tmp_path, capsys):
     assert truth.seed == 2 and next(iter(CarmenLog(tmp_path / "e" / "building.clf"))).n_beams == 271
     assert main(["simulate", "building", "--out", str(tmp_path / "x"), "--size", "tiny", "--corridor-width", "9"]) == 2
     assert "corridor_width" in capsys.readouterr().err
+
+
+def test_parameters_file_under_the_layout_option_and_the_overrides(tmp_path, capsys):
+    """The preset, the file's sections key by key over it, then --layout and each override given."""
+    params = tmp_path / "p.yaml"
+    params.write_text("layout: {plan: ring, open_doors: 0.5}\nsensor: {range_max: 20, fov_deg: 360}\n")
+    args = build_parser().parse_args(["simulate", "building", "--out", str(tmp_path / "o"), "--size", "tiny",
+                                      "--params", str(params), "--layout", "eight", "--fov-deg", "270"])
+    p = building_params(args)
+    tiny = BuildingParams.preset("tiny")
+    assert (p.layout.plan, p.layout.open_doors, p.sensor.range_max, p.sensor.fov_deg) == ("eight", 0.5, 20.0, 270.0)
+    assert p.layout.block_length == tiny.layout.block_length and p.sensor.rate_hz == tiny.sensor.rate_hz
+    params.write_text("- not a mapping\n")
+    assert main(["simulate", "building", "--out", str(tmp_path / "o"), "--params", str(params)]) == 2
+    assert "expected a mapping of sections" in capsys.readouterr().err
 
 
 def test_measuring_lines_keep_clear_of_doors_and_openings():

@@ -1,15 +1,17 @@
 """The options every simulated hen house shares (``coopslam simulate henhouse`` and ``henhouse3d``): the
 output folder, the size preset, a parameters file, the seed and the overrides of single parameters, and
-the :class:`~coopslam.sim.params.SimulationParams` they give."""
+the :class:`~coopslam.sim.params.SimulationParams` they give (merged as :mod:`coopslam.cli.sim_options` does)."""
 
 from __future__ import annotations
 
 import argparse
 
+from .sim_options import Override, add_overrides, params_from_args
+
 __all__ = ["OVERRIDES", "add_house_arguments", "simulation_params"]
 
 # (option, section, field, type, metavar, help): each overrides one field of the preset's parameters.
-OVERRIDES = [
+OVERRIDES: list[Override] = [
     ("--rows", "layout", "rows", int, "N", "cage rows"),
     ("--house-length", "layout", "house_length", float, "M", "inner face to inner face of the end walls"),
     ("--row-length", "layout", "row_length", float, "M", "cage row, end face to end face"),
@@ -38,41 +40,11 @@ def add_house_arguments(p: argparse.ArgumentParser) -> None:
         "--params", metavar="YAML", help="simulation parameters file (sections layout, sensor, odometry, path)"
     )
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    for opt, _, _, typ, metavar, text in OVERRIDES:
-        p.add_argument(opt, type=typ, default=None, metavar=metavar, help=f"{text} (default: from the preset)")
+    add_overrides(p, OVERRIDES)
 
 
 def simulation_params(args: argparse.Namespace):
     """The preset of ``--size``, with the ``--params`` file over it, then each override given."""
-    import yaml
-    from pydantic import ValidationError
-
-    from ..errors import ConfigError, InputError
     from ..sim.params import SimulationParams
 
-    base = SimulationParams.preset(args.size).model_dump()
-    if args.params:
-        try:
-            with open(args.params, encoding="utf-8") as f:
-                extra = yaml.safe_load(f) or {}
-        except OSError as err:
-            raise InputError(args.params, f"cannot read: {err.strerror or err}") from err
-        except yaml.YAMLError as err:
-            raise InputError(args.params, f"not YAML: {err}") from err
-        if not isinstance(extra, dict):
-            raise InputError(args.params, "expected a mapping of sections")
-        for key, value in extra.items():
-            if isinstance(value, dict) and isinstance(base.get(key), dict):
-                base[key] = {**base[key], **value}
-            else:
-                base[key] = value
-    for opt, section, name, *_ in OVERRIDES:
-        value = getattr(args, opt[2:].replace("-", "_"))
-        if value is not None:
-            base[section][name] = value
-    try:
-        return SimulationParams.model_validate(base)
-    except ValidationError as err:
-        first = err.errors()[0]
-        where = ".".join(str(x) for x in first["loc"]) or "parameters"
-        raise ConfigError(f"{where}: {first['msg']}") from err
+    return params_from_args(args, SimulationParams, OVERRIDES)

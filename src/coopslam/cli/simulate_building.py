@@ -5,10 +5,12 @@ from __future__ import annotations
 
 import argparse
 
-__all__ = ["register_world", "run"]
+from .sim_options import Override, add_overrides, params_from_args
+
+__all__ = ["register_world", "run", "building_params"]
 
 # (option, section, field, type, metavar, help): each overrides one field of the preset's parameters.
-OVERRIDES = [
+OVERRIDES: list[Override] = [
     ("--block-length", "layout", "block_length", float, "M", "the block of rooms inside the ring, along x"),
     ("--block-width", "layout", "block_width", float, "M", "the block of rooms, along y"),
     ("--corridor-width", "layout", "corridor_width", float, "M", "wall to wall"),
@@ -53,8 +55,7 @@ def register_world(worlds: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--params", metavar="YAML", help="parameters file (sections layout, sensor, odometry, path)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    for opt, _, _, typ, metavar, text in OVERRIDES:
-        p.add_argument(opt, type=typ, default=None, metavar=metavar, help=f"{text} (default: from the preset)")
+    add_overrides(p, OVERRIDES)
     p.add_argument("--gzip", action="store_true", help="write building.clf.gz (not byte-identical between runs)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=run)
@@ -62,37 +63,9 @@ def register_world(worlds: argparse._SubParsersAction) -> None:
 
 def building_params(args: argparse.Namespace):
     """The preset of ``--size``, then the ``--params`` file's sections, then ``--layout`` and the overrides."""
-    import yaml
-    from pydantic import ValidationError
-
-    from ..errors import ConfigError, InputError
     from ..sim.building_params import BuildingParams
 
-    base = BuildingParams.preset(args.size).model_dump()
-    if args.params:
-        try:
-            with open(args.params, encoding="utf-8") as f:
-                extra = yaml.safe_load(f) or {}
-        except OSError as err:
-            raise InputError(args.params, f"cannot read: {err.strerror or err}") from err
-        except yaml.YAMLError as err:
-            raise InputError(args.params, f"not YAML: {err}") from err
-        if not isinstance(extra, dict):
-            raise InputError(args.params, "expected a mapping of sections")
-        for key, value in extra.items():
-            base[key] = {**base[key], **value} if isinstance(value, dict) and isinstance(base.get(key), dict) else value
-    if args.layout is not None:
-        base["layout"]["plan"] = args.layout
-    for opt, section, name, *_ in OVERRIDES:
-        value = getattr(args, opt[2:].replace("-", "_"))
-        if value is not None:
-            base[section][name] = value
-    try:
-        return BuildingParams.model_validate(base)
-    except ValidationError as err:
-        first = err.errors()[0]
-        where = ".".join(str(x) for x in first["loc"]) or "parameters"
-        raise ConfigError(f"{where}: {first['msg']}") from err
+    return params_from_args(args, BuildingParams, [("--layout", "layout", "plan"), *OVERRIDES])
 
 
 def run(args: argparse.Namespace) -> int:
