@@ -67,6 +67,33 @@ def test_pooled_grid_cell_is_its_block_max():
     assert set(ys - 3) == {2, 3, 4, 5} and set(xs - 3) == {-1, 0, 1, 2} and lvl.sum() == pytest.approx(16 * 0.7)
 
 
+@pytest.mark.parametrize("seed", range(2))
+def test_the_best_outside_a_left_out_disk_is_the_brute_force_one(seed):
+    """With a disk of translations left out (the second peak's search), branch and bound still returns the
+    exhaustive optimum, its twins agree (node counts too), and nothing inside the disk is returned."""
+    rng = np.random.default_rng(300 + seed)
+    outside = 0
+    for _ in range(60):
+        grid, origin, res, pts, center, hx, hy, thetas, ms, depth = _case(rng)
+        ex_x, ex_y = (int(v) for v in rng.integers(-4, 5, 2))
+        ex_r2 = int(rng.integers(0, 10))
+        stack = pooled_grids(grid, depth)
+        bb = branch_bound_search(stack, origin, res, pts, center, hx, hy, thetas, ms, ex_x, ex_y, ex_r2)
+        bf = brute_force_search(grid, origin, res, pts, center, hx, hy, thetas, ms, ex_x, ex_y, ex_r2)
+        assert _same(bb, bf), (bb, bf)
+        tw = branch_bound_search_dense(stack, origin, res, pts, center, hx, hy, thetas, ms, ex_x, ex_y, ex_r2)
+        assert _same(bb, tw) and bb[2] == tw[2]
+        assert _same(bf, brute_force_search_dense(grid, origin, res, pts, center, hx, hy, thetas, ms, ex_x, ex_y,
+                                                  ex_r2)) or abs(bf[1] - brute_force_search_dense(
+            grid, origin, res, pts, center, hx, hy, thetas, ms, ex_x, ex_y, ex_r2)[1]) < 1e-12
+        if np.isfinite(bb[1]):
+            dx = round((bb[0][0] - center[0]) / res)
+            dy = round((bb[0][1] - center[1]) / res)
+            assert (dx - ex_x) ** 2 + (dy - ex_y) ** 2 > ex_r2
+            outside += 1
+    assert outside > 20
+
+
 @pytest.mark.parametrize("seed", range(4))
 def test_branch_bound_is_the_brute_force_optimum(seed):
     rng = np.random.default_rng(100 + seed)

@@ -14,6 +14,10 @@ at the rotated pose with the centre's translation and then shifted by whole cell
 count 0. Translation offsets ``(dx, dy)`` are whole cells in ``[-half_x, half_x] x [-half_y, half_y]``,
 headings are ``center[2] + thetas[t]``.
 
+A search can leave out a disk of translations (``ex_x, ex_y``: its centre in cells from the window's
+centre, ``ex_r2``: its radius squared, in cells; negative: none), at every heading: the best pose
+outside it is the second peak that tells a place from a place that merely looks alike.
+
 Ties are broken by one total order, the same in every search here, so that they agree exactly: the
 highest score; then the smallest ``dx^2 + dy^2`` (the translation closest to the centre); then the lowest
 heading index ``t``; then the lowest ``dy``; then the lowest ``dx``.
@@ -113,6 +117,18 @@ def _nearest_sq(lo, hi):
 
 
 @njit(cache=True)
+def _excluded(x0, y0, size, half_x, half_y, ex_x, ex_y, ex_r2):
+    """Whether every translation of the block (lowest offsets x0, y0) lies inside the left-out disk."""
+    if ex_r2 < 0:
+        return False
+    x1 = min(x0 + size - 1, half_x)
+    y1 = min(y0 + size - 1, half_y)
+    far_x = max((x0 - ex_x) ** 2, (x1 - ex_x) ** 2)
+    far_y = max((y0 - ex_y) ** 2, (y1 - ex_y) ** 2)
+    return far_x + far_y <= ex_r2
+
+
+@njit(cache=True)
 def _may_win(bound, t, x0, y0, size, half_x, half_y, best, found, b_dist, b_t, b_x, b_y):
     """Whether a block of size x size translations (lowest offsets x0, y0; heading t) whose bound is
     ``bound`` can hold a candidate that beats the best so far in the tie order; for size 1 (a leaf,
@@ -132,14 +148,16 @@ def _may_win(bound, t, x0, y0, size, half_x, half_y, best, found, b_dist, b_t, b
 
 
 @njit(cache=True)
-def branch_bound_search(stack, origin, res, pts, center, half_x, half_y, thetas, min_score):
+def branch_bound_search(stack, origin, res, pts, center, half_x, half_y, thetas, min_score, ex_x=0, ex_y=0,
+                        ex_r2=-1):
     """The best pose of the window by depth-first branch and bound on the pyramid ``stack`` of
     :func:`pooled_grids` (its depth D = ``stack.shape[0] - 1``).
 
     stack: float64 (D + 1, H + P, W + P); origin: float64 (2,), the world (x, y) of the base grid's cell
     (0, 0) lower-left corner; res: metres per cell; pts: float64 (m, 2) endpoints in the base frame;
     center: float64 (3,); half_x, half_y: half widths of the window in whole cells; thetas: float64 (t,)
-    heading offsets; min_score: a candidate must score at least this.
+    heading offsets; min_score: a candidate must score at least this; ex_x, ex_y, ex_r2: the disk left out
+    (module docstring).
 
     Root blocks of 2^D x 2^D translations tile the window for every heading; each is scored on level D,
     all are sorted by bound (highest first, stable) and searched in that order. A block whose bound
@@ -196,6 +214,8 @@ def branch_bound_search(stack, origin, res, pts, center, half_x, half_y, thetas,
     while top > 0:
         top -= 1
         t, x0, y0, d, bound = st_t[top], st_x[top], st_y[top], st_d[top], st_b[top]
+        if _excluded(x0, y0, 1 << d, half_x, half_y, ex_x, ex_y, ex_r2):
+            continue
         if not _may_win(bound, t, x0, y0, 1 << d, half_x, half_y, best, found, b_dist, b_t, b_x, b_y):
             continue
         if d == 0:
@@ -230,7 +250,7 @@ def branch_bound_search(stack, origin, res, pts, center, half_x, half_y, thetas,
 
 
 @njit(cache=True)
-def brute_force_search(grid, origin, res, pts, center, half_x, half_y, thetas, min_score):
+def brute_force_search(grid, origin, res, pts, center, half_x, half_y, thetas, min_score, ex_x=0, ex_y=0, ex_r2=-1):
     """The reference for :func:`branch_bound_search`: every candidate of the window scored by
     :func:`correlative_scores` on the grid float64 (H, W), the best taken in the tie order of the module
     docstring. Same arguments (the grid instead of its pyramid) and returns (pose float64 (3,), score,
@@ -246,6 +266,8 @@ def brute_force_search(grid, origin, res, pts, center, half_x, half_y, thetas, m
     for t in range(nt):  # t, dy, dx ascending: on a tie the first one kept is the earliest of the order
         for dy in range(-half_y, half_y + 1):
             for dx in range(-half_x, half_x + 1):
+                if ex_r2 >= 0 and (dx - ex_x) ** 2 + (dy - ex_y) ** 2 <= ex_r2:
+                    continue
                 v = sc[t, dy + half, dx + half]
                 dist = dx * dx + dy * dy
                 if v > best or (v == best and (not found or dist < b_dist)):

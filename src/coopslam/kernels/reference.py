@@ -431,7 +431,8 @@ def _tie_key(score, t, dx, dy):
 
 
 def brute_force_search_dense(grid: np.ndarray, origin, res: float, pts: np.ndarray, center, half_x: int,
-                             half_y: int, thetas: np.ndarray, min_score: float):
+                             half_y: int, thetas: np.ndarray, min_score: float, ex_x: int = 0, ex_y: int = 0,
+                             ex_r2: int = -1):
     """Twin of :func:`coopslam.kernels.branchbound.brute_force_search`, on the scores of
     :func:`correlative_scores_dense`."""
     nan = np.full(3, np.nan)
@@ -442,6 +443,8 @@ def brute_force_search_dense(grid: np.ndarray, origin, res: float, pts: np.ndarr
     keys = [_tie_key(sc[t, dy + half, dx + half], t, dx, dy) for t in range(len(thetas))
             for dy in range(-half_y, half_y + 1) for dx in range(-half_x, half_x + 1)]
     nodes = len(keys)
+    if ex_r2 >= 0:  # the left-out disk
+        keys = [k for k in keys if (k[4] - ex_x) ** 2 + (k[3] - ex_y) ** 2 > ex_r2]
     keys = [k for k in keys if -k[0] >= min_score]
     if not keys:
         return nan, -np.inf, nodes
@@ -451,7 +454,8 @@ def brute_force_search_dense(grid: np.ndarray, origin, res: float, pts: np.ndarr
 
 
 def branch_bound_search_dense(stack: np.ndarray, origin, res: float, pts: np.ndarray, center, half_x: int,
-                              half_y: int, thetas: np.ndarray, min_score: float):
+                              half_y: int, thetas: np.ndarray, min_score: float, ex_x: int = 0, ex_y: int = 0,
+                              ex_r2: int = -1):
     """Twin of :func:`coopslam.kernels.branchbound.branch_bound_search`: the same blocks in the same
     order, written as a recursion, each block's bound one vectorized lookup."""
     nan = np.full(3, np.nan)
@@ -492,8 +496,14 @@ def branch_bound_search_dense(stack: np.ndarray, origin, res: float, pts: np.nda
             return _tie_key(b, t, x0, y0) < best
         return (dist, t) <= best[1:3]
 
+    def left_out(d, x0, y0):
+        if ex_r2 < 0:
+            return False
+        x1, y1 = min(x0 + (1 << d) - 1, half_x), min(y0 + (1 << d) - 1, half_y)
+        return max((x0 - ex_x) ** 2, (x1 - ex_x) ** 2) + max((y0 - ex_y) ** 2, (y1 - ex_y) ** 2) <= ex_r2
+
     def visit(t, d, x0, y0, b):
-        if not may_win(b, t, d, x0, y0):
+        if left_out(d, x0, y0) or not may_win(b, t, d, x0, y0):
             return
         if d == 0:
             state["best"] = _tie_key(b, t, x0, y0)

@@ -64,16 +64,24 @@ class FastCorrelativeMatcher:
         return heading_offsets(float(angular_window_rad), angular_step(r, self.resolution))
 
     def match(self, points: np.ndarray, centre_pose, linear_window_m: float, angular_window_rad: float,
-              min_score: float = 0.0) -> CorrelativeMatch | None:
+              min_score: float = 0.0, exclude: tuple | None = None) -> CorrelativeMatch | None:
         """The best pose within ±``linear_window_m`` (in x and in y, whole cells) and
         ±``angular_window_rad`` of ``centre_pose`` for the endpoints ``points`` (float64 (m, 2), base
-        frame), or None when no pose scores at least ``min_score``."""
+        frame), or None when no pose scores at least ``min_score``. ``exclude``: ((x, y), radius m), a
+        disk of positions left out at every heading (to find the second peak beside a first one)."""
         pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
         centre = np.ascontiguousarray(centre_pose, dtype=np.float64).reshape(3)
         half = int(np.ceil(float(linear_window_m) / self.resolution - 1e-9))
         thetas = self.headings(pts, angular_window_rad)
+        ex_x = ex_y = 0
+        ex_r2 = -1
+        if exclude is not None:
+            (x, y), radius = exclude
+            ex_x = int(round((x - centre[0]) / self.resolution))
+            ex_y = int(round((y - centre[1]) / self.resolution))
+            ex_r2 = int(np.floor((radius / self.resolution) ** 2))
         pose, score, nodes = branch_bound_search(self.pyramid, self.origin, self.resolution, pts, centre, half, half,
-                                                 thetas, float(min_score))
+                                                 thetas, float(min_score), ex_x, ex_y, ex_r2)
         if not np.isfinite(score):
             return None
         pose[2] = np.pi - (np.pi - pose[2]) % (2.0 * np.pi)
