@@ -207,10 +207,14 @@ class BackendConfig(_Section):
     loop_radius: float = Field(15.0, gt=0)  # m: submaps whose centre lies within this of the node's estimate
     loop_min_gap_nodes: int = Field(20, ge=1)  # ... and whose scans lie at least this many nodes back
     loop_candidates: int = Field(3, ge=1)  # at most this many submaps searched per node, nearest first
+    loop_min_coverage: float = Field(0.3, ge=0, le=1)  # ... that see where at least this share of its endpoints lie
     # the search window's half width: (at least, per metre along the graph between the two, at most)
     loop_window_xy: tuple[float, float, float] = (1.0, 0.05, 5.0)  # m, m/m, m
     loop_window_theta: tuple[float, float, float] = (0.1745, 0.005236, 0.5236)  # rad: 10 deg + 0.3 deg/m, 30 deg
     loop_min_score: float = Field(0.6, gt=0, le=1)  # the search's best pose must score this (mean likelihood)
+    # ... and be unique: the best pose this far (m) or farther from it scores under ratio times as much
+    loop_unique_radius: float = Field(0.5, gt=0)
+    loop_unique_ratio: float = Field(0.9, gt=0, le=1)
     loop_confirm_nodes: int = Field(40, ge=1)  # a match is confirmed by another of a scan at most this far
     loop_degenerate_ratio: float = Field(0.25, ge=0, lt=1)  # weaker directions of a match are left free
     loop_sigma: float = Field(0.02, gt=0)  # m: the most a loop match claims in its strongest direction

@@ -48,6 +48,9 @@ class MappingResult:
     # with keep_scans: the processed scans as the filter inserted them, (sensor, endpoints float32, hit) in
     # the base frame, one per row of ``processed``
     scans: list | None = None
+    # the loop closures the back end kept: pairs of input-scan indices (a submap's anchor scan, the scan
+    # found in it), int64 (k, 2)
+    loops: np.ndarray | None = None
 
 def warm_up(config: Config) -> float:
     """Compile (or load from numba's cache) every kernel the run will use; returns the seconds spent."""
@@ -217,12 +220,13 @@ class Mapper:
             raise InputError(self.name, "no scan had enough valid beams to map")
         self._finished = True
         idx, best = f.best_path()
-        backend = None
+        backend = loops = None
         t0 = time.perf_counter()
         if self._backend is not None:
             result = self._backend.finish(best)
             best = result.poses
             backend = result.report
+            loops = np.array([(idx[lp.a], idx[lp.b]) for lp in result.loops], dtype=np.int64).reshape(-1, 2)
         pose_of = {int(k): p for k, p in zip(idx, best)}
         stamps = np.asarray(self._scans.stamps)
         poses = self._scans.poses(pose_of, int(idx[0]), config.filter.fill_smoothing)
@@ -254,7 +258,7 @@ class Mapper:
         odometry = np.asarray(self._odoms) if not self._laser and len(self._odoms) == len(stamps) else None
         return MappingResult(map=m, trajectory=Trajectory(stamps, poses), processed=Trajectory(stamps[idx], best),
                              report=report, config=config, odometry=odometry,
-                             scans=scans if self._keep_scans else None)
+                             scans=scans if self._keep_scans else None, loops=loops)
 
     def _report(self, stats: ReadStats, stamps: np.ndarray, wall: float, m: MapImage, backend, t_render: float,
                 best_tiles: int, tiles_peak: int, tile_bytes: int) -> dict:

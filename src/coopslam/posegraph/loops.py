@@ -2,13 +2,19 @@
 
 For a new node, every finished submap whose scans lie ``loop_min_gap_nodes`` or more back and whose
 centre lies within ``loop_radius`` of the node's current estimate is a candidate (nearest first, at
-most ``loop_candidates``). Each is searched in three steps:
+most ``loop_candidates``), where it covers the node: at least ``loop_min_coverage`` of the node's
+endpoints, at its estimate, fall where the submap's scans saw anything. A submap that does not cover
+where the robot is cannot be a revisit, however well the scan fits elsewhere in it (the next aisle of
+a hen house fits perfectly). Each is searched in three steps:
 
 1. **Search.** A branch-and-bound correlative search (:class:`~coopslam.matching.correlative.FastCorrelativeMatcher`)
    over a window around where the node's estimate puts the scan in the submap. The window grows with
    how far the two are apart along the graph (travel along the filter's steps, none across a loop
    already closed): ``loop_window_xy`` and ``loop_window_theta`` are (at least, per metre, at most).
-   The best pose must score ``loop_min_score`` (the mean likelihood under the scan's endpoints).
+   The best pose must score ``loop_min_score`` (the mean likelihood under the scan's endpoints), and be
+   unique: the best pose ``loop_unique_radius`` or farther from it must score under
+   ``loop_unique_ratio`` times as much. A place that only looks like another (the next aisle of a hen
+   house, the next bay of cages, a corridor's other end) has a second peak as high as the first.
 2. **Verification.** PL-ICP refines the pose against the submap's fine map; it must hold on to the
    scan and stay within two search cells (and 3 degrees) of the search's pose. Its information J^T J is the edge's,
    scaled to the residuals' variance (``match_sigma``), turned into the edge's frame, with any
@@ -16,8 +22,7 @@ most ``loop_candidates``). Each is searched in three steps:
    one) taken out, since there the search's pose is a guess; and it claims at most ``loop_sigma``.
 3. **Confirmation.** A match counts only once another match of a scan at most
    ``loop_confirm_nodes`` away agrees with it: the cycle through both matches and the filter's steps
-   between their scans must close within a tolerance that grows with the steps' length. A place that
-   merely looks alike (a second corridor, a repeated bay of cages) rarely gives two matches that agree.
+   between their scans must close within a tolerance that grows with the steps' length.
 """
 
 from __future__ import annotations
@@ -61,7 +66,9 @@ class LoopMatch:
 @dataclass
 class LoopStats:
     searched: int = 0  # node-submap pairs searched
+    not_covered: int = 0  # the submap did not cover the node's estimate
     below_score: int = 0  # the search's best pose scored under loop_min_score
+    ambiguous: int = 0  # ... or a second peak scored nearly as high
     not_verified: int = 0  # PL-ICP let go or moved away from the search's pose
     found: int = 0  # matches that passed
     confirmed: int = 0  # ... and that another match agreed with
@@ -70,7 +77,8 @@ class LoopStats:
 
     def as_dict(self) -> dict:
         w = np.asarray(self.window_xy)
-        return {"searched": self.searched, "below_score": self.below_score, "not_verified": self.not_verified,
+        return {"searched": self.searched, "not_covered": self.not_covered, "below_score": self.below_score, "ambiguous": self.ambiguous,
+                "not_verified": self.not_verified,
                 "found": self.found, "confirmed": self.confirmed, "search_seconds": self.search_seconds,
                 "window_xy_m": None if w.size == 0 else {"min": float(w.min()), "median": float(np.median(w)),
                                                          "max": float(w.max())}}
@@ -133,11 +141,21 @@ class LoopSearch:
                                 bc.loop_window_theta[2]))
             self.stats.window_xy.append(wxy)
             start = compose(s.anchor_pose, relative(estimate(s.anchor), here))
+            if s.coverage(start, pts) < bc.loop_min_coverage:
+                self.stats.not_covered += 1
+                continue
             t0 = time.perf_counter()
             found = s.search.match(probe, start, wxy, wth, bc.loop_min_score)
+            second = None
+            if found is not None:
+                second = s.search.match(probe, start, wxy, wth, bc.loop_unique_ratio * found.score,
+                                        exclude=(found.pose[:2], bc.loop_unique_radius))
             self.stats.search_seconds += time.perf_counter() - t0
             if found is None:
                 self.stats.below_score += 1
+                continue
+            if second is not None:
+                self.stats.ambiguous += 1
                 continue
             match = self._verify(s, n, found.pose, sensor, pts, found.score)
             if match is None:

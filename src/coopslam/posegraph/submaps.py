@@ -8,7 +8,9 @@ keeps two views of its scans:
   refines a match against;
 - for the wide search, a likelihood grid at a coarser cell (``search_resolution``): each occupied cell
   blurred by a Gaussian (``search_sigma``), cut to the occupied cells within ``search_radius`` of the
-  submap's centre, under a branch-and-bound matcher (:class:`~coopslam.matching.correlative.FastCorrelativeMatcher`).
+  submap's centre, under a branch-and-bound matcher (:class:`~coopslam.matching.correlative.FastCorrelativeMatcher`);
+- at the same coarse cell, where its scans have seen anything at all (free or occupied): the area it
+  covers, whether a scan taken somewhere lies inside it (:meth:`Submap.coverage`).
 """
 
 from __future__ import annotations
@@ -35,6 +37,20 @@ class Submap:
     centre: np.ndarray  # the mean position of its scans, in the grid's frame (2,)
     maps: MapSet  # one map, at the filter's cell size
     search: FastCorrelativeMatcher | None  # None where it holds no occupied cell
+    seen: np.ndarray  # bool (h, w): coarse cells its scans observed (row y, column x)
+    seen_origin: np.ndarray  # the world (x, y) of seen's cell (0, 0) lower-left corner
+    seen_resolution: float
+
+    def coverage(self, pose: np.ndarray, pts: np.ndarray) -> float:
+        """The share of endpoints ``pts`` (base frame) at ``pose`` (the grid's frame) that fall in cells
+        the submap observed."""
+        c, s = np.cos(pose[2]), np.sin(pose[2])
+        ix = np.floor((pose[0] + c * pts[:, 0] - s * pts[:, 1] - self.seen_origin[0]) / self.seen_resolution)
+        iy = np.floor((pose[1] + s * pts[:, 0] + c * pts[:, 1] - self.seen_origin[1]) / self.seen_resolution)
+        ix, iy = ix.astype(np.int64), iy.astype(np.int64)
+        h, w = self.seen.shape
+        inside = (ix >= 0) & (iy >= 0) & (ix < w) & (iy < h)
+        return float(self.seen[iy[inside], ix[inside]].sum() / max(len(pts), 1))
 
 
 def draw_submap(index: int, nodes: np.ndarray, scans: list, poses: np.ndarray, mc: MapConfig,
@@ -46,8 +62,24 @@ def draw_submap(index: int, nodes: np.ndarray, scans: list, poses: np.ndarray, m
     mid = len(nodes) // 2
     centre = poses[:, :2].mean(axis=0)
     search = _search_grid(maps, mc, centre, search_resolution, search_sigma, search_radius, depth)
+    seen, seen_origin = _seen_grid(maps, search_resolution)
     return Submap(index, int(nodes[0]), int(nodes[-1]), int(nodes[mid]), np.array(poses[mid], dtype=np.float64),
-                  centre, maps, search)
+                  centre, maps, search, seen, seen_origin, search_resolution)
+
+
+def _seen_grid(maps: MapSet, resolution: float) -> tuple[np.ndarray, np.ndarray]:
+    """Coarse cells (``resolution``) holding a fine cell that any scan observed, and the grid's origin."""
+    lo, origin = maps.dense(0, 0)
+    hits = maps.dense(0, 3)[0]
+    ys, xs = np.nonzero((np.abs(lo) > 1e-6) | (hits > 0))
+    if ys.size == 0:
+        return np.zeros((0, 0), bool), np.zeros(2)
+    cx = np.floor((origin[0] + (xs + 0.5) * maps.resolution) / resolution).astype(np.int64)
+    cy = np.floor((origin[1] + (ys + 0.5) * maps.resolution) / resolution).astype(np.int64)
+    x0, y0 = cx.min(), cy.min()
+    seen = np.zeros((cy.max() - y0 + 1, cx.max() - x0 + 1), dtype=bool)
+    seen[cy - y0, cx - x0] = True
+    return seen, np.array([x0 * resolution, y0 * resolution])
 
 
 def _search_grid(maps: MapSet, mc: MapConfig, centre: np.ndarray, resolution: float, sigma: float,
