@@ -1,14 +1,14 @@
 """The hen-house experiment of the paper (Tables 2-4): lengths measured in maps of a simulated house.
 
     python bench/henhouse.py                          # paper house, seeds 0 1 2, both presets (and the
-                                                      # improved one with --no-smooth); + second house
+                                                      # improved one with --no-loops); + second house
     python bench/henhouse.py --seeds 0 --no-second    # quicker
     python bench/henhouse.py --no-second --filter-seeds 0 1 2 --section henhouse-seeds   # 9 maps a preset
 
 For each seed: ``coopslam simulate henhouse`` (the paper's 98.00 m house, 91.30 m cage rows, 0.82 m
-aisles), ``coopslam map`` with each preset, and with the improved preset and ``--no-smooth`` (without its
-pose-graph smoother, :mod:`coopslam.posegraph.smoother`: the paper's method alone; ``--presets-only``
-leaves that row out) (all with ``--no-return-free``, see
+aisles), ``coopslam map`` with each preset, and with the improved preset and ``--no-loops`` (without its
+loop-closing back end, :mod:`coopslam.posegraph`: the paper's method alone; ``--presets-only`` leaves
+that row out) (all with ``--no-return-free``, see
 :data:`coopslam.sim.params.NO_RETURN_FREE`, and ``--export-l-free``, see
 :data:`coopslam.sim.params.MAP_FREE_LOGODDS`), ``coopslam eval henhouse``. The second house has other
 dimensions (60 m, 5 rows, 1.0 m aisles) and harsher odometry (1.5 % scale error, 0.1 deg/m heading
@@ -49,7 +49,7 @@ def cli(*args: str) -> subprocess.CompletedProcess:
 
 # the rows of a table: name -> (preset, further `coopslam map` options)
 VARIANTS = {"gmapping": ("gmapping", []), "improved": ("improved", []),
-            "improved, --no-smooth": ("improved", ["--no-smooth"])}
+            "improved, --no-loops": ("improved", ["--no-loops"])}
 
 
 def one(sim: Path, out: Path, preset: str, resolution: float, export_resolution: float, filter_seed: int = 0,
@@ -104,7 +104,10 @@ def main() -> int:
     ap.add_argument("--improved-config", metavar="YAML",
                     help="a configuration file for the improved preset's rows (coopslam map --config)")
     ap.add_argument("--presets-only", action="store_true",
-                    help="the two presets' rows only (not the improved preset with --no-smooth)")
+                    help="the two presets' rows only (not the improved preset with --no-loops)")
+    ap.add_argument("--second-seeds", type=int, nargs="+", default=[0], help="the second house's seeds")
+    ap.add_argument("--mesh-pass", type=float, default=None,
+                    help="the chance a beam passes a cage face, both houses (default: the simulator's)")
     ap.add_argument("--section", default="henhouse", help="docs/RESULTS.md section to write")
     args = ap.parse_args()
     one_filter_seed = args.filter_seeds == [0]  # the tables of before --filter-seeds: titles as they were
@@ -116,10 +119,13 @@ def main() -> int:
         if args.scale_error is not None:
             odometry = f", {100 * args.scale_error:g} % odometry scale error"
             scale = ["--scale-error", str(args.scale_error)]
-        houses = [(f"paper house (98.00 m, cage rows 91.30 m, aisles 0.82 m{odometry})", scale, args.seeds)]
+        mesh = [] if args.mesh_pass is None else ["--mesh-pass", str(args.mesh_pass)]
+        odometry += "" if args.mesh_pass is None else f", mesh pass {args.mesh_pass:g}"
+        houses = [(f"paper house (98.00 m, cage rows 91.30 m, aisles 0.82 m{odometry})", scale + mesh, args.seeds)]
         if not args.no_second:
-            houses.append(("second house (60 m, 5 rows, 1.0 m aisles, 1.5 % odometry scale error, 0.1°/m drift)",
-                           SECOND, args.seeds[:1]))
+            houses.append(("second house (60 m, 5 rows, 1.0 m aisles, 1.5 % odometry scale error, 0.1°/m drift"
+                           + ("" if args.mesh_pass is None else f", mesh pass {args.mesh_pass:g}") + ")",
+                           SECOND + mesh, args.second_seeds))
         # the improved rows' configuration file, absolute: the CLI runs from the repository root
         improved_extra = ["--config", str(Path(args.improved_config).resolve())] if args.improved_config else []
         for h, (title, extra, seeds) in enumerate(houses):
@@ -154,6 +160,8 @@ def main() -> int:
     cmd = "python bench/henhouse.py" + (" --seeds " + " ".join(map(str, args.seeds)) if args.seeds != [0, 1, 2] else "")
     cmd += "" if one_filter_seed else " --filter-seeds " + " ".join(map(str, args.filter_seeds))
     cmd += " --no-second" if args.no_second else ""
+    cmd += "" if args.second_seeds == [0] or args.no_second else " --second-seeds " + " ".join(map(str, args.second_seeds))
+    cmd += "" if args.mesh_pass is None else f" --mesh-pass {args.mesh_pass:g}"
     cmd += " --presets-only" if args.presets_only else ""
     cmd += f" --improved-config {args.improved_config}" if args.improved_config else ""
     cmd += "" if args.scale_error is None else f" --scale-error {args.scale_error:g}"

@@ -92,13 +92,23 @@ def stamp(cmd: str) -> str:
     return f"\nMeasured {time.strftime('%Y-%m-%d')} with `{cmd}` on {os.cpu_count()} cores.\n"
 
 
+# the rows of the accuracy table: name -> `coopslam map` options
+VARIANTS = {"gmapping": ["--preset", "gmapping"], "improved": ["--preset", "improved"],
+            "improved, --no-loops": ["--preset", "improved", "--no-loops"]}
+# published and reference marks (mean translational relations error, m): Cartographer (Hess et al. 2016),
+# the original C++ GMapping on these very files (../shared/data/reference/gmapping-cpp)
+MARKS = {"intel": (0.0229, 0.0547), "aces": (0.0375, 0.0495), "mit-csail": (0.0319, 0.0541)}
+
+
 def accuracy(args, tmp: Path) -> None:
-    rows = ["| dataset | preset | trans. error (m) | rot. error (deg) | matched | wall (s) | data / wall | ms per processed scan | processed | peak RSS (MB) | compile (s) |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    rows = ["| dataset | variant | trans. error (m) | worst seed | rot. error (deg) | matched | wall (s) | back end (s) "
+            "| loops kept | data / wall | processed | peak RSS (MB) | compile (s) |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for ds in args.datasets:
         log = DATA / f"{ds}.clf.gz"
-        for preset in args.presets:
-            reps = pmap(lambda s: map_run(log, tmp / f"{ds}-{preset}-{s}", "--preset", preset, "--seed", str(s),
+        for variant in args.variants:
+            opts = VARIANTS[variant]
+            reps = pmap(lambda s: map_run(log, tmp / f"{ds}-{len(opts)}-{opts[1]}-{s}", *opts, "--seed", str(s),
                                           "--particles", str(args.particles)), args.seeds, args.jobs)
             rel = [r["relations"] for r in reps]
             t = median([r["trans_mean"] for r in rel])
@@ -106,19 +116,28 @@ def accuracy(args, tmp: Path) -> None:
             ro = median([r["rot_mean_deg"] for r in rel])
             ros = median([r["rot_std_deg"] for r in rel])
             per_seed = ", ".join(f"{r['trans_mean']:.4f}" for r in rel)
+            backs = [r["backend"] for r in reps]
+            back = "-" if backs[0] is None else f"{median([b['seconds_total'] for b in backs]):.1f}"
+            kept = "-" if backs[0] is None or backs[0]["loops"] is None else \
+                f"{median([b['loops']['kept'] for b in backs]):.0f}"
             rows.append(
-                f"| {ds} | {preset} | {t:.4f} ± {ts:.4f} ({per_seed}) | {ro:.2f} ± {ros:.2f} | {rel[0]['matched']}/{rel[0]['total']} "
-                f"| {median([r['wall_seconds'] for r in reps]):.1f} | {median([r['real_time_factor'] for r in reps]):.1f} "
-                f"| {median([r['ms_per_processed_scan'] for r in reps]):.1f} | {reps[0]['scans_processed']} "
+                f"| {ds} | {variant} | {t:.4f} ± {ts:.4f} ({per_seed}) | {max(r['trans_mean'] for r in rel):.4f} "
+                f"| {ro:.2f} ± {ros:.2f} | {rel[0]['matched']}/{rel[0]['total']} "
+                f"| {median([r['wall_seconds'] for r in reps]):.1f} | {back} | {kept} "
+                f"| {median([r['real_time_factor'] for r in reps]):.1f} | {reps[0]['scans_processed']} "
                 f"| {median([r['peak_rss_mb'] for r in reps]):.0f} | {median([r['compile_seconds'] for r in reps]):.1f} |")
             print(rows[-1], flush=True)
     seeds = " ".join(map(str, args.seeds))
+    variants = "" if args.variants == list(VARIANTS) else " --variants " + " ".join(f"'{v}'" for v in args.variants)
     text = "\n".join(rows) + stamp(f"python bench/run.py accuracy --datasets {' '.join(args.datasets)} --seeds {seeds}"
-                                 + jobs_flag(args))
+                                 + variants + jobs_flag(args))
+    marks = "; ".join(f"{ds} {c:.4f} / {g:.4f} m" for ds, (c, g) in MARKS.items() if ds in args.datasets)
     text += ("Translation error: median over the seeds of the mean relations error (per-seed means in brackets) "
-             "± the median of the standard deviations. Wall time includes reading the log; numba compile/cache "
-             "load is reported apart (compile) and not included.\n") + jobs_note(args)
-    write_section("accuracy", text)
+             "± the median of the standard deviations; worst seed: the largest per-seed mean. Wall time includes "
+             "reading the log; numba compile/cache load is reported apart (compile) and not included. Back end: "
+             "its seconds within the wall time (graph, loop search, relocating every scan). Marks, Cartographer / "
+             f"the C++ GMapping: {marks}.\n") + jobs_note(args)
+    write_section(args.section or "accuracy", text)
 
 
 def cost(args, tmp: Path) -> None:
@@ -272,7 +291,9 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("sections", nargs="*", default=["accuracy", "cost", "memory", "determinism", "inputs", "odometry"])
     ap.add_argument("--datasets", nargs="+", default=["intel", "aces", "mit-csail"])
-    ap.add_argument("--presets", nargs="+", default=["gmapping", "improved"])
+    ap.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS),
+                    help="accuracy: the rows (default all)")
+    ap.add_argument("--section", help="accuracy: the docs/RESULTS.md section to write (default accuracy)")
     ap.add_argument("--seeds", nargs="+", type=int, default=[0])
     ap.add_argument("--particles", type=int, default=30)
     ap.add_argument("--jobs", type=int, default=1, help="accuracy, inputs: runs at a time (default 1)")
