@@ -34,9 +34,9 @@ def _drifted(true: np.ndarray) -> np.ndarray:
     return np.array(chain)
 
 
-def _config():
+def _config(**over):
     return preset("improved").updated({"backend": {"enabled": True, "submap_nodes": 4, "loop_min_gap_nodes": 8,
-                                                   "loop_radius": 3.0, "optimize_every": 4}})
+                                                   "loop_radius": 3.0, "optimize_every": 4, **over}})
 
 
 @pytest.fixture(scope="module")
@@ -126,3 +126,57 @@ def test_a_corridor_match_holds_only_across_it():
     along = np.array([np.cos(heading), -np.sin(heading), 0.0])  # the corridor's axis, in that frame
     assert along @ m.info @ along < 1e-6 * m.info[1, 1]
     assert m.info[1, 1] > 100.0 and m.info[2, 2] > 100.0  # across and in heading it holds
+
+
+def _search_once(scans_in, poses_in, node_pose, node_scan, cfg):
+    """One node searched in the one submap drawn from ``scans_in`` at ``poses_in``; returns (matches, stats)."""
+    bc = cfg.backend
+    sub = draw_submap(0, np.arange(len(poses_in)), scans_in, poses_in, cfg.map, bc.search_resolution,
+                      bc.search_sigma, bc.search_radius, bc.search_depth)
+    search = LoopSearch(cfg)
+    n = len(poses_in) + bc.loop_min_gap_nodes
+    poses = {k: p for k, p in enumerate(poses_in)} | {n: node_pose}
+    chain = np.array([poses.get(k, node_pose) for k in range(n + 1)])
+    travel = np.r_[0.0, np.cumsum(np.hypot(*np.diff(chain[:, :2], axis=0).T))]
+    found = search.search(n, node_scan, lambda k: poses.get(k, node_pose), [sub], np.full(n + 1, 10.0), chain, travel)
+    return found, search.stats
+
+
+def _posts(spacing: float) -> np.ndarray:
+    """Square posts (0.1 m) every ``spacing`` metres along y = -1 and y = +1: a place that repeats."""
+    out = []
+    for x in np.arange(-12.0, 12.01, spacing):
+        for y in (-1.0, 1.0):
+            out += [(x - 0.05, y - 0.05, x + 0.05, y - 0.05), (x + 0.05, y - 0.05, x + 0.05, y + 0.05),
+                    (x + 0.05, y + 0.05, x - 0.05, y + 0.05), (x - 0.05, y + 0.05, x - 0.05, y - 0.05)]
+    return np.array(out)
+
+
+def test_a_place_that_repeats_is_not_a_loop():
+    """Posts every 1.2 m: the scan fits one post spacing along as well as where it was taken, so the
+    search's best is not unique and the match is not made (the adjacent aisle of a hen house)."""
+    cfg = _config()
+    world = _posts(1.2)
+    poses = np.column_stack((np.linspace(-0.6, 0.6, 4), np.zeros(4), np.zeros(4)))
+    scans_in = [(SENSOR, *(lambda ph: (ph[0].astype(np.float32), ph[1]))(scan_at(p, 720, 6.0, segments=world)))
+                for p in poses]
+    node = np.array([0.2, 0.02, 0.01])
+    pts, hit = scan_at(node, 720, 6.0, segments=world)
+    found, stats = _search_once(scans_in, poses, node, (SENSOR, pts.astype(np.float32), hit), cfg)
+    assert stats.searched == 1 and stats.ambiguous == 1 and stats.found == 0 and not found
+
+
+def test_a_scan_where_the_submap_saw_nothing_is_not_searched():
+    """The submap's scans saw only 1 m around them; a node 2 m away within the room sees walls the
+    submap never observed: the submap does not cover it and is not searched. From inside it is searched."""
+    cfg = _config()
+    poses = np.column_stack((np.linspace(-2.4, -2.1, 4), np.full(4, 1.8), np.zeros(4)))
+    scans_in = [(SENSOR, *(lambda ph: (ph[0].astype(np.float32), ph[1]))(scan_at(p, 360, 1.0))) for p in poses]
+    node = np.array([0.0, 1.6, 0.0])
+    pts, hit = scan_at(node, 360, 8.0)
+    _, stats = _search_once(scans_in, poses, node, (SENSOR, pts.astype(np.float32), hit), cfg)
+    assert stats.searched == 1 and stats.not_covered == 1
+    inside = np.array([-2.3, 1.8, 0.0])
+    pts, hit = scan_at(inside, 360, 1.0)
+    _, stats = _search_once(scans_in, poses, inside, (SENSOR, pts.astype(np.float32), hit), cfg)
+    assert stats.searched == 1 and stats.not_covered == 0
