@@ -225,6 +225,9 @@ class BackendConfig(_Section):
     search_radius: float = Field(25.0, gt=0)  # m: a submap's search grid holds its cells within this of its centre
     search_depth: int = Field(5, ge=0, le=10)  # levels of the branch and bound's pyramid
     optimize_every: int = Field(10, ge=1)  # nodes between solutions of the graph while mapping
+    # ... and at least this share of the nodes of the last solution (each solution costs more as the graph
+    # grows; this keeps the solutions' total cost in proportion to the run's length)
+    optimize_growth: float = Field(0.1, ge=0)
     robust_chi2: float = Field(9.0, gt=0)  # a loop edge above this chi-square at the solution is an outlier
     iterations: int = Field(15, ge=1)  # Gauss-Newton steps per graduation step
     # every scan located again (PL-ICP, the filter's matcher) in the map drawn from the processed scans'

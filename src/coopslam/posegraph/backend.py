@@ -66,7 +66,7 @@ class Backend:
         self._set_chain(chain)
         n = self.nodes - 1
         m = self.bc.submap_nodes
-        if (n + 1) % m == 0:
+        if self.search is not None and (n + 1) % m == 0:
             t0 = time.perf_counter()
             self._draw_submap(np.arange(n + 1 - m, n + 1))
             self.seconds["submaps"] += time.perf_counter() - t0
@@ -77,7 +77,8 @@ class Backend:
             self.seconds["search"] += time.perf_counter() - t0
             self.loops += found
             self._pending += len(found)
-        if self._pending and n + 1 - len(self.solution) >= self.bc.optimize_every:
+        since = n + 1 - len(self.solution)
+        if self._pending and since >= max(self.bc.optimize_every, self.bc.optimize_growth * len(self.solution)):
             # while mapping, a quicker solution: it only guides the next searches and the live pose
             self.solution = self._solve(self._initial(), quick=True).poses
             self._pending = 0
@@ -109,6 +110,7 @@ class Backend:
         report = {
             "nodes": self.nodes,
             "submaps": len(self.submaps),
+            "submaps_drawn": 0 if self.search is None else self.search.views.drawn,
             "loops": None if self.search is None else {**self.search.stats.as_dict(), "in_graph": len(self.loops),
                                                        "kept": len(kept)},
             "solves_while_mapping": self.solves - 1,
@@ -127,7 +129,7 @@ class Backend:
         bc = self.bc
         self.submaps.append(draw_submap(len(self.submaps), nodes, [self.scans[k] for k in nodes], self.chain[nodes],
                                         self.config.map, bc.search_resolution, bc.search_sigma, bc.search_radius,
-                                        bc.search_depth))
+                                        bc.search_depth, self.search.views))
 
     def _graph_distance(self, n: int) -> np.ndarray:
         """Metres from node n to every node along the graph: the filter's travel, nothing across a loop."""

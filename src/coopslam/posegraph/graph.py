@@ -150,7 +150,8 @@ class _Normal:
         g = np.zeros(3 * self.n)
         np.add.at(g, self.idx.ravel(), grad.ravel())
         hm = sp.csc_matrix((np.r_[h.ravel(), self.diag], (self.rows, self.cols)), shape=(3 * self.n, 3 * self.n))
-        return spla.spsolve(hm, -g).reshape(self.n, 3)
+        # the normal matrix is symmetric: a minimum-degree ordering of A^T + A keeps the factor sparse
+        return spla.spsolve(hm, -g, permc_spec="MMD_AT_PLUS_A").reshape(self.n, 3)
 
 
 def optimize(poses: np.ndarray, edges: Edges, iterations: int = 20, robust_chi2: float = 9.0,

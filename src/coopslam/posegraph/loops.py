@@ -37,7 +37,7 @@ from ..filter.rbpf import select_match_points, voxel_subsample
 from ..matching.base import make_matcher
 from ..se2 import compose, inverse, relative, wrap_angle
 from .graph import information_in_pose_frame
-from .submaps import Submap
+from .submaps import Submap, SubmapViews
 
 __all__ = ["LoopMatch", "LoopSearch", "LoopStats"]
 
@@ -95,6 +95,8 @@ class LoopSearch:
         self.matcher = make_matcher(config.matcher.model_copy(update={
             "kind": "plicp", "prior_weight_xy": 0.0, "prior_weight_theta": 0.0, "coarse_refinements": 0}), config.map)
         self.stats = LoopStats()
+        bc = self.bc
+        self.views = SubmapViews(config.map, bc.search_resolution, bc.search_sigma, bc.search_radius, bc.search_depth)
         self._recent: list[LoopMatch] = []  # found matches that may still confirm or be confirmed
         self._confirmed: set[int] = set()  # ids of the recent matches already handed out
 
@@ -104,7 +106,7 @@ class LoopSearch:
         here = estimate(n)[:2]
         near = []
         for s in submaps:
-            if s.search is None or n - s.last < bc.loop_min_gap_nodes:
+            if not s.searchable or n - s.last < bc.loop_min_gap_nodes:
                 continue
             centre = compose(estimate(s.anchor), np.r_[relative(s.anchor_pose, np.r_[s.centre, 0.0])[:2], 0.0])
             d = float(np.hypot(*(centre[:2] - here)))

@@ -11,10 +11,15 @@ keeps two views of its scans:
   submap's centre, under a branch-and-bound matcher (:class:`~coopslam.matching.correlative.FastCorrelativeMatcher`);
 - at the same coarse cell, where its scans have seen anything at all (free or occupied): the area it
   covers, whether a scan taken somewhere lies inside it (:meth:`Submap.coverage`).
+
+The first two are held only for the submaps used last (:class:`SubmapViews`) and drawn again from the
+submap's scans when needed after that: every submap of a long run overlapping the same floor would
+otherwise each hold a map of it, and the memory would grow with the path, not the area.
 """
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,7 +29,39 @@ from ..mapping.grid import MapSet
 from ..mapping.render import draw_scans
 from ..matching.correlative import FastCorrelativeMatcher
 
-__all__ = ["Submap", "draw_submap"]
+__all__ = ["Submap", "SubmapViews", "draw_submap"]
+
+VIEWS_HELD = 16  # submaps whose maps and search grids stay drawn
+
+
+class SubmapViews:
+    """The fine maps and search grids of the ``size`` submaps used last (an LRU cache); a submap
+    asked for after that is drawn again from its scans, the same way, so it gives the same answers."""
+
+    def __init__(self, mc: MapConfig, search_resolution: float, search_sigma: float, search_radius: float,
+                 depth: int, size: int = VIEWS_HELD):
+        self.mc = mc
+        self.grid = (search_resolution, search_sigma, search_radius, depth)
+        self.size = size
+        self._held: OrderedDict[int, tuple[MapSet, FastCorrelativeMatcher | None]] = OrderedDict()
+        self.drawn = 0  # how many times a submap was drawn (the first time, and again after being let go)
+
+    def get(self, s: "Submap") -> tuple[MapSet, FastCorrelativeMatcher | None]:
+        key = s.index  # unique among the submaps of one cache
+        if key in self._held:
+            self._held.move_to_end(key)
+            return self._held[key]
+        return self._draw(s)
+
+    def _draw(self, s: "Submap") -> tuple[MapSet, FastCorrelativeMatcher | None]:
+        resolution, sigma, radius, depth = self.grid
+        maps = draw_scans(s.scans, s.poses, self.mc)
+        views = (maps, _search_grid(maps, self.mc, s.centre, resolution, sigma, radius, depth))
+        self._held[s.index] = views
+        self.drawn += 1
+        while len(self._held) > self.size:
+            self._held.popitem(last=False)
+        return views
 
 
 @dataclass(eq=False)
@@ -35,11 +72,23 @@ class Submap:
     anchor: int  # the node whose frame it is drawn in
     anchor_pose: np.ndarray  # that node's pose when the submap was drawn: the grid's frame
     centre: np.ndarray  # the mean position of its scans, in the grid's frame (2,)
-    maps: MapSet  # one map, at the filter's cell size
-    search: FastCorrelativeMatcher | None  # None where it holds no occupied cell
+    scans: list  # its scans (sensor, endpoints, hit), base frame
+    poses: np.ndarray  # their poses when it was drawn, float64 (k, 3)
+    searchable: bool  # whether it holds an occupied cell to search against
     seen: np.ndarray  # bool (h, w): coarse cells its scans observed (row y, column x)
     seen_origin: np.ndarray  # the world (x, y) of seen's cell (0, 0) lower-left corner
     seen_resolution: float
+    views: SubmapViews
+
+    @property
+    def maps(self) -> MapSet:
+        """Its map at the filter's cell size (one map)."""
+        return self.views.get(self)[0]
+
+    @property
+    def search(self) -> FastCorrelativeMatcher | None:
+        """The branch-and-bound matcher over its search grid (None where it holds no occupied cell)."""
+        return self.views.get(self)[1]
 
     def coverage(self, pose: np.ndarray, pts: np.ndarray) -> float:
         """The share of endpoints ``pts`` (base frame) at ``pose`` (the grid's frame) that fall in cells
@@ -54,17 +103,20 @@ class Submap:
 
 
 def draw_submap(index: int, nodes: np.ndarray, scans: list, poses: np.ndarray, mc: MapConfig,
-                search_resolution: float, search_sigma: float, search_radius: float, depth: int) -> Submap:
+                search_resolution: float, search_sigma: float, search_radius: float, depth: int,
+                views: SubmapViews | None = None) -> Submap:
     """The submap of ``nodes`` (consecutive node numbers), their ``scans`` ((sensor, endpoints, hit),
     base frame) at ``poses`` (float64 (k, 3)); anchored at the middle node (the shortest lever to
-    every scan of it)."""
-    maps = draw_scans(scans, poses, mc)
+    every scan of it). ``views``: the cache its maps are held in (None: one of its own)."""
+    views = views or SubmapViews(mc, search_resolution, search_sigma, search_radius, depth, size=1)
+    poses = np.array(poses, dtype=np.float64)
     mid = len(nodes) // 2
-    centre = poses[:, :2].mean(axis=0)
-    search = _search_grid(maps, mc, centre, search_resolution, search_sigma, search_radius, depth)
-    seen, seen_origin = _seen_grid(maps, search_resolution)
-    return Submap(index, int(nodes[0]), int(nodes[-1]), int(nodes[mid]), np.array(poses[mid], dtype=np.float64),
-                  centre, maps, search, seen, seen_origin, search_resolution)
+    s = Submap(index, int(nodes[0]), int(nodes[-1]), int(nodes[mid]), poses[mid].copy(), poses[:, :2].mean(axis=0),
+               list(scans), poses, False, np.zeros((0, 0), bool), np.zeros(2), search_resolution, views)
+    maps, search = views.get(s)
+    s.searchable = search is not None
+    s.seen, s.seen_origin = _seen_grid(maps, search_resolution)
+    return s
 
 
 def _seen_grid(maps: MapSet, resolution: float) -> tuple[np.ndarray, np.ndarray]:
