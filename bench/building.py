@@ -61,13 +61,35 @@ def off_at_return(sim: Path, trajectory: Path | None = None) -> float:
     return float(np.hypot(*(poses[k, :2] - gt.poses[k, :2])))
 
 
+def scaled_ate(sim: Path, trajectory: Path) -> tuple[float, float]:
+    """ATE RMSE after the best similarity (rotation, translation and scale; Umeyama 1991), and that
+    scale: what is left once a uniform stretch of the whole map is taken out."""
+    from coopslam.evaluation.relations import nearest_index
+
+    gt, est = read_tum(sim / "groundtruth.tum"), read_tum(trajectory)
+    idx, _ = nearest_index(gt.stamps, est.stamps)
+    a, b = est.poses[:, :2], gt.poses[idx, :2]
+    ma, mb = a.mean(axis=0), b.mean(axis=0)
+    u, d, vt = np.linalg.svd((b - mb).T @ (a - ma) / len(a))
+    sign = np.diag([1.0, np.sign(np.linalg.det(u @ vt))])
+    rot = u @ sign @ vt
+    scale = float(np.trace(np.diag(d) @ sign) / ((a - ma) ** 2).sum(axis=1).mean())
+    moved = scale * (a - ma) @ rot.T + mb
+    return float(np.sqrt(((moved - b) ** 2).sum(axis=1).mean())), scale
+
+
 def one(sim: Path, out: Path, map_args: list[str]) -> dict:
     cli("map", str(sim / "building.clf"), "--out", str(out), "--quiet", *map_args)
     ev = json.loads(cli("eval", "henhouse", str(sim / "truth.yaml"), str(out / "map.yaml"),
                         str(out / "trajectory.tum"), "--json").stdout)
     rep = json.loads((out / "report.json").read_text())
     q = {d["name"]: d for d in ev["quantities"]}
+    ate_s, scale = scaled_ate(sim, out / "trajectory.tum")
+    loops = (rep.get("backend") or {}).get("loops") or {}
     return {
+        "ate_scaled": ate_s,
+        "scale": scale,
+        "loops": loops.get("kept"),
         "odometry": off_at_return(sim),
         "mapped": off_at_return(sim, out / "trajectory.tum"),
         "ate": ev["ate"]["rmse"],
@@ -96,8 +118,9 @@ def main() -> int:
     map_args = shlex.split(args.map_args)
     t0 = time.time()
     rows = ["| plan | seed | loop (m) | scans (processed) | odometry off at the return (m) | mapped: off at the return (m) "
-            "| ATE RMSE (m) | ATE max (m) | corridor widths within 5 cm | building length max err (cm) | wall (s) |",
-            "|" + " --- |" * 11]
+            "| ATE RMSE (m) | ATE max (m) | ATE RMSE after scale (m), the scale | loops kept "
+            "| corridor widths within 5 cm | building length max err (cm) | wall (s) |",
+            "|" + " --- |" * 13]
     with tempfile.TemporaryDirectory(prefix="coopslam-building-") as d:
         tmp = Path(d)
         for plan in args.layouts:
@@ -109,7 +132,8 @@ def main() -> int:
                 loop = read_truth(sim / "truth.yaml").lengths["loop_length"]
                 rows.append(
                     f"| {plan} | {seed} | {loop:.0f} | {r['scans']} ({r['processed']}) | {r['odometry']:.2f} "
-                    f"| {r['mapped']:.3f} | {r['ate']:.3f} | {r['ate_max']:.3f} | {r['corridor_ok']}/{r['corridor_lines']} "
+                    f"| {r['mapped']:.3f} | {r['ate']:.3f} | {r['ate_max']:.3f} | {r['ate_scaled']:.3f}, {r['scale']:.4f} "
+                    f"| {'-' if r['loops'] is None else r['loops']} | {r['corridor_ok']}/{r['corridor_lines']} "
                     f"| {cm(r['length'])} | {r['wall']:.0f} |"
                 )
                 print(rows[-1], flush=True)

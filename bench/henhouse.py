@@ -108,6 +108,8 @@ def main() -> int:
     ap.add_argument("--second-seeds", type=int, nargs="+", default=[0], help="the second house's seeds")
     ap.add_argument("--mesh-pass", type=float, default=None,
                     help="the chance a beam passes a cage face, both houses (default: the simulator's)")
+    ap.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS),
+                    help="the rows to run (default all)")
     ap.add_argument("--section", default="henhouse", help="docs/RESULTS.md section to write")
     args = ap.parse_args()
     one_filter_seed = args.filter_seeds == [0]  # the tables of before --filter-seeds: titles as they were
@@ -130,7 +132,7 @@ def main() -> int:
         improved_extra = ["--config", str(Path(args.improved_config).resolve())] if args.improved_config else []
         for h, (title, extra, seeds) in enumerate(houses):
             results: dict[str, list[dict]] = {v: [] for v, (_, options) in VARIANTS.items()
-                                             if not (args.presets_only and options)}
+                                             if v in args.variants and not (args.presets_only and options)}
             for seed in seeds:
                 sim = tmp / f"sim-{h}-{seed}"
                 jitter = [] if args.start_jitter is None else ["--start-jitter", str(args.start_jitter)]
@@ -163,6 +165,7 @@ def main() -> int:
     cmd += "" if args.second_seeds == [0] or args.no_second else " --second-seeds " + " ".join(map(str, args.second_seeds))
     cmd += "" if args.mesh_pass is None else f" --mesh-pass {args.mesh_pass:g}"
     cmd += " --presets-only" if args.presets_only else ""
+    cmd += "" if args.variants == list(VARIANTS) else " --variants " + " ".join(f"'{v}'" for v in args.variants)
     cmd += f" --improved-config {args.improved_config}" if args.improved_config else ""
     cmd += "" if args.scale_error is None else f" --scale-error {args.scale_error:g}"
     cmd += "" if args.start_jitter is None else f" --start-jitter {args.start_jitter:g}"
