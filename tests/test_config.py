@@ -2,11 +2,24 @@
 
 from __future__ import annotations
 
+import re
+
+import numpy as np
 import pydantic
 import pytest
 import yaml
 
-from coopslam.config import PRESETS, Config, MapConfig, MatcherConfig, ResamplerConfig, load_config, preset
+from coopslam.config import (
+    MIN_RESOLUTION,
+    PRESETS,
+    Config,
+    InputConfig,
+    MapConfig,
+    MatcherConfig,
+    ResamplerConfig,
+    load_config,
+    preset,
+)
 from coopslam.errors import ConfigError
 
 
@@ -98,7 +111,7 @@ def test_load_config_subset_on_its_preset(tmp_path):
     ("map:\n  resolution: -1\n", r"map\.resolution"),
     ("matcher:\n  bogus: 1\n", r"matcher\.bogus"),
     ("- a\n- b\n", "mapping"),
-    ("map: [unclosed\n", "not a YAML file"),
+    ("map: [unclosed\n", r"bad\.yaml:2:1: invalid YAML: expected .*"),
     ("preset: nonesuch\n", "unknown preset"),
 ])
 def test_load_config_errors_name_the_file(tmp_path, text, match):
@@ -120,3 +133,79 @@ def test_section_validators_directly():
     with pytest.raises(pydantic.ValidationError, match="low < high"):
         ResamplerConfig(low=1.0, high=1.0)
     assert MapConfig(tile_size=64).tile_size == 64
+
+
+# -- files a person wrote: one line for anything wrong, strict types ------------------------------
+
+
+def test_binary_and_undecodable_files_are_one_line(tmp_path):
+    png = tmp_path / "map.png"
+    png.write_bytes(b"\x89PNG\r\n\x1a\n\0\0\0\rIHDR")
+    with pytest.raises(ConfigError, match=r"map\.png:3: not a text file \(NUL byte\)"):
+        load_config(png)
+    latin = tmp_path / "latin.yaml"
+    latin.write_bytes(b"filter:\n  particles: 5 # \xe9t\xe9\n")
+    with pytest.raises(ConfigError, match=r"latin\.yaml:2: not a text file"):
+        load_config(latin)
+    with pytest.raises(ConfigError, match="cannot read"):
+        load_config(tmp_path)  # a folder
+
+
+def test_invalid_yaml_is_one_line_with_line_and_column(tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text("filter:\n  particles: 5\n  seed: [1, 2\nmap: {}\n")
+    with pytest.raises(ConfigError) as err:
+        load_config(path)
+    msg = str(err.value)
+    assert "\n" not in msg and msg.startswith(f"{path}:4:") and "invalid YAML" in msg, msg
+
+
+def test_a_byte_order_mark_is_skipped(tmp_path):
+    path = tmp_path / "bom.yaml"
+    path.write_bytes(b"\xef\xbb\xbffilter:\n  particles: 7\n")
+    assert load_config(path).filter.particles == 7
+
+
+@pytest.mark.parametrize("text, where", [
+    ("filter:\n  particles: true\n", "filter.particles"),  # was read as 1 particle
+    ("filter:\n  particles: '30'\n", "filter.particles"),
+    ("filter:\n  particles: 30.0\n", "filter.particles"),
+    ("map:\n  resolution: yes\n", "map.resolution"),
+    ("map:\n  resolution: '0.05'\n", "map.resolution"),
+    ("backend:\n  enabled: 1\n", "backend.enabled"),
+    ("resampler:\n  neff_gate: 'no'\n", "resampler.neff_gate"),
+    ("map:\n  l_occ: .nan\n", "map.l_occ"),
+    ("matcher:\n  line_extension: .inf\n", "matcher.line_extension"),
+    ("filter:\n  seed: 2024-01-01\n", "filter.seed"),
+])
+def test_values_of_the_wrong_type_are_refused_not_coerced(tmp_path, text, where):
+    path = tmp_path / "c.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=re.escape(where)):
+        load_config(path)
+
+
+def test_numbers_of_the_right_kind_still_pass(tmp_path):
+    path = tmp_path / "c.yaml"
+    path.write_text("map:\n  resolution: 1\nfilter:\n  particles: 12\nbackend:\n  step_sigma: [0.02, 0.01, 0.01]\n")
+    cfg = load_config(path)
+    assert cfg.map.resolution == 1.0 and cfg.filter.particles == 12 and cfg.backend.step_sigma == (0.02, 0.01, 0.01)
+    assert Config().updated({"filter": {"particles": np.int64(4), "seed": np.int64(3)}}).filter.particles == 4
+
+
+def test_negative_seeds_and_too_fine_cells_are_refused(tmp_path):
+    path = tmp_path / "c.yaml"
+    path.write_text("filter:\n  seed: -5\n")
+    with pytest.raises(ConfigError, match="filter.seed"):
+        load_config(path)
+    for key in ("resolution", "export_resolution"):
+        with pytest.raises(ConfigError, match=f"map.{key}"):
+            Config().updated({"map": {key: 1e-4}})
+    assert Config().updated({"map": {"resolution": MIN_RESOLUTION}}).map.resolution == MIN_RESOLUTION
+
+
+def test_the_odometry_jump_bound_is_an_input_setting():
+    assert InputConfig().max_odometry_jump == 10.0
+    assert Config().updated({"input": {"max_odometry_jump": None}}).input.max_odometry_jump is None
+    with pytest.raises(ConfigError, match="input.max_odometry_jump"):
+        Config().updated({"input": {"max_odometry_jump": 0}})

@@ -1,6 +1,8 @@
 """Configuration: one immutable, validated section per component, gathered in :class:`Config`.
 
-Unknown keys are rejected; values are checked once here, so the components can trust them.
+Unknown keys are rejected; values are checked once here, so the components can trust them. Types are
+strict (:func:`_validate`): ``particles: true`` or ``particles: "30"`` is refused, not read as 1 or 30,
+and no number may be NaN or infinite.
 ``preset("gmapping")`` is GMapping's own parameter set (the ROS ``slam_gmapping`` defaults: 30
 particles, updates every 1 m / 0.5 rad, srr/srt/str/stt 0.1/0.2/0.1/0.2, sigma 0.05, lsigma 0.075,
 ogain 3, kernel 1, steps 0.05, 5 refinements, resampling below Neff/N = 0.5, poses between processed
@@ -10,13 +12,15 @@ scans between processed ones scan-matched against the best particle's map.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Literal
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from .errors import ConfigError
+from .errors import ConfigError, InputError
+from .yamlfile import read_yaml
 
 __all__ = [
     "MotionConfig",
@@ -29,12 +33,14 @@ __all__ = [
     "Config",
     "preset",
     "load_config",
+    "strict_json",
     "PRESETS",
+    "MIN_RESOLUTION",
 ]
 
 
 class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class MotionConfig(_Section):
@@ -55,8 +61,13 @@ class MotionConfig(_Section):
     laser_scale: float = Field(2.0, ge=0)
 
 
+# the finest map cell, m: finer than any scanner's range noise (1-3 cm), and each halving of the cell
+# quadruples the memory of a map (a 10 m hen house at 0.1 mm asked for 4 GB)
+MIN_RESOLUTION = 0.005
+
+
 class MapConfig(_Section):
-    resolution: float = Field(0.05, gt=0.0, le=1.0)  # metres per cell
+    resolution: float = Field(0.05, ge=MIN_RESOLUTION, le=1.0)  # metres per cell
     tile_size: int = Field(16, ge=4, le=256)  # cells per tile side (copy-on-write unit)
     l_occ: float = 0.85  # log-odds added to a hit cell
     l_free: float = -0.4  # log-odds added to a traversed cell
@@ -72,7 +83,7 @@ class MapConfig(_Section):
     # from the filter's own map settings: its cell size (None: resolution) and its free_margin (the
     # faces a person measures in it keep the cells that grazing beams would clear; the filter's
     # matching does better without). See coopslam.mapping.render.render_map.
-    export_resolution: float | None = Field(None, gt=0.0, le=1.0)
+    export_resolution: float | None = Field(None, ge=MIN_RESOLUTION, le=1.0)
     export_free_margin: float = Field(0.03, ge=0.0, le=1.0)
     # ... and its log-odds for a traversed cell (None: l_free). With l_free's -0.4 against l_occ's 0.85
     # the cell just in front of a surface, which the range noise's short beams hit and the longer ones
@@ -171,7 +182,7 @@ class FilterConfig(_Section):
     angular_update: float = Field(0.5, ge=0)  # rad turned before a scan is processed
     temporal_update: float = Field(-1.0)  # s; <= 0 disables
     obs_gain: float = Field(3.0, gt=0)  # GMapping ogain: weights = exp((l - lmax) / (obs_gain * N))
-    seed: int = 0
+    seed: int = Field(0, ge=0)  # numpy's generators take non-negative seeds
     # poses of the scans between processed ones: "odometry" carries the last processed pose forward by
     # odometry (GMapping); "matched" also scan-matches each of them against the best particle's map
     fill: Literal["odometry", "matched"] = "odometry"
@@ -246,6 +257,10 @@ class InputConfig(_Section):
     no_return_free: float | None = Field(None, gt=0)
     flaser_fov_steps: Literal["n-1", "n"] = "n-1"
     odometry: Literal["wheel", "laser", "auto"] = "auto"
+    # the most the wheel odometry may move between two consecutive scans, m (None: any): a jump beyond
+    # is a corrupted pose, refused with its file and line (one +1 km pose otherwise builds a map of
+    # hundreds of MB around it). A robot moves centimetres between scans; 10 m leaves room for gaps
+    max_odometry_jump: float | None = Field(10.0, gt=0)
 
 
 class Config(_Section):
@@ -301,12 +316,32 @@ PRESETS: dict[str, dict] = {
 
 
 def _validate(data: dict, where: str) -> Config:
+    """``data`` as a Config, strictly: validated as JSON is, where a number field takes a number (an
+    integer field an integer) and a boolean field ``true`` or ``false``, never a string or a boolean
+    for a number (pydantic's default would read ``particles: true`` as 1); lists are read as tuples."""
     try:
-        return Config.model_validate(data)
+        return Config.model_validate_json(strict_json(data), strict=True)
     except ValidationError as err:
         first = err.errors()[0]
         loc = ".".join(str(p) for p in first["loc"])
-        raise ConfigError(f"{where}: {loc}: {first['msg']}") from err
+        got = f" (got {first['input']!r})" if not isinstance(first.get("input"), dict) else ""
+        raise ConfigError(f"{where}: {loc}: {first['msg']}{got}") from err
+
+
+def strict_json(data) -> str:
+    """``data`` (read from YAML, or built in code) as JSON for a strict pydantic validation.
+    ConfigError for data JSON cannot hold (a YAML alias that contains itself)."""
+    try:
+        return json.dumps(data, default=_plain)
+    except (TypeError, ValueError) as err:
+        raise ConfigError(f"not plain values: {err}") from err
+
+
+def _plain(value):
+    """A value JSON cannot hold as it is: a NumPy scalar as its Python number, anything else (a YAML
+    date) as text, which no number or boolean field takes."""
+    item = getattr(value, "item", None)
+    return item() if callable(item) else str(value)
 
 
 def preset(name: str) -> Config:
@@ -316,17 +351,20 @@ def preset(name: str) -> Config:
 
 
 def load_config(path: str | Path) -> Config:
-    """Read a YAML written by :meth:`Config.to_yaml` (or any subset of it, on top of its preset)."""
+    """Read a YAML written by :meth:`Config.to_yaml` (or any subset of it, on top of its preset).
+    ConfigError, in one line naming the file, for anything wrong with it (see :mod:`coopslam.yamlfile`)."""
     path = Path(path)
     try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except FileNotFoundError as err:
-        raise ConfigError(f"{path}: no such file") from err
-    except (OSError, yaml.YAMLError) as err:
-        raise ConfigError(f"{path}: not a YAML file: {err}") from err
+        data = read_yaml(path)
+    except InputError as err:
+        raise ConfigError(str(err)) from err
+    data = {} if data is None else data
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: expected a mapping of sections")
-    base = preset(str(data.get("preset", "improved")))
+    name = data.get("preset", "improved")
+    if not isinstance(name, str):
+        raise ConfigError(f"{path}: preset: expected a name, got {name!r}")
+    base = preset(name)
     try:
         return base.updated(data)
     except ConfigError as err:
