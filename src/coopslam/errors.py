@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["CoopslamError", "InputError", "ConfigError", "OutputError"]
+__all__ = ["CoopslamError", "InputError", "ConfigError", "OutputError", "ResourceError"]
 
 
 class CoopslamError(Exception):
@@ -26,3 +26,7 @@ class ConfigError(CoopslamError):
 
 class OutputError(CoopslamError):
     """An output location that cannot be written."""
+
+
+class ResourceError(CoopslamError):
+    """A run that would need more memory than the machine has (say how much, before asking for it)."""
