@@ -6,6 +6,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from .arguments import integer
+
 __all__ = ["register", "run"]
 
 
@@ -25,8 +27,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--size", choices=["paper", "small", "tiny"], default="paper",
         help="house: paper (98 m, default, a few minutes), small (20 m), tiny (10 m, seconds)",
     )
-    p.add_argument("--seed", type=int, default=0, help="simulation seed (default 0)")
-    p.add_argument("--particles", type=int, metavar="N", help="particles for every run (default: the presets')")
+    p.add_argument("--seed", type=integer(ge=0), default=0, help="simulation seed, 0 or more (default 0)")
+    p.add_argument("--particles", type=integer(ge=1), metavar="N", help="particles for every run (default: the presets')")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress on stderr")
     p.set_defaults(func=run)
 

@@ -12,6 +12,8 @@ import argparse
 import importlib
 import json
 
+from .arguments import real
+
 __all__ = ["register", "METRICS"]
 
 # Metric modules registered after ``relations``, in help order.
@@ -47,7 +49,8 @@ def _register_relations(metrics: argparse._SubParsersAction) -> None:
     p.add_argument("trajectory", metavar="TRAJECTORY", help="estimated trajectory, TUM format")
     p.add_argument("relations", metavar="RELATIONS", help="ground-truth relations file")
     p.add_argument(
-        "--max-dt", type=float, default=0.1, metavar="S", help="largest pose-to-relation time gap, s (default 0.1)"
+        "--max-dt", type=real(gt=0.0), default=0.1, metavar="S",
+        help="largest pose-to-relation time gap, s, above 0 (default 0.1)"
     )
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     p.set_defaults(func=run_relations)

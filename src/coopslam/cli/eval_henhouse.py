@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import json
 
+from .arguments import real
+
 __all__ = ["register", "run"]
 
 
@@ -23,11 +25,11 @@ def register(eval_subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("trajectory", metavar="TRAJECTORY", nargs="?", help="estimated trajectory, TUM format")
     p.add_argument("--groundtruth", metavar="TUM", help="ground truth (default: the one the truth file names)")
     p.add_argument(
-        "--max-dt", type=float, default=0.05, metavar="S", help="largest pose pairing time gap, s (default 0.05)"
+        "--max-dt", type=real(gt=0.0), default=0.05, metavar="S", help="largest pose pairing time gap, s (default 0.05)"
     )
     p.add_argument("--no-align", action="store_true", help="measure along the truth lines as given, not aligned")
     p.add_argument(
-        "--band-width", type=float, default=0.4, metavar="M", help="width of the measuring band, m (default 0.4)"
+        "--band-width", type=real(gt=0.0), default=0.4, metavar="M", help="width of the measuring band, m (default 0.4)"
     )
     p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
     p.set_defaults(func=run)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 
+from .arguments import integer
 from .sim_options import Override, add_overrides, params_from_args
 
 __all__ = ["OVERRIDES", "add_house_arguments", "simulation_params"]
@@ -39,7 +40,7 @@ def add_house_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--params", metavar="YAML", help="simulation parameters file (sections layout, sensor, odometry, path)"
     )
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--seed", type=integer(ge=0), default=0, help="random seed, 0 or more (default 0)")
     add_overrides(p, OVERRIDES)
 
 

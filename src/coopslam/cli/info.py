@@ -10,6 +10,8 @@ import argparse
 import json
 import math
 
+from .arguments import real
+
 __all__ = ["register", "run", "add_bag_arguments", "bag_options"]
 
 
@@ -22,13 +24,13 @@ def add_bag_arguments(parser: argparse.ArgumentParser) -> None:
     )
     g.add_argument("--base-frame", metavar="FRAME", help="robot base frame (default: the odometry's child frame)")
     g.add_argument(
-        "--min-height", type=float, metavar="M", help="point clouds: lowest kept point above the floor (default 0.5)"
+        "--min-height", type=real(), metavar="M", help="point clouds: lowest kept point above the floor (default 0.5)"
     )
     g.add_argument(
-        "--max-height", type=float, metavar="M", help="point clouds: highest kept point above the floor (default 1.8)"
+        "--max-height", type=real(), metavar="M", help="point clouds: highest kept point above the floor (default 1.8)"
     )
     g.add_argument(
-        "--cloud-resolution", type=float, metavar="DEG", help="point clouds: bearing bin width, degrees (default 0.5)"
+        "--cloud-resolution", type=real(), metavar="DEG", help="point clouds: bearing bin width, degrees (default 0.5)"
     )
     g.add_argument("--deskew", action="store_true", help="point clouds: de-skew with per-point times and odometry")
 
@@ -62,7 +64,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("input", metavar="BAG", help="ROS 1 .bag, ROS 2 bag folder, .mcap or .db3 (or a CARMEN log)")
     add_bag_arguments(p)
-    p.add_argument("--max-range", type=float, metavar="M", help="readings at or beyond are no-hits")
+    p.add_argument("--max-range", type=real(), metavar="M", help="readings at or beyond are no-hits")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     p.set_defaults(func=run)
 

@@ -1,6 +1,7 @@
 """The ``coopslam`` command. Each subcommand lives in its own module of this package with
 ``register(subparsers)``; heavy imports happen inside the command's ``run``. Any
-:class:`~coopslam.errors.CoopslamError` becomes one line on stderr and exit code 2."""
+:class:`~coopslam.errors.CoopslamError` becomes one line on stderr and exit code 2; Ctrl-C and SIGTERM
+one line and 130 or 143 (:mod:`coopslam.cli.interrupts`)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,8 @@ import importlib
 import sys
 
 from ..errors import CoopslamError
+from .arguments import join_negative_values
+from .interrupts import interrupted_by, signals_handled
 
 # Subcommand modules, in help order. A module that is missing is skipped (optional parts).
 COMMANDS = ["map", "eval", "info", "simulate", "measure", "demo"]
@@ -34,18 +37,25 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        return int(args.func(args) or 0)
-    except CoopslamError as err:
-        print(f"coopslam {args.command}: error: {err}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"coopslam {args.command}: interrupted", file=sys.stderr)
-        return 130
-    except MemoryError:
-        print(f"coopslam {args.command}: error: out of memory", file=sys.stderr)
-        return 2
+    args = parser.parse_args(join_negative_values(sys.argv[1:] if argv is None else list(argv)))
+    with signals_handled() as signals:
+        try:
+            code = int(args.func(args) or 0)
+            failure = None
+        except BaseException as err:  # noqa: BLE001: sorted below; anything else is re-raised
+            code, failure = 2, err
+        signals.settle()
+        signum = interrupted_by(failure, signals)
+        if signum is not None:
+            print(f"coopslam {args.command}: interrupted", file=sys.stderr)
+            return 128 + signum
+        if isinstance(failure, CoopslamError):
+            print(f"coopslam {args.command}: error: {failure}", file=sys.stderr)
+        elif isinstance(failure, MemoryError):
+            print(f"coopslam {args.command}: error: out of memory", file=sys.stderr)
+        elif failure is not None:
+            raise failure
+    return code
 
 
 if __name__ == "__main__":

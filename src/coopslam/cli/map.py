@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .arguments import integer, real
 from .info import add_bag_arguments, bag_options
 
 __all__ = ["register", "run", "config_from_args"]
@@ -23,24 +24,24 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--config", metavar="YAML", help="configuration file (e.g. a config.yaml of an earlier run)")
     p.add_argument("--matcher", choices=["plicp", "icp", "hillclimb"], help="scan matcher")
     p.add_argument("--resampler", choices=["classified", "systematic"], help="resampling scheme")
-    p.add_argument("--particles", type=int, metavar="N", help="number of particles (default 30)")
-    p.add_argument("--resolution", type=float, metavar="M", help="map resolution, m per cell (default 0.05)")
-    p.add_argument("--export-resolution", type=float, metavar="M",
+    p.add_argument("--particles", type=integer(), metavar="N", help="number of particles (default 30)")
+    p.add_argument("--resolution", type=real(), metavar="M", help="map resolution, m per cell (default 0.05)")
+    p.add_argument("--export-resolution", type=real(), metavar="M",
                    help="cell size of the written map, drawn from the best trajectory (default: --resolution)")
-    p.add_argument("--export-l-free", type=float, metavar="L",
+    p.add_argument("--export-l-free", type=real(), metavar="L",
                    help="log-odds of a traversed cell in the written map (default: the filter's, -0.4; "
                         "-0.6 for measuring a hen house: faces where they are, not a few mm towards the laser)")
     p.add_argument("--loops", action=argparse.BooleanOptionalAction, default=None,
                    help="the loop-closing back end: a pose graph over the processed scans, every scan located again "
                         "in its map (backend.enabled; on in the improved preset); --no-loops: the filter alone")
-    p.add_argument("--max-range", type=float, metavar="M", help="readings at or beyond are no-hits")
-    p.add_argument("--usable-range", type=float, metavar="M", help="beams beyond only clear free space")
-    p.add_argument("--no-return-free", type=float, metavar="M",
+    p.add_argument("--max-range", type=real(), metavar="M", help="readings at or beyond are no-hits")
+    p.add_argument("--usable-range", type=real(), metavar="M", help="beams beyond only clear free space")
+    p.add_argument("--no-return-free", type=real(), metavar="M",
                    help="beams with no return (at the maximum range) clear free space this far (default: ignored)")
-    p.add_argument("--seed", type=int, help="random seed (default 0)")
-    p.add_argument("--linear-update", type=float, metavar="M", help="process a scan after this much travel")
-    p.add_argument("--angular-update", type=float, metavar="RAD", help="... or this much turning")
-    p.add_argument("--temporal-update", type=float, metavar="S", help="... or this much time (<= 0: off)")
+    p.add_argument("--seed", type=integer(ge=0), help="random seed, 0 or more (default 0)")
+    p.add_argument("--linear-update", type=real(), metavar="M", help="process a scan after this much travel")
+    p.add_argument("--angular-update", type=real(), metavar="RAD", help="... or this much turning")
+    p.add_argument("--temporal-update", type=real(), metavar="S", help="... or this much time (<= 0: off)")
     p.add_argument("--fov-steps", choices=["n-1", "n"], help="CARMEN FLASER beam spread over 180 degrees")
     p.add_argument("--fill", choices=["matched", "odometry"],
                    help="poses between processed scans: scan-matched or odometry only")

@@ -5,15 +5,9 @@ from __future__ import annotations
 import argparse
 import json
 
+from .arguments import point, real
+
 __all__ = ["register", "run"]
-
-
-def _point(text: str) -> tuple[float, float]:
-    try:
-        x, y = (float(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected X,Y in metres, got {text!r}") from None
-    return x, y
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -24,16 +18,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "The distance between the first obstacle face met from FROM looking towards TO and the first met "
             "from TO looking back, located below cell size from the occupancy profile. Both points in the free "
             "space between two walls: the inner width. Points either side of an object: its length. "
-            "Negative coordinates: write --from=-1.5,2."
+            "Negative coordinates as --from -1.5,2 or --from=-1.5,2."
         ),
     )
     p.add_argument("map", metavar="MAP.yaml", help="map_server map")
-    p.add_argument("--from", dest="p_from", type=_point, required=True, metavar="X1,Y1", help="first point, m")
-    p.add_argument("--to", dest="p_to", type=_point, required=True, metavar="X2,Y2", help="second point, m")
+    p.add_argument("--from", dest="p_from", type=point, required=True, metavar="X1,Y1", help="first point, m")
+    p.add_argument("--to", dest="p_to", type=point, required=True, metavar="X2,Y2", help="second point, m")
     p.add_argument(
-        "--band", type=float, default=3.0, metavar="CELLS", help="width of the band of parallel lines (default 3)"
+        "--band", type=real(ge=1.0), default=3.0, metavar="CELLS",
+        help="width of the band of parallel lines, from 1 (one line; default 3)"
     )
-    p.add_argument("--threshold", type=float, default=0.5, help="occupancy of a face (default 0.5)")
+    p.add_argument("--threshold", type=real(gt=0.0, le=1.0), default=0.5,
+                   help="occupancy of a face, above 0 and at most 1 (default 0.5)")
     p.add_argument(
         "--face", choices=["centre", "boundary"], default="centre",
         help="a face is the centre of the first occupied cell (default) or its boundary",

@@ -7,6 +7,8 @@ from __future__ import annotations
 import argparse
 from collections.abc import Iterable, Sequence
 
+from .arguments import integer, real
+
 __all__ = ["Override", "add_overrides", "params_from_args"]
 
 # (option, section, field, type, metavar, help): the option overrides one field of a section.
@@ -14,9 +16,11 @@ Override = tuple[str, str, str, type, str, str]
 
 
 def add_overrides(p: argparse.ArgumentParser, overrides: Iterable[Override]) -> None:
-    """One option per override, None when not given (the preset's value stays)."""
+    """One option per override, None when not given (the preset's value stays). A float must be a
+    finite number, an int an integer; their bounds are the parameters' own."""
     for opt, _, _, typ, metavar, text in overrides:
-        p.add_argument(opt, type=typ, default=None, metavar=metavar, help=f"{text} (default: from the preset)")
+        parse = real() if typ is float else integer() if typ is int else typ
+        p.add_argument(opt, type=parse, default=None, metavar=metavar, help=f"{text} (default: from the preset)")
 
 
 def params_from_args(args: argparse.Namespace, model, overrides: Iterable[Sequence]):
@@ -24,21 +28,17 @@ def params_from_args(args: argparse.Namespace, model, overrides: Iterable[Sequen
     keys one by one), then each override given; validated as ``model`` (a pydantic model with a
     ``preset`` class method). ``overrides``: entries that start (option, section, field).
     InputError for a file that cannot be read or is not a YAML mapping, ConfigError for a value the
-    model rejects (its first error, with where)."""
-    import yaml
+    model rejects (its first error, with where). Types are strict, as in a mapping configuration
+    (:func:`coopslam.config.strict_json`): ``rows: true`` is refused, not read as 1."""
     from pydantic import ValidationError
 
+    from ..config import strict_json
     from ..errors import ConfigError, InputError
+    from ..yamlfile import read_yaml
 
     base = model.preset(args.size).model_dump()
     if args.params:
-        try:
-            with open(args.params, encoding="utf-8") as f:
-                extra = yaml.safe_load(f) or {}
-        except OSError as err:
-            raise InputError(args.params, f"cannot read: {err.strerror or err}") from err
-        except yaml.YAMLError as err:
-            raise InputError(args.params, f"not YAML: {err}") from err
+        extra = read_yaml(args.params) or {}
         if not isinstance(extra, dict):
             raise InputError(args.params, "expected a mapping of sections")
         for key, value in extra.items():
@@ -51,8 +51,9 @@ def params_from_args(args: argparse.Namespace, model, overrides: Iterable[Sequen
         if value is not None:
             base[section][name] = value
     try:
-        return model.model_validate(base)
+        return model.model_validate_json(strict_json(base), strict=True)
     except ValidationError as err:
         first = err.errors()[0]
         where = ".".join(str(x) for x in first["loc"]) or "parameters"
-        raise ConfigError(f"{where}: {first['msg']}") from err
+        got = f" (got {first['input']!r})" if not isinstance(first.get("input"), dict) else ""
+        raise ConfigError(f"{where}: {first['msg']}{got}") from err

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 
+from .arguments import integer
 from .house_options import add_house_arguments, simulation_params
 
 __all__ = ["register_world", "run"]
@@ -26,8 +27,8 @@ def register_world(worlds: argparse._SubParsersAction) -> None:
     p.add_argument("--format", choices=["pointcloud2", "livox"], default="pointcloud2",
                    help="cloud message: sensor_msgs/PointCloud2 (default) or livox_ros_driver2/CustomMsg")
     p.add_argument("--storage", choices=["mcap", "sqlite3"], default="mcap", help="bag storage (default mcap)")
-    p.add_argument("--points", type=int, default=None, metavar="N", help="points per frame (default 20000)")
-    p.add_argument("--frames", type=int, default=None, metavar="N", help="write only the first N frames")
+    p.add_argument("--points", type=integer(ge=1), default=None, metavar="N", help="points per frame (default 20000)")
+    p.add_argument("--frames", type=integer(ge=1), default=None, metavar="N", help="write only the first N frames")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=run)
 

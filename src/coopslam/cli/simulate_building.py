@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 
+from .arguments import integer
 from .sim_options import Override, add_overrides, params_from_args
 
 __all__ = ["register_world", "run", "building_params"]
@@ -54,7 +55,7 @@ def register_world(worlds: argparse._SubParsersAction) -> None:
         help="floor plan: ring (one loop, default) or eight (a cross corridor too: two loops, two junctions)",
     )
     p.add_argument("--params", metavar="YAML", help="parameters file (sections layout, sensor, odometry, path)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--seed", type=integer(ge=0), default=0, help="random seed, 0 or more (default 0)")
     add_overrides(p, OVERRIDES)
     p.add_argument("--gzip", action="store_true", help="write building.clf.gz (not byte-identical between runs)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
