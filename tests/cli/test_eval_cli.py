@@ -79,3 +79,25 @@ def test_other_metric_modules_plug_in(monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "coopslam.cli.eval_henhouse", fake)
     assert main(["eval", "henhouse"]) == 0
     assert "henhouse ran" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("value, message", [
+    ("-1", "argument --max-dt: must be > 0, got -1"),
+    ("0", "argument --max-dt: must be > 0, got 0"),
+    ("nan", "argument --max-dt: not a number: 'nan'"),
+    ("inf", "argument --max-dt: not a finite number: 'inf'"),
+    ("soon", "argument --max-dt: not a number: 'soon'"),
+])
+def test_bad_max_dt_is_refused_and_nan_is_not_a_number(capsys, value, message):
+    with pytest.raises(SystemExit) as info:
+        main(["eval", "relations", TUM, REL, "--max-dt", value])
+    assert info.value.code == 2
+    assert capsys.readouterr().err.strip().splitlines()[-1].endswith(message)
+
+
+def test_a_byte_order_mark_in_the_trajectory_and_relations(tmp_path, capsys):
+    tum, rel = tmp_path / "bom.tum", tmp_path / "bom.relations"
+    tum.write_bytes(b"\xef\xbb\xbf" + Path(TUM).read_bytes())
+    rel.write_bytes(b"\xef\xbb\xbf" + Path(REL).read_bytes())
+    assert main(["eval", "relations", str(tum), str(rel)]) == 0
+    assert "4 of 5 matched" in capsys.readouterr().out

@@ -202,6 +202,21 @@ def test_crlf_and_blank_lines(tmp_path):
     assert [s.stamp for s in CarmenLog(path)] == [1.0, 2.0]
 
 
+
+@pytest.mark.parametrize("gz", [False, True])
+def test_a_byte_order_mark_at_the_start_is_skipped(tmp_path, gz):
+    """An editor's UTF-8 byte-order mark before the first record, as CRLF line ends are accepted."""
+    text = ("\ufeff" + flaser(3, 1.0) + "\r\n" + flaser(3, 2.0) + "\r\n").encode("utf-8")
+    path = tmp_path / "bom.clf"
+    path.write_bytes(gzip.compress(text) if gz else text)
+    log = CarmenLog(path)
+    assert [s.stamp for s in log] == [1.0, 2.0] and log.stats.unknown_records == {}
+    # elsewhere it is what it is: a malformed record name
+    path.write_bytes((flaser(3, 1.0) + "\n\ufeff" + flaser(3, 2.0) + "\n").encode("utf-8"))
+    with pytest.raises(InputError, match=r"bom\.clf:2"):
+        list(CarmenLog(path))
+
+
 # -- offsets, rear laser, odometry ----------------------------------------------------------------
 
 

@@ -61,6 +61,7 @@ log = logging.getLogger("coopslam.datasets")
 
 DEFAULT_FLASER_MAX_RANGE = 80.0
 GZIP_MAGIC = b"\x1f\x8b"
+UTF8_BOM = b"\xef\xbb\xbf"
 MAX_LINE_BYTES = 4 << 20  # longer "lines" mean this is not a CARMEN log
 MAX_PENDING = 1000  # scans waiting for a later ODOM line (only for laser lines without odometry)
 _ODOM_HISTORY = 64
@@ -198,6 +199,8 @@ class CarmenLog:
                 if not raw:
                     return
                 lineno += 1
+                if lineno == 1 and raw.startswith(UTF8_BOM):
+                    raw = raw[len(UTF8_BOM):]  # an editor's byte-order mark, as CRLF line ends are accepted
                 if len(raw) >= MAX_LINE_BYTES and not raw.endswith(b"\n"):
                     raise InputError(src, "line too long: not a CARMEN log", line=lineno)
                 if b"\0" in raw:

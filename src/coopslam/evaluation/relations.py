@@ -99,7 +99,7 @@ def read_relations(path: str | Path) -> Relations:
     with f:
         for lineno, raw in enumerate(f, start=1):
             try:
-                text = raw.decode("utf-8").strip()
+                text = raw.decode("utf-8-sig" if lineno == 1 else "utf-8").strip()  # a byte-order mark skipped
             except UnicodeDecodeError:
                 raise InputError(src, "not a text file (undecodable bytes)", line=lineno) from None
             if not text or text.startswith("#"):

@@ -48,7 +48,7 @@ def read_tum(path: str | Path) -> Trajectory:
     with f:
         for lineno, raw in enumerate(f, start=1):
             try:
-                text = raw.decode("utf-8")
+                text = raw.decode("utf-8-sig" if lineno == 1 else "utf-8")  # a byte-order mark skipped
             except UnicodeDecodeError:
                 raise InputError(src, "not a text file (undecodable bytes)", line=lineno) from None
             text = text.strip()
