@@ -133,6 +133,8 @@ class Mapper:
         sp = scan_points(scan, self.config.input.usable_range, self.config.input.no_return_free)
         usable = sp.hits >= 3
         odom = self._odometry(scan, sp)
+        if not self._laser:
+            self._check_odometry(scan, odom)
         # the motion noise factor: laser odometry's, or the wheel odometry's (1)
         noise_scale = self.config.motion.laser_scale if self._laser else None
         self._odoms.append(odom)
@@ -186,6 +188,20 @@ class Mapper:
             return np.zeros(3)
         pose = compose(f.anchor[f.best], self._rel)
         return pose if self._backend is None else self._backend.correct(pose)
+
+    def _check_odometry(self, scan: Scan, odom: np.ndarray) -> None:
+        """InputError, naming the scan's file and line, for a wheel odometry pose that is not finite or
+        lies farther than ``input.max_odometry_jump`` from the previous scan's: a corrupted pose."""
+        where = scan.source or self.name
+        if not np.isfinite(odom).all():
+            raise InputError(where, f"odometry pose {odom.tolist()} is not finite")
+        bound = self.config.input.max_odometry_jump
+        if bound is None or self._prev_odom is None:
+            return
+        jump = float(np.hypot(odom[0] - self._prev_odom[0], odom[1] - self._prev_odom[1]))
+        if jump > bound:
+            raise InputError(where, f"odometry jumps {jump:.6g} m from the previous scan, more than "
+                             f"input.max_odometry_jump ({bound:g} m): a corrupted pose?")
 
     def _odometry(self, scan: Scan, sp) -> np.ndarray:
         if not self._laser:

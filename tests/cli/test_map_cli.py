@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import gzip
 import json
 import os
+import re
 import subprocess
 import sys
 
@@ -104,3 +106,85 @@ def test_no_traceback_from_the_command(tmp_path):
                        capture_output=True, text=True, env={**os.environ, "PYTHONWARNINGS": "ignore"})
     assert p.returncode == 2
     assert "Traceback" not in p.stderr and "t.clf.gz" in p.stderr and len(p.stderr.strip().splitlines()) == 1
+
+
+# -- bad values refused in one line; a failed run leaves an earlier one's files --------------------
+
+
+def corrupted_log(path, scan: int, dx: float) -> int:
+    """The example log with scan ``scan``'s odometry (and laser pose) moved ``dx`` m; returns its line."""
+    lines, k, where = [], 0, None
+    with gzip.open(pipeline.example_log(), "rt") as f:
+        for lineno, line in enumerate(f, start=1):
+            t = line.split()
+            if t and t[0] == "ROBOTLASER1":
+                if k == scan:
+                    n = int(t[8])
+                    i = 10 + n + int(t[9 + n])  # laser x, then robot x three fields on
+                    t[i], t[i + 3] = f"{float(t[i]) + dx:.6f}", f"{float(t[i + 3]) + dx:.6f}"
+                    line, where = " ".join(t) + "\n", lineno
+                k += 1
+            lines.append(line)
+    path.write_text("".join(lines))
+    return where
+
+
+def one_error_line(capsys) -> str:
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("coopslam map: error: "), err
+    return err.strip()
+
+
+@pytest.mark.parametrize("dx", [1000.0, 1e6])
+def test_an_odometry_jump_is_refused_with_file_and_line(tmp_path, capsys, dx):
+    log = tmp_path / "jump.clf"
+    line = corrupted_log(log, 5, dx)
+    assert main(["map", str(log), "--out", str(tmp_path / "o"), "-q", "--preset", "gmapping", "--particles", "2"]) == 2
+    err = one_error_line(capsys)
+    assert f"jump.clf:{line}: odometry jumps" in err and "input.max_odometry_jump (10 m)" in err
+    assert not (tmp_path / "o" / "map.yaml").exists()
+
+
+def test_the_grid_memory_is_estimated_before_it_is_allocated(tmp_path, capsys):
+    """With the jump check off, the map that a pose 1000 km off would need is refused, naming its size."""
+    earlier = tmp_path / "o"
+    assert main(["map", "--out", str(earlier), "-q", "--preset", "gmapping", "--particles", "2"]) == 0
+    before = {p.name: p.read_bytes() for p in earlier.iterdir()}
+    log = tmp_path / "jump.clf"
+    line = corrupted_log(log, 5, 1e6)
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("preset: gmapping\nfilter: {particles: 2}\ninput: {max_odometry_jump: null}\n")
+    assert main(["map", str(log), "--out", str(earlier), "-q", "--config", str(cfg)]) == 2
+    err = one_error_line(capsys)
+    assert re.search(rf"jump\.clf:{line}: the map would need [\d.]+ [GTP]B for the tile tables", err), err
+    assert {p.name: p.read_bytes() for p in earlier.iterdir()} == before
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--resolution", "1e-4"], "map.resolution: Input should be greater than or equal to 0.005"),
+    (["--export-resolution", "0.0001"], "map.export_resolution"),
+    (["--resolution", "nan"], "argument --resolution: not a number: 'nan'"),
+    (["--seed", "-1"], "argument --seed: must be >= 0, got -1"),
+    (["--particles", "true"], "argument --particles: not an integer: 'true'"),
+])
+def test_bad_option_values(tmp_path, capsys, args, message):
+    try:
+        rc = main(["map", "--out", str(tmp_path / "o"), "-q", *args])
+    except SystemExit as info:  # argparse's own refusal: usage, then the error
+        rc = info.code
+    assert rc == 2
+    assert message in capsys.readouterr().err.strip().splitlines()[-1]
+    assert not (tmp_path / "o" / "map.yaml").exists()
+
+
+@pytest.mark.parametrize("content, message", [
+    (b"\x89PNG\r\n\x1a\n\0\0", "not a text file"),
+    (b"filter:\n  particles: [5\n", "c.yaml:3:1: invalid YAML"),
+    (b"filter:\n  particles: true\n", "filter.particles: Input should be a valid integer (got True)"),
+    (b"filter:\n  seed: -5\n", "filter.seed"),
+])
+def test_bad_config_files(tmp_path, capsys, content, message):
+    cfg = tmp_path / "c.yaml"
+    cfg.write_bytes(content)
+    assert main(["map", "--out", str(tmp_path / "o"), "-q", "--config", str(cfg)]) == 2
+    assert message in one_error_line(capsys)

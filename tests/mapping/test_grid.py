@@ -6,7 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from coopslam.errors import ResourceError
 from coopslam.kernels.grid import cell_logodds, cell_mean
+from coopslam.mapping import grid
 from coopslam.mapping.grid import MapSet
 from coopslam.se2 import compose
 from tests.synthetic import LOGODDS, SENSOR, scan_at
@@ -232,3 +234,36 @@ def test_growth_to_negative_coordinates_keeps_world_positions():
     world_hit = compose(pose, [*pts[hit][0], 0.0])[:2]
     assert at(maps, 0, *world_hit) == at(maps, 1, *world_hit) > 0
 
+
+
+# -- the memory a map asks for, estimated before it is allocated ----------------------------------
+
+
+def test_tables_far_beyond_memory_are_refused_before_allocating():
+    maps = MapSet(30, 0.05)
+    maps.ensure_covers(0, 0, 100, 100)
+    shape = maps.tables.shape
+    with pytest.raises(ResourceError, match=r"would need [\d.]+ (TB|PB) for the tile tables of 30 maps") as err:
+        maps.ensure_covers(0, 0, 20_000_000, 20_000_000)  # a pose 1000 km off
+    assert "m at 0.05 m cells" in str(err.value)
+    assert maps.tables.shape == shape  # nothing grew
+
+
+def test_the_estimate_guards_the_tile_pool_and_the_dense_image(monkeypatch):
+    pts = np.array([[3.0, 0.0], [0.0, 3.0], [-3.0, 0.0]])
+    hit = np.ones(3, bool)
+    maps = MapSet(1, 0.01, tile_size=4, capacity=4)
+    maps.prepare(np.zeros((1, 3)), ZERO, pts)
+    monkeypatch.setattr(grid, "memory_limit", lambda: maps.memory_bytes() + maps._pool_bytes() + 1000)
+    with pytest.raises(ResourceError, match=r"a pool of \d+ tiles of 4 x 4 cells"):
+        maps.insert(0, np.zeros(3), ZERO, pts, hit, L_OCC, L_FREE, L_MIN, L_MAX)
+    monkeypatch.setattr(grid, "memory_limit", lambda: None)  # a platform that does not tell: no check
+    maps.insert(0, np.zeros(3), ZERO, pts, hit, L_OCC, L_FREE, L_MIN, L_MAX)
+    monkeypatch.setattr(grid, "memory_limit", lambda: maps.memory_bytes() + 1000)
+    with pytest.raises(ResourceError, match=r"an image of \d+ x \d+ cells at 0.01 m"):
+        maps.dense(0)
+
+
+def test_memory_limit_is_the_machines():
+    limit = grid.memory_limit()
+    assert limit is None or limit > 2**26

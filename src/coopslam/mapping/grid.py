@@ -6,15 +6,62 @@ shares copies that one tile (see :func:`coopslam.kernels.grid.insert_scan`). Mem
 the area mapped plus the tiles particles changed since they last shared an ancestor, not with
 particles × area. Cell contents: log-odds occupancy, the mean offset of the endpoints that hit the cell
 from its centre (sub-cell accuracy for matching), and the hit count.
+
+Every allocation is first estimated (:func:`check_memory`): a map that would not fit in the machine's
+memory (a corrupted pose kilometres away, a cell of a tenth of a millimetre) is refused with the size
+it asked for, before the allocation, rather than ending in an out-of-memory kill.
 """
 
 from __future__ import annotations
 
+import functools
+import os
+from pathlib import Path
+
 import numpy as np
 
+from ..errors import ResourceError
 from ..kernels.grid import CHANNELS, insert_scan, scan_tiles_bbox
 
-__all__ = ["MapSet"]
+__all__ = ["MapSet", "check_memory", "memory_limit"]
+
+# a dense image of the map: the channel read out (and its copy in cell order), then the probabilities
+# (float64) and the masks made from it (coopslam.mapping.render.map_image)
+DENSE_BYTES_PER_CELL = 24
+
+
+@functools.cache
+def memory_limit() -> int | None:
+    """The memory this process may use, bytes: the machine's physical memory, or its container's
+    (cgroup v2) limit when lower; None where the platform tells neither."""
+    limit = None
+    try:
+        limit = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, OSError, ValueError):
+        pass
+    try:
+        text = Path("/sys/fs/cgroup/memory.max").read_text().strip()
+        if text.isdigit():
+            limit = int(text) if limit is None else min(limit, int(text))
+    except OSError:
+        pass
+    return limit
+
+
+def _size(n: float) -> str:
+    for unit in ("B", "kB", "MB", "GB", "TB", "PB"):
+        if n < 1000 or unit == "PB":
+            return f"{n:.3g} {unit}"
+        n /= 1000
+    return f"{n:.3g} PB"
+
+
+def check_memory(nbytes: float, what: str) -> None:
+    """ResourceError when ``nbytes`` (what a map is about to hold, all of it) exceed :func:`memory_limit`."""
+    limit = memory_limit()
+    if limit is not None and nbytes > limit:
+        raise ResourceError(f"the map would need {_size(nbytes)} for {what}, more than the {_size(limit)} of memory "
+                            "here: a pose far off (a corrupted odometry line?) or too fine a resolution")
 
 
 class MapSet:
@@ -63,6 +110,7 @@ class MapSet:
             self.geom[1] += ty0 * t * self.resolution
             nx = (ix_hi >> s) - tx0 + 1 + self.margin
             ny = (iy_hi >> s) - ty0 + 1 + self.margin
+            self._check_tables(ny, nx)
             self.tables = np.full((self.n_maps, ny, nx), -1, dtype=np.int32)
             self._empty = False
             return
@@ -77,11 +125,22 @@ class MapSet:
         grow = lambda a, n: 0 if a == 0 else max(a + self.margin, n // 2)  # noqa: E731
         add_left, add_right = grow(add_left, nx), grow(add_right, nx)
         add_bottom, add_top = grow(add_bottom, ny), grow(add_top, ny)
+        self._check_tables(ny + add_bottom + add_top, nx + add_left + add_right)
         new = np.full((self.n_maps, ny + add_bottom + add_top, nx + add_left + add_right), -1, dtype=np.int32)
         new[:, add_bottom : add_bottom + ny, add_left : add_left + nx] = self.tables
         self.tables = new
         self.geom[0] -= add_left * t * self.resolution
         self.geom[1] -= add_bottom * t * self.resolution
+
+    def _check_tables(self, ny: int, nx: int) -> None:
+        """Tables of ny x nx tiles for every map fit, beside the tables and tiles held now."""
+        side = self.tile_size * self.resolution
+        need = self.n_maps * ny * nx * np.dtype(np.int32).itemsize + self.tables.nbytes + self._pool_bytes()
+        check_memory(need, f"the tile tables of {self.n_maps} maps of {ny} x {nx} tiles ({ny * side:.6g} x "
+                           f"{nx * side:.6g} m at {self.resolution:g} m cells)")
+
+    def _pool_bytes(self) -> int:
+        return self.data.nbytes + self.stamp.nbytes + self.refcount.nbytes + self.free_ids.nbytes
 
     def world_to_cell(self, xy: np.ndarray) -> np.ndarray:
         return np.floor((np.asarray(xy) - self.geom[:2]) / self.resolution).astype(np.int64)
@@ -93,6 +152,8 @@ class MapSet:
         old = self.capacity
         new_cap = max(2 * old, old + n_tiles - int(self.n_free[0]) + 64)
         t = self.tile_size
+        check_memory(self._pool_bytes() + new_cap * (self.tile_bytes + 8) + self.tables.nbytes,
+                     f"a pool of {new_cap} tiles of {t} x {t} cells at {self.resolution:g} m")
         # copy the tiles up to the last one in use only: the rest of the old pool is free (a tile is
         # cleared or copied over when it is handed out), and copying it would make all of it resident
         live = np.flatnonzero(self.refcount[:old])
@@ -164,6 +225,9 @@ class MapSet:
         rows = np.flatnonzero((table >= 0).any(axis=1))
         cols = np.flatnonzero((table >= 0).any(axis=0))
         r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+        cells = (r1 - r0) * (c1 - c0) * t * t
+        check_memory(cells * DENSE_BYTES_PER_CELL + self.memory_bytes(),
+                     f"an image of {(r1 - r0) * t} x {(c1 - c0) * t} cells at {self.resolution:g} m")
         sub = table[r0:r1, c0:c1]
         ok = sub >= 0
         blocks = self.data[sub[ok], :, :, channel]  # (n, T, T)
