@@ -60,6 +60,10 @@ def test_simulate_params_file_and_progress(tmp_path, capsys):
         (["--angular-resolution-deg", "0.7"], "divide 360"),
         (["--row-length", "12"], "no cross aisles"),
         (["--aisle-width", "0.55"], "fits"),
+        # bounded, where a value ran for minutes into a 475 MB log or 2 GB of memory
+        (["--angular-resolution-deg", "0.0001"], "sensor.angular_resolution_deg"),
+        (["--birds", "10000000"], "layout.birds"),
+        (["--house-length", "1e9"], "layout.house_length"),
     ],
 )
 def test_simulate_bad_parameters_are_one_line_errors(tmp_path, capsys, extra, message):
@@ -114,3 +118,44 @@ def test_eval_henhouse_bad_truth_file(sim, tmp_path, capsys):
     assert main(["eval", "henhouse", str(tmp_path / "t.yaml"), str(sim / "gtmap.yaml")]) == 2
     err = capsys.readouterr().err
     assert "not a coopslam-henhouse-truth file" in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("world, extra, message", [
+    ("henhouse", ["--seed", "-1"], "argument --seed: must be >= 0, got -1"),
+    ("building", ["--seed", "-1"], "argument --seed: must be >= 0, got -1"),
+    ("henhouse", ["--mesh-pass", "nan"], "argument --mesh-pass: not a number: 'nan'"),
+    ("henhouse", ["--rows", "2.5"], "argument --rows: not an integer: '2.5'"),
+])
+def test_simulate_bad_option_values(tmp_path, capsys, world, extra, message):
+    with pytest.raises(SystemExit) as info:
+        main(["simulate", world, "--out", str(tmp_path), "--size", "tiny", "--quiet", *extra])
+    assert info.value.code == 2
+    assert capsys.readouterr().err.strip().splitlines()[-1].endswith(message)
+
+
+def test_simulate_params_file_types_are_strict(tmp_path, capsys):
+    (tmp_path / "p.yaml").write_text("layout:\n  rows: true\n")
+    args = ["simulate", "henhouse", "--out", str(tmp_path), "--size", "tiny", "--params", str(tmp_path / "p.yaml")]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "layout.rows" in err and err.count("\n") == 1
+    (tmp_path / "p.yaml").write_text("layout:\n  rows: [2\n")
+    assert main(args) == 2
+    assert f"{tmp_path / 'p.yaml'}:3:1: invalid YAML" in capsys.readouterr().err
+
+
+def test_a_failed_simulation_leaves_no_partial_log(tmp_path, monkeypatch, capsys):
+    from coopslam.sim import run
+
+    real, calls = run.scan_ranges, []
+
+    def failing(*args, **kwargs):
+        calls.append(1)
+        if len(calls) > 5:
+            raise KeyboardInterrupt  # Ctrl-C after five scans were written
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(run, "scan_ranges", failing)
+    assert main(["simulate", "henhouse", "--out", str(tmp_path / "s"), "--size", "tiny", "--quiet"]) == 130
+    assert capsys.readouterr().err == "coopslam simulate: interrupted\n"
+    assert not (tmp_path / "s" / "henhouse.clf").exists()

@@ -37,9 +37,10 @@ import numpy as np
 from ..errors import CoopslamError
 from ..mapping.image import MapImage
 
-__all__ = ["MeasureError", "LineMeasurement", "measure_line", "edge_distance", "sample_occupancy"]
+__all__ = ["MAX_BAND", "MeasureError", "LineMeasurement", "measure_line", "edge_distance", "sample_occupancy"]
 
 STEPS_PER_CELL = 8
+MAX_BAND = 200.0  # cells: a band wider than this is not a line any more (and its samples grow with it)
 
 
 class MeasureError(CoopslamError):
@@ -167,6 +168,29 @@ def _face_line(offsets: np.ndarray, edges: np.ndarray, res: float) -> float:
     return float(icpt)
 
 
+def _check_settings(threshold: float, band: float) -> None:
+    if not 0.0 < threshold <= 1.0:  # NaN fails too
+        raise MeasureError(f"threshold must be above 0 and at most 1, got {threshold}")
+    if not 1.0 <= band <= MAX_BAND:
+        raise MeasureError(f"band must be 1 to {MAX_BAND:g} cells, got {band}")
+
+
+def _check_point(m: MapImage, p: np.ndarray) -> None:
+    """A point the walks can start from: finite, and at most the map's diagonal off it (a walk from
+    farther would sample the empty world off the map by the million)."""
+    if not np.isfinite(p).all():
+        raise MeasureError(f"point ({p[0]}, {p[1]}) is not finite")
+    if not (np.isfinite(m.resolution) and m.resolution > 0):
+        raise MeasureError(f"map resolution {m.resolution} is not a positive number")
+    h, w = m.shape
+    lo = np.array(m.origin[:2], dtype=np.float64)
+    hi = lo + m.resolution * np.array([w, h])
+    off = np.hypot(*np.maximum(np.maximum(lo - p, p - hi), 0.0))
+    if off > np.hypot(*(hi - lo)):
+        raise MeasureError(f"({p[0]:.6g}, {p[1]:.6g}) lies {off:.6g} m off the map, which spans "
+                           f"({lo[0]:.3f}, {lo[1]:.3f}) to ({hi[0]:.3f}, {hi[1]:.3f})")
+
+
 def measure_line(
     m: MapImage,
     p_from,
@@ -181,6 +205,9 @@ def measure_line(
     ``p_to`` back towards ``p_from`` (see the module). MeasureError when either cannot be found."""
     a = np.asarray(p_from, dtype=np.float64).reshape(2)
     b = np.asarray(p_to, dtype=np.float64).reshape(2)
+    _check_settings(threshold, band)
+    for p in (a, b):
+        _check_point(m, p)
     if np.hypot(*(b - a)) < 1e-9:
         raise MeasureError("the two points of a measurement must differ")
     u = (b - a) / np.hypot(*(b - a))

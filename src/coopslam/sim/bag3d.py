@@ -250,8 +250,11 @@ def simulate_henhouse_3d(
                 else:
                     w.write(c_cloud, t_ns + frame_ns, livox_cdr(t_ns, LIDAR_FRAME, t_ns, fr))
                 progress.update()
-    except OSError as err:
-        raise OutputError(f"{bag}: cannot write the bag: {err.strerror or err}") from err
+    except BaseException as err:
+        shutil.rmtree(bag, ignore_errors=True)  # a partial bag would read as a shorter run
+        if isinstance(err, OSError):
+            raise OutputError(f"{bag}: cannot write the bag: {err.strerror or err}") from err
+        raise
 
     gt_path = out / "groundtruth.tum"
     gt = truth_poses[:n]

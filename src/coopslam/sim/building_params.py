@@ -26,7 +26,7 @@ PLANS = ("ring", "eight")
 
 
 class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class BuildingLayoutParams(_Section):

@@ -39,7 +39,7 @@ MAP_FREE_LOGODDS = -0.6
 
 
 class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class LayoutParams(_Section):
@@ -47,27 +47,27 @@ class LayoutParams(_Section):
     wall and the first side wall. Cage rows are centred between the end walls unless
     ``near_cross_aisle`` says how long the cross aisle at x = 0 is."""
 
-    house_length: float = Field(98.0, gt=0, description="between the inner faces of the end walls")
-    row_length: float = Field(91.3, gt=0, description="cage row, end face to end face")
+    house_length: float = Field(98.0, gt=0, le=500.0, description="between the inner faces of the end walls")
+    row_length: float = Field(91.3, gt=0, le=500.0, description="cage row, end face to end face")
     rows: int = Field(3, ge=1, le=20)
-    row_depth: float = Field(1.3, gt=0, description="across a row, cage face to cage face")
-    aisle_width: float = Field(0.82, gt=0, description="cage face to cage face across an aisle between rows")
-    side_aisle_width: float = Field(0.95, ge=0, description="outer cage face to side wall (0: no side aisle)")
+    row_depth: float = Field(1.3, gt=0, le=10.0, description="across a row, cage face to cage face")
+    aisle_width: float = Field(0.82, gt=0, le=10.0, description="cage face to cage face across an aisle between rows")
+    side_aisle_width: float = Field(0.95, ge=0, le=10.0, description="outer cage face to side wall (0: no side aisle)")
     near_cross_aisle: float | None = Field(None, gt=0, description="cross aisle at x = 0 (None: centred rows)")
     mesh_pass: float = Field(0.3, ge=0, lt=1, description="chance a beam passes a cage face at normal incidence")
-    divider_spacing: float = Field(1.2, gt=0, description="cage dividers along a row")
+    divider_spacing: float = Field(1.2, ge=0.1, description="cage dividers along a row")
     divider_pass: float = Field(0.3, ge=0, lt=1)
-    post_spacing: float = Field(2.4, gt=0, description="frame posts along each cage face")
+    post_spacing: float = Field(2.4, ge=0.1, description="frame posts along each cage face")
     post_radius: float = Field(0.025, gt=0)
     pillars: bool = Field(True, description="a pillar against the middle of each row end")
     pillar_radius: float = Field(0.15, gt=0)
     feed_trough_depth: float = Field(0.0, ge=0, description="troughs this far in front of the faces (0: none)")
-    fan_openings: int = Field(2, ge=0, description="fan openings in each side wall near the far end")
+    fan_openings: int = Field(2, ge=0, le=20, description="fan openings in each side wall near the far end")
     fan_width: float = Field(1.2, gt=0)
     fan_pass: float = Field(0.8, ge=0, lt=1, description="chance a beam passes a fan guard")
     caged_hens: float = Field(0.5, ge=0, le=1, description="chance a cage holds a hen the scan plane cuts")
-    people: int = Field(1, ge=0, description="people walking the cross aisles")
-    birds: int = Field(2, ge=0, description="loose birds wandering in the cross aisles")
+    people: int = Field(1, ge=0, le=20, description="people walking the cross aisles")
+    birds: int = Field(2, ge=0, le=100, description="loose birds wandering in the cross aisles")
 
     @property
     def house_width(self) -> float:
@@ -101,9 +101,11 @@ class SensorParams(_Section):
     than range_min → 0 (both are no-hits for the CARMEN reader)."""
 
     rate_hz: float = Field(10.0, gt=0, le=100)
-    angular_resolution_deg: float = Field(0.5, gt=0, le=10)
+    # at least 0.1 degrees (3600 beams a turn): finer than any 2D lidar, and a log grows with it (the paper
+    # house at 0.0001 degrees would be hundreds of GB)
+    angular_resolution_deg: float = Field(0.5, ge=0.1, le=10)
     range_min: float = Field(0.1, ge=0)
-    range_max: float = Field(40.0, gt=0)
+    range_max: float = Field(40.0, gt=0, le=200.0)
     range_noise: float = Field(0.02, ge=0, description="standard deviation, m")
     dropout: float = Field(0.01, ge=0, lt=1, description="chance a beam returns nothing")
     offset: tuple[float, float, float] = Field((0.15, 0.0, 0.0), description="laser pose on the robot (x, y, yaw rad)")
@@ -142,7 +144,7 @@ class PathParams(_Section):
 
     speed: float = Field(0.4, gt=0, le=2.0, description="m/s")
     turn_radius: float = Field(0.8, gt=0)
-    overlap: float = Field(3.0, ge=0)
+    overlap: float = Field(3.0, ge=0, le=500.0)
     robot_length: float = Field(0.49, gt=0)
     robot_width: float = Field(0.50, gt=0)
     min_clearance: float = Field(0.10, ge=0, description="robot outline to any obstacle")

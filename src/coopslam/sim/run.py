@@ -10,6 +10,7 @@ drive through any world: the building's (:mod:`coopslam.sim.building_run`) too.
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -116,6 +117,8 @@ def prepare_run(rng: np.random.Generator | int, out_dir: str | Path):
     """The start every simulation shares: the seed (None for a given Generator), the world, sensor,
     odometry and path-placement random streams spawned in that order, and the created output folder."""
     seed = rng if isinstance(rng, (int, np.integer)) else None
+    if seed is not None and seed < 0:
+        raise ConfigError(f"seed must be a non-negative integer, got {seed}")
     gen = np.random.default_rng(rng) if seed is not None else rng
     streams = gen.spawn(4)
     out = Path(out_dir)
@@ -170,30 +173,36 @@ def write_run(
     offset = np.asarray(sensor.offset, dtype=np.float64)
     inc = np.deg2rad(sensor.angular_resolution_deg)
 
-    with CarmenWriter(log_path) as w:
-        w.comment(comment)
-        w.param("robot_front_laser_max", float(sensor.range_max))
-        progress.reset(total=n)
-        for k in range(n):
-            t = float(stamps[k] - start_stamp)
-            ranges = scan_ranges(world, true_poses[k], sensor, t, rng_sensor, angle_min=angle_min)
-            w.odom(odom[k], float(stamps[k]), tv=float(tv[k]), rv=float(rv[k]))
-            w.write(
-                format_robotlaser1(
-                    ranges,
-                    compose(odom[k], offset),
-                    odom[k],
-                    float(stamps[k]),
-                    start_angle=angle_min,
-                    angular_resolution=inc,
-                    maximum_range=sensor.range_max,
-                    accuracy=sensor.range_noise,
-                    tv=float(tv[k]),
-                    rv=float(rv[k]),
-                    hostname=w.hostname,
+    try:
+        with CarmenWriter(log_path) as w:
+            w.comment(comment)
+            w.param("robot_front_laser_max", float(sensor.range_max))
+            progress.reset(total=n)
+            for k in range(n):
+                t = float(stamps[k] - start_stamp)
+                ranges = scan_ranges(world, true_poses[k], sensor, t, rng_sensor, angle_min=angle_min)
+                w.odom(odom[k], float(stamps[k]), tv=float(tv[k]), rv=float(rv[k]))
+                w.write(
+                    format_robotlaser1(
+                        ranges,
+                        compose(odom[k], offset),
+                        odom[k],
+                        float(stamps[k]),
+                        start_angle=angle_min,
+                        angular_resolution=inc,
+                        maximum_range=sensor.range_max,
+                        accuracy=sensor.range_noise,
+                        tv=float(tv[k]),
+                        rv=float(rv[k]),
+                        hostname=w.hostname,
+                    )
                 )
-            )
-            progress.update()
+                progress.update()
+    except BaseException:
+        with contextlib.suppress(OSError):  # a partial log would read as a shorter run
+            if log_path.is_file():
+                log_path.unlink()
+        raise
 
     gt_path = log_path.parent / "groundtruth.tum"
     write_tum(gt_path, Trajectory(stamps, np.column_stack((truth_poses[:, :2], wrap_angle(truth_poses[:, 2])))))
