@@ -7,6 +7,7 @@ import builtins
 import errno
 import io
 import os
+import signal
 import subprocess
 import sys
 import textwrap
@@ -173,3 +174,14 @@ def test_a_write_the_kernel_refuses_leaves_the_earlier_run(earlier):
     assert p.returncode == 2, p.stderr
     assert "File too large" in p.stdout and "map.pgm" in p.stdout, p.stdout
     assert snapshot(out) == before
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+def test_a_signal_waits_for_the_renames_to_end():
+    done = []
+    with pytest.raises(KeyboardInterrupt):
+        with outputs.signals_deferred():
+            signal.raise_signal(signal.SIGINT)
+            done.append("the block went on")
+    assert done == ["the block went on"]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
