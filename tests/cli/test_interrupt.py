@@ -129,3 +129,14 @@ def test_a_signal_while_mapping_gives_one_line_and_keeps_the_earlier_run(tmp_pat
     assert p.returncode == 128 + sig, lines
     assert told == ["coopslam map: interrupted"], lines
     assert snapshot(out) == before  # the same names (no temporaries left) and the same bytes
+
+
+def test_the_command_handles_signals_before_the_heavy_imports():
+    """``import coopslam`` loads neither numba nor pydantic: the command's handlers are in place before
+    the seconds those take (a Ctrl-C then is one line too)."""
+    code = "import sys, coopslam, coopslam.cli.main; print(sorted({'numba', 'pydantic'} & set(sys.modules)))"
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert p.stdout.strip() == "[]", p.stdout + p.stderr
+    from coopslam import Mapper, preset  # the names are still there, imported when first used
+
+    assert callable(Mapper) and preset("gmapping").matcher.kind == "hillclimb"

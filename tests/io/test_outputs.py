@@ -21,6 +21,7 @@ from coopslam.io import outputs
 from coopslam.io.outputs import StagedFiles, write_outputs
 from coopslam.mapper import MappingResult
 from coopslam.mapping.image import MapImage
+from coopslam.signals import signals_deferred
 from coopslam.types import Trajectory
 
 NAMES = {"map.pgm", "map.yaml", "map.png", "trajectory.tum", "config.yaml", "report.json"}
@@ -180,7 +181,7 @@ def test_a_write_the_kernel_refuses_leaves_the_earlier_run(earlier):
 def test_a_signal_waits_for_the_renames_to_end():
     done = []
     with pytest.raises(KeyboardInterrupt):
-        with outputs.signals_deferred():
+        with signals_deferred():
             signal.raise_signal(signal.SIGINT)
             done.append("the block went on")
     assert done == ["the block went on"]

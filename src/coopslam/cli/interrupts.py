@@ -19,9 +19,15 @@ import signal
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-__all__ = ["SignalLog", "signals_handled", "interrupted_by"]
+__all__ = ["Interrupted", "SignalLog", "signals_handled", "interrupted_by"]
 
 HANDLED = (signal.SIGINT, signal.SIGTERM)
+
+
+class Interrupted(KeyboardInterrupt):
+    """What the handler raises: a KeyboardInterrupt to every ``except`` (SIGTERM too). Its own class,
+    because CPython marks a bare KeyboardInterrupt that ends any code it runs through ``PyRun_*`` (some
+    extension modules' imports) and then ends the process by SIGINT, whatever the exit code asked."""
 
 
 class SignalLog:
@@ -36,7 +42,7 @@ class SignalLog:
             return
         if self.signum is None:
             self.signum = signum
-        raise KeyboardInterrupt
+        raise Interrupted(signum)
 
     def settle(self) -> None:
         """The command has ended: a signal from now on changes nothing (its outcome is being told)."""

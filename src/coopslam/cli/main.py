@@ -10,6 +10,7 @@ import importlib
 import sys
 
 from ..errors import CoopslamError
+from ..signals import signals_deferred
 from .arguments import join_negative_values
 from .interrupts import interrupted_by, signals_handled
 
@@ -36,23 +37,30 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(join_negative_values(sys.argv[1:] if argv is None else list(argv)))
-    with signals_handled() as signals:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    command = None
+    with signals_handled() as signals:  # first: the imports take seconds
         try:
+            with signals_deferred():
+                # pydantic's core is Rust (pyo3): a KeyboardInterrupt inside its import prints a panic
+                # report on stderr. Every command needs it (the configuration, the simulators' parameters)
+                import pydantic  # noqa: F401
+            args = build_parser().parse_args(join_negative_values(argv))
+            command = args.command
             code = int(args.func(args) or 0)
             failure = None
         except BaseException as err:  # noqa: BLE001: sorted below; anything else is re-raised
             code, failure = 2, err
         signals.settle()
+        name = "coopslam" if command is None else f"coopslam {command}"
         signum = interrupted_by(failure, signals)
         if signum is not None:
-            print(f"coopslam {args.command}: interrupted", file=sys.stderr)
+            print(f"{name}: interrupted", file=sys.stderr)
             return 128 + signum
         if isinstance(failure, CoopslamError):
-            print(f"coopslam {args.command}: error: {failure}", file=sys.stderr)
+            print(f"{name}: error: {failure}", file=sys.stderr)
         elif isinstance(failure, MemoryError):
-            print(f"coopslam {args.command}: error: out of memory", file=sys.stderr)
+            print(f"{name}: error: out of memory", file=sys.stderr)
         elif failure is not None:
             raise failure
     return code
