@@ -26,9 +26,10 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-# the shared data beside the repository (or beside the folder of its worktrees)
-DATA = next((p / "shared" / "data" / "freiburg" for p in ROOT.parents if (p / "shared" / "data").is_dir()),
-            ROOT.parent / "shared" / "data" / "freiburg")
+sys.path.insert(0, str(ROOT / "bench"))
+from run import data_dir  # noqa: E402  ($COOPSLAM_DATA, else the shared data beside the repository)
+
+DATA = data_dir() / "freiburg"
 
 
 def _quick_map(log: Path, out: Path, particles: int) -> Path:

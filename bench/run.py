@@ -9,7 +9,8 @@ With ``--jobs`` above 1 (accuracy and inputs) that many runs go at once: faster 
 each run's wall time is then measured beside the others (the tables say so).
 
 Every run is a separate ``coopslam map`` process (so peak RSS is that run's own), reading
-``../shared/data/freiburg``; the tables go into docs/RESULTS.md between ``<!-- bench:NAME -->`` markers
+``freiburg/`` of the benchmark data (``$COOPSLAM_DATA``, else ``shared/data`` in the nearest folder
+above the repository: :func:`data_dir`); the tables go into docs/RESULTS.md between ``<!-- bench:NAME -->`` markers
 and are printed. Numbers are medians over seeds where several seeds are given.
 """
 
@@ -26,7 +27,18 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-DATA = ROOT.parent / "shared" / "data" / "freiburg"
+
+
+def data_dir() -> Path:
+    """The benchmark data: ``$COOPSLAM_DATA``, else ``shared/data`` in the nearest folder above the
+    repository (beside a clone, or beside a folder of worktrees)."""
+    if os.environ.get("COOPSLAM_DATA"):
+        return Path(os.environ["COOPSLAM_DATA"]).expanduser()
+    return next((p / "shared" / "data" for p in ROOT.parents if (p / "shared" / "data").is_dir()),
+                ROOT.parent / "shared" / "data")
+
+
+DATA = data_dir() / "freiburg"
 RESULTS = ROOT / "docs" / "RESULTS.md"
 PY = sys.executable
 
@@ -278,7 +290,7 @@ def main() -> int:
     ap.add_argument("--jobs", type=int, default=1, help="accuracy, inputs: runs at a time (default 1)")
     args = ap.parse_args()
     if not DATA.exists():
-        print(f"bench: {DATA} not found (the benchmark needs ../shared/data)", file=sys.stderr)
+        print(f"bench: {DATA} not found (the benchmark needs the Freiburg logs: set COOPSLAM_DATA)", file=sys.stderr)
         return 2
     with tempfile.TemporaryDirectory(prefix="coopslam-bench-") as d:
         for section in args.sections:

@@ -95,3 +95,42 @@ def test_a_failed_loop_ends_without_a_summary_line():
     with PlainProgress("mapping", "scans", total=None, stream=out) as bar:
         bar.update(5)
     assert out.getvalue().startswith("mapping: 5 scans in")
+
+
+KERNEL = '''
+from numba import njit
+
+
+@njit(cache=True)
+def twice(x):
+    return 2 * x
+'''
+
+
+def _load(path, name):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_compile_notice_speaks_only_when_numba_compiles(tmp_path):
+    from coopslam.progress import COMPILE_MESSAGE, compile_notice
+
+    src = tmp_path / "kernel_for_notice.py"
+    src.write_text(KERNEL)
+    out = io.StringIO()
+    with compile_notice(stream=out):
+        assert _load(src, "kernel_for_notice_a").twice(2) == 4  # not in the cache yet: compiled
+    assert out.getvalue().splitlines()[0] == COMPILE_MESSAGE
+    assert out.getvalue().splitlines()[1].startswith("kernels compiled in ")
+    out = io.StringIO()
+    with compile_notice(stream=out):
+        assert _load(src, "kernel_for_notice_b").twice(3) == 6  # a new dispatcher, loaded from the cache
+    assert out.getvalue() == ""
+    out = io.StringIO()
+    with compile_notice(stream=out, enabled=False):
+        assert _load(src, "kernel_for_notice_c").twice(2.5) == 5.0  # a new signature, but not asked to tell
+    assert out.getvalue() == ""

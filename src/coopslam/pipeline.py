@@ -16,7 +16,7 @@ from .errors import OutputError
 from .io.map_server import map_pixels, write_map
 from .io.tum import write_tum
 from .mapper import Mapper, MappingResult
-from .progress import start_progress
+from .progress import compile_notice, start_progress
 
 __all__ = ["MappingResult", "build_map", "run", "write_outputs", "dataset_options", "example_log"]
 
@@ -33,7 +33,8 @@ def dataset_options(config: Config, **extra) -> DatasetOptions:
 def build_map(dataset: Dataset, config: Config, progress: bool = False, keep_scans: bool = False) -> MappingResult:
     """Map every scan of ``dataset``. Raises InputError for data it cannot use (no scans, no odometry).
     ``keep_scans``: the result also holds the processed scans (``MappingResult.scans``)."""
-    mapper = Mapper(config, name=str(dataset.name), keep_scans=keep_scans)
+    with compile_notice(enabled=progress):  # the mapper compiles its kernels first (a minute, once)
+        mapper = Mapper(config, name=str(dataset.name), keep_scans=keep_scans)
     total = getattr(dataset, "expected_scans", None)
     with start_progress("mapping", "scans", total=total, enabled=progress) as bar:
         for scan in dataset:

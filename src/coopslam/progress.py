@@ -9,18 +9,24 @@ nothing. Every form has the same methods, so a loop reports without asking wheth
         for scan in scans:
             ...
             bar.update()
+
+:func:`compile_notice` says, once, when numba starts compiling a kernel it did not find in its cache
+(a first run, or kernels changed since): the first run is otherwise silent for a minute.
 """
 
 from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from typing import TextIO
 
-__all__ = ["Progress", "PlainProgress", "BarProgress", "SILENT", "start_progress", "PLAIN_INTERVAL"]
+__all__ = ["Progress", "PlainProgress", "BarProgress", "SILENT", "start_progress", "compile_notice",
+           "PLAIN_INTERVAL", "COMPILE_MESSAGE"]
 
 PLAIN_INTERVAL = 30.0  # seconds between plain lines when the total is unknown
+COMPILE_MESSAGE = "compiling kernels (first run only, cached afterwards)..."
 
 
 class Progress:
@@ -156,3 +162,35 @@ def start_progress(desc: str, unit: str, total: int | None = None, *, enabled: b
     if stream.isatty():
         return BarProgress(desc, unit, total, stream)
     return PlainProgress(desc, unit, total, stream)
+
+
+@contextmanager
+def compile_notice(*, enabled: bool = True, stream: TextIO | None = None,
+                   clock: Callable[[], float] = time.monotonic) -> Iterator[None]:
+    """Within the block, write :data:`COMPILE_MESSAGE` to ``stream`` (default stderr) when numba starts
+    its first compilation, and the seconds it took when the block ends; nothing when every kernel the
+    block calls comes from numba's cache. Listens to numba's ``numba:compile`` event, which numba
+    raises only for a signature it did not load from the cache."""
+    if not enabled:
+        yield
+        return
+    from numba.core import event
+
+    out = stream if stream is not None else sys.stderr
+    started: list[float] = []
+
+    class _Notice(event.Listener):
+        def on_start(self, ev) -> None:
+            if not started:
+                started.append(clock())
+                out.write(COMPILE_MESSAGE + "\n")
+                out.flush()
+
+        def on_end(self, ev) -> None:
+            pass
+
+    with event.install_listener("numba:compile", _Notice()):
+        yield
+    if started:
+        out.write(f"kernels compiled in {_clock(clock() - started[0])}\n")
+        out.flush()

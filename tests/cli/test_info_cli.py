@@ -8,6 +8,7 @@ import pytest
 from coopslam.cli.info import bag_options
 from coopslam.cli.main import build_parser, main
 from coopslam.rotation import yaw_to_quaternion
+from tests.shared import DATA, needs_data
 
 _spec = importlib.util.spec_from_file_location(
     "rosbag_writing", Path(__file__).resolve().parents[1] / "datasets" / "rosbag_writing.py"
@@ -17,7 +18,7 @@ _spec.loader.exec_module(rw)
 
 T0 = 1_600_000_000_000_000_000
 MS = 1_000_000
-DEMO = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "rosbag" / "laser_scan_matcher_demo.bag"
+DEMO = DATA / "rosbag" / "laser_scan_matcher_demo.bag"
 
 
 def small_bag(tmp_path, storage="mcap", two_scans=False):
@@ -77,7 +78,7 @@ def test_info_on_unreadable_bag_exits_2(tmp_path, capsys):
     assert main(["info", str(tmp_path / "missing.bag")]) == 2
 
 
-@pytest.mark.skipif(not DEMO.exists(), reason="../shared/data/rosbag not present")
+@needs_data("rosbag/laser_scan_matcher_demo.bag")
 def test_info_on_the_demo_bag_explains_the_index_problem(capsys):
     assert main(["info", str(DEMO)]) == 2
     err = capsys.readouterr().err

@@ -19,7 +19,7 @@ from coopslam.datasets.options import DatasetOptions
 from coopslam.errors import ConfigError, InputError
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures" / "carmen"
-SHARED = Path(__file__).resolve().parents[2].parent / "shared" / "data"
+from tests.shared import DATA as SHARED, needs_data
 PI = math.pi
 
 
@@ -41,7 +41,7 @@ def flaser(n: int, stamp: float, r: float = 1.0, odom=(0.0, 0.0, 0.0), laser=Non
 
 def test_tiny_fixture_scans_and_stats():
     log = CarmenLog(FIXTURES / "tiny.clf")
-    assert isinstance(log, Dataset) and log.name == "tiny" and log.expected_scans is None
+    assert isinstance(log, Dataset) and log.name == "tiny" and log.expected_scans == 3
     s1, s2, s3 = list(log)
 
     assert s1.stamp == 10.5 and s1.source == "tiny.clf:4"
@@ -418,9 +418,9 @@ def test_memory_does_not_grow_with_log_length(tmp_path):
     assert large < small * 1.5 + 200_000, (small, large)
 
 
-# -- the benchmark logs (when ../shared/data is present) --------------------------------------------
+# -- the benchmark logs (when the shared data is present: tests/shared.py) --------------------------------------------
 
-needs_shared = pytest.mark.skipif(not (SHARED / "freiburg").is_dir(), reason=f"{SHARED} not present")
+needs_shared = needs_data("freiburg")
 
 
 @pytest.mark.shared
@@ -449,6 +449,7 @@ def test_intel_head():
 @needs_shared
 def test_mit_csail_streams_whole_log():
     log = CarmenLog(SHARED / "freiburg" / "mit-csail.clf.gz")
+    assert log.expected_scans == 1988  # counted by a byte scan, before reading
     n = 0
     for scan in log:
         assert scan.n_beams == 361 and scan.odom is not None
@@ -457,3 +458,23 @@ def test_mit_csail_streams_whole_log():
     assert log.stats.odometry_messages == 0
     assert scan.angle_increment == pytest.approx(PI / 360)
     assert log.stats.max_range_beams > 0  # 81.91 m no-return readings
+
+
+def test_expected_scans_counts_laser_lines_across_blocks(tmp_path, monkeypatch):
+    import io
+
+    from coopslam.datasets import carmen
+
+    lines = ["# FLASER in a comment is not a line start", format_odom((0, 0, 0), 1.0)]
+    lines += [flaser(4, 2.0 + k) for k in range(7)]
+    lines += [format_robotlaser1([1.0] * 3, (0, 0, 0), (0, 0, 0), 20.0 + k, start_angle=-1.0,
+                                 angular_resolution=0.5, maximum_range=5.0) for k in range(5)]
+    plain = write_log(tmp_path / "a.clf", lines)
+    packed = write_log(tmp_path / "a.clf.gz", lines)
+    assert CarmenLog(plain).expected_scans == CarmenLog(packed).expected_scans == 12 == len(list(CarmenLog(plain)))
+    data = plain.read_bytes()
+    for block in (1, 5, 8, 13, 64):  # marks split across blocks are counted once
+        monkeypatch.setattr(carmen, "_COUNT_BLOCK", block)
+        assert carmen.count_scan_lines(io.BytesIO(data)) == 12
+    (tmp_path / "bad.clf.gz").write_bytes(packed.read_bytes()[:40])
+    assert CarmenLog(tmp_path / "bad.clf.gz").expected_scans is None  # the reader says why, when read

@@ -1,17 +1,16 @@
-"""RosbagDataset on the benchmark bags in ../shared/data (skipped when absent)."""
+"""RosbagDataset on the benchmark bags of the shared data (tests/shared.py; skipped when absent)."""
 
 import gzip
 import itertools
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from coopslam.datasets.rosbag import RosbagDataset
 from coopslam.errors import InputError
+from tests.shared import DATA, needs_data
 
-DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
 INTEL_BAG = DATA / "freiburg" / "intel.bag"
 INTEL_CLF = DATA / "freiburg" / "intel.clf.gz"
 DEMO_BAG = DATA / "rosbag" / "laser_scan_matcher_demo.bag"
@@ -37,7 +36,7 @@ def flaser_lines(path, n):
     return out
 
 
-@pytest.mark.skipif(not (INTEL_BAG.exists() and INTEL_CLF.exists()), reason="../shared/data/freiburg not present")
+@needs_data("freiburg/intel.bag", "freiburg/intel.clf.gz")
 def test_intel_bag_matches_its_carmen_log():
     ds = RosbagDataset(INTEL_BAG)
     plan = ds.plan()
@@ -59,7 +58,7 @@ def test_intel_bag_matches_its_carmen_log():
     assert ds.summary.topics and ds.summary.duration == pytest.approx(2691.3, abs=0.1)
 
 
-@pytest.mark.skipif(not DEMO_BAG.exists(), reason="../shared/data/rosbag not present")
+@needs_data("rosbag/laser_scan_matcher_demo.bag")
 def test_laser_scan_matcher_demo_bag_is_refused_with_the_reason():
     with pytest.raises(InputError) as info:
         RosbagDataset(DEMO_BAG)

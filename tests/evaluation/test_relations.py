@@ -16,7 +16,7 @@ from coopslam.se2 import compose, relative
 from coopslam.types import Trajectory
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures" / "eval"
-SHARED = Path(__file__).resolve().parents[2].parent / "shared" / "data"
+from tests.shared import DATA as SHARED, needs_data
 
 
 def truth(n: int = 200, seed: int = 0) -> Trajectory:
@@ -173,7 +173,7 @@ def test_bad_relations_files(tmp_path, text, line, match):
 
 
 @pytest.mark.shared
-@pytest.mark.skipif(not (SHARED / "freiburg").is_dir(), reason=f"{SHARED} not present")
+@needs_data("freiburg")
 @pytest.mark.parametrize(("name", "count"), [("intel", 2984), ("aces", 1279), ("mit-csail", 1172)])
 def test_benchmark_relations_files(name, count):
     rel = read_relations(SHARED / "freiburg" / f"{name}.relations")

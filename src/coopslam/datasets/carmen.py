@@ -55,7 +55,7 @@ from ..se2 import as_pose, relative, wrap_angle
 from ..types import ReadStats, Scan
 from .options import DatasetOptions
 
-__all__ = ["CarmenLog", "DEFAULT_FLASER_MAX_RANGE"]
+__all__ = ["CarmenLog", "DEFAULT_FLASER_MAX_RANGE", "count_scan_lines"]
 
 log = logging.getLogger("coopslam.datasets")
 
@@ -135,11 +135,11 @@ class _OdomTrack:
 class CarmenLog:
     """A CARMEN log as a :class:`~coopslam.datasets.base.Dataset`: iterate to stream its scans.
 
-    ``stats`` (:class:`~coopslam.types.ReadStats`) is refilled on each iteration. ``expected_scans`` is
-    None: a log's scans are counted only by reading it through.
+    ``stats`` (:class:`~coopslam.types.ReadStats`) is refilled on each iteration. ``expected_scans``:
+    the log's laser lines, counted by a byte scan on first use (:func:`count_scan_lines`: Intel's
+    16 MB in 0.1 s plain, 0.4 s gzipped, against minutes of mapping); scans the reader skips make the
+    count read smaller; None when the file cannot be scanned (the reader then says why).
     """
-
-    expected_scans: int | None = None
 
     def __init__(self, path: str | Path, options: DatasetOptions | None = None) -> None:
         self.path = Path(path)
@@ -156,6 +156,24 @@ class CarmenLog:
             name = name[: -len(suffix)] if name.lower().endswith(suffix) and len(name) > len(suffix) else name
         self.name = name
         self.stats = ReadStats()
+        self._expected: int | None | bool = False  # False: not counted yet
+
+    @property
+    def expected_scans(self) -> int | None:
+        if self._expected is False:
+            try:
+                f, raw = self._open()
+            except InputError:
+                self._expected = None
+            else:
+                try:
+                    self._expected = count_scan_lines(f)
+                except (OSError, EOFError, zlib.error, gzip.BadGzipFile):
+                    self._expected = None
+                finally:
+                    f.close()
+                    raw.close()
+        return self._expected  # type: ignore[return-value]
 
     def __repr__(self) -> str:
         return f"CarmenLog({str(self.path)!r})"
@@ -223,6 +241,25 @@ class CarmenLog:
             parser.report_skipped()
         if stats.scans == 0:
             raise InputError(str(self.path), "no laser scans in log")
+
+
+# the starts of the laser lines the reader turns into scans, each after a line break
+_SCAN_LINE_MARKS = (b"\nFLASER ", b"\nRLASER ", b"\nROBOTLASER1 ")
+_COUNT_BLOCK = 1 << 22
+
+
+def count_scan_lines(stream: BinaryIO) -> int:
+    """How many lines of ``stream`` (bytes, read to its end) start a FLASER, RLASER or ROBOTLASER1
+    record: ``bytes.count`` over blocks, without parsing."""
+    n = 0
+    tail = b"\n"  # the start of the file starts a line
+    keep = max(len(m) for m in _SCAN_LINE_MARKS) - 1
+    while block := stream.read(_COUNT_BLOCK):
+        buf = tail + block
+        # a mark wholly inside the tail was counted with the block before
+        n += sum(buf.count(m) - tail.count(m) for m in _SCAN_LINE_MARKS)
+        tail = buf[-keep:]
+    return n
 
 
 class _Parser:
