@@ -91,9 +91,9 @@ def write_outputs(result: MappingResult, out_dir: str | Path) -> dict[str, Path]
 
 def run(input_path: str | Path, out_dir: str | Path | None, config: Config, progress: bool = False,
         dataset: Dataset | None = None, options: DatasetOptions | None = None,
-        bag_out: str | Path | None = None) -> MappingResult:
-    """Map ``input_path`` with ``config``; write the outputs to ``out_dir`` (and a ROS 2 bag to ``bag_out``)
-    only on success."""
+        bag_out: str | Path | None = None, bag_scans: bool = False) -> MappingResult:
+    """Map ``input_path`` with ``config``; write the outputs to ``out_dir`` (and a ROS 2 bag to ``bag_out``,
+    with the scans on ``/scan`` when ``bag_scans``: :func:`~coopslam.io.mcap.write_run_bag`) only on success."""
     if out_dir is not None:
         _check_writable(Path(out_dir))
     if bag_out is not None:
@@ -103,11 +103,10 @@ def run(input_path: str | Path, out_dir: str | Path | None, config: Config, prog
     if out_dir is not None:
         write_outputs(result, out_dir)
     if bag_out is not None:
-        from .io.mcap import write_bag_out
+        from .io.mcap import write_run_bag
 
         try:
-            write_bag_out(bag_out, result.map, result.trajectory.stamps, result.trajectory.poses,
-                          odom_poses=result.odometry)
+            write_run_bag(bag_out, result, ds, scans=bag_scans)
         except OSError as err:
             raise OutputError(f"{bag_out}: cannot write bag: {err.strerror or err}") from err
     return result

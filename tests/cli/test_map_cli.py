@@ -7,6 +7,7 @@ import os
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from coopslam import pipeline
@@ -56,14 +57,26 @@ def test_loops_turn_the_back_end_on_and_off(tmp_path):
 
 def test_map_default_input_and_bag_out(tmp_path):
     out = tmp_path / "o"
-    rc = main(["map", "--out", str(out), "--particles", "4", "-q", "--bag-out", str(tmp_path / "run.mcap")])
+    rc = main(["map", "--out", str(out), "--particles", "4", "-q", "--bag-out", str(tmp_path / "run.mcap"),
+               "--bag-scans"])
     assert rc == 0
     assert json.loads((out / "report.json").read_text())["scans_read"] == 158
     from rosbags.highlevel import AnyReader
 
+    from coopslam.io.map_server import FREE, OCCUPIED, map_pixels, read_map
+
+    got = {}
     with AnyReader([tmp_path / "run.mcap"]) as reader:
-        topics = {c.topic for c in reader.connections}
-    assert {"/map", "/trajectory", "/tf"} <= topics
+        for c, _, raw in reader.messages():
+            got.setdefault(c.topic, []).append(reader.deserialize(raw, c.msgtype))
+    assert set(got) == {"/map", "/trajectory", "/tf", "/tf_static", "/scan"}
+    assert len(got["/scan"]) == 158
+    # the grid is the PGM's trinary map: what Nav2's static layer reads as lethal, free and unknown
+    pgm = map_pixels(read_map(out / "map.yaml"))[::-1].reshape(-1)
+    np.testing.assert_array_equal(got["/map"][0].data, np.where(pgm == OCCUPIED, 100, np.where(pgm == FREE, 0, -1)))
+    pairs = {(t.header.frame_id, t.child_frame_id) for msg in got["/tf"] for t in msg.transforms}
+    assert pairs == {("map", "odom"), ("odom", "base_link")}  # a CARMEN log: the default frames
+    assert main(["map", "--out", str(tmp_path / "x"), "-q", "--bag-scans"]) == 2  # needs --bag-out
 
 
 @pytest.mark.parametrize("content, where", [
@@ -104,3 +117,37 @@ def test_no_traceback_from_the_command(tmp_path):
                        capture_output=True, text=True, env={**os.environ, "PYTHONWARNINGS": "ignore"})
     assert p.returncode == 2
     assert "Traceback" not in p.stderr and "t.clf.gz" in p.stderr and len(p.stderr.strip().splitlines()) == 1
+
+
+# -- precedence: the preset, then the --config file, then the flags --------------------------------
+
+
+def _config(tmp_path, argv, text=None):
+    from coopslam.cli.main import build_parser
+    from coopslam.cli.map import config_from_args
+
+    if text is not None:
+        (tmp_path / "c.yaml").write_text(text)
+        argv = [*argv, "--config", str(tmp_path / "c.yaml")]
+    return config_from_args(build_parser().parse_args(["map", *argv]))
+
+
+def test_a_runs_config_over_another_preset_brings_only_its_changes(tmp_path):
+    from coopslam.config import preset
+
+    improved = preset("improved")
+    # a config.yaml written by a run: every key, the improved preset's, one changed
+    written = improved.updated({"filter": {"particles": 50}}).to_yaml()
+    cfg = _config(tmp_path, ["--preset", "gmapping"], written)
+    assert cfg == preset("gmapping").updated({"filter": {"particles": 50}})
+    assert cfg.preset == "gmapping" and cfg.matcher.kind == "hillclimb" and not cfg.backend.enabled
+    # the file unchanged over its own preset is the file; the flags win over both
+    assert _config(tmp_path, ["--preset", "improved"], written).filter.particles == 50
+    assert _config(tmp_path, [], written) == improved.updated({"filter": {"particles": 50}})
+    assert _config(tmp_path, ["--preset", "gmapping", "--particles", "7"], written).filter.particles == 7
+    # a file without a preset: every key it sets, over --preset
+    cfg = _config(tmp_path, ["--preset", "gmapping"], "matcher: {kind: plicp}\n")
+    assert cfg == preset("gmapping").updated({"matcher": {"kind": "plicp"}})
+    # a file of the gmapping preset over improved: its change only
+    gm = preset("gmapping").updated({"map": {"resolution": 0.1}}).to_yaml()
+    assert _config(tmp_path, ["--preset", "improved"], gm) == improved.updated({"map": {"resolution": 0.1}})

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from rosbag_writing import STORAGES, Msgs, rpy_quat, write_bag
 
-from coopslam.datasets.base import Dataset, open_dataset
+from coopslam.datasets.base import Dataset, Frames, open_dataset
 from coopslam.datasets.options import DatasetOptions
 from coopslam.datasets.rosbag import RosbagDataset, read_summary
 from coopslam.datasets.tf import Transform
@@ -78,6 +78,7 @@ def test_laser_scan_odometry_and_mount(tmp_path, storage):
     plan = ds.plan()
     assert plan.base_frame == "base_footprint" and plan.scan_frame == "laser"
     assert plan.odometry.startswith("topic /odom")
+    assert ds.frames == Frames(base="base_footprint", odom="odom", laser="laser")
     for k, s in enumerate(scans):
         t = 0.05 + 0.1 * k
         assert s.stamp == pytest.approx(T0 * 1e-9 + t, abs=1e-6)  # the header stamp, not the bag time
@@ -309,3 +310,38 @@ def test_base_frame_fallbacks_without_odometry(tmp_path):
     moving = ("/tf", TFM, T0, m.tf(m.transform(T0, "world", "laser", (0, 0, 0), (0, 0, 0, 1))))
     with pytest.raises(InputError, match="choose --base-frame among: laser, world"):
         list(RosbagDataset(write_bag(tmp_path / "moving", "mcap", [moving, scan], m)))
+
+
+def test_run_bag_takes_the_frames_mount_and_scans_of_the_bag(tmp_path):
+    """coopslam map --bag-out --bag-scans over a bag: its frames, its laser mount, its scans again."""
+    from types import SimpleNamespace
+
+    from rosbags.highlevel import AnyReader
+
+    from coopslam.config import Config
+    from coopslam.io.mcap import write_run_bag
+    from coopslam.mapping.image import MapImage
+    from coopslam.types import Trajectory
+
+    m = Msgs(False)
+    ds = RosbagDataset(write_bag(tmp_path / "robot", "mcap", robot_messages(m), m))
+    scans = list(ds)
+    stamps = np.array([s.stamp for s in scans])
+    odom = np.array([s.odom for s in scans])
+    result = SimpleNamespace(config=Config(), map=MapImage(np.zeros((2, 2)), 0.05, (0.0, 0.0, 0.0)),
+                             trajectory=Trajectory(stamps, odom), odometry=odom)
+    out = write_run_bag(tmp_path / "run.mcap", result, ds, scans=True)
+    with AnyReader([out]) as r:
+        got = {}
+        for c, _, raw in r.messages():
+            got.setdefault(c.topic, []).append(r.deserialize(raw, c.msgtype))
+    assert len(got["/scan"]) == 10 and {s.header.frame_id for s in got["/scan"]} == {"laser"}
+    np.testing.assert_allclose(got["/scan"][3].ranges, scans[3].ranges)
+    pairs = {(t.header.frame_id, t.child_frame_id) for msg in got["/tf"] for t in msg.transforms}
+    assert pairs == {("map", "odom"), ("odom", "base_footprint")}
+    (static,) = got["/tf_static"][0].transforms
+    assert (static.header.frame_id, static.child_frame_id) == ("base_footprint", "laser")
+    yaw = 2 * math.atan2(static.transform.rotation.z, static.transform.rotation.w)
+    np.testing.assert_allclose([static.transform.translation.x, static.transform.translation.y, yaw],
+                               [0.2, 0.05, 0.3], atol=1e-9)
+    assert ds.stats.scans == 10  # read again, the same

@@ -36,6 +36,14 @@ def test_write_then_read(tmp_path):
     np.testing.assert_array_equal(back.trinary(), _map().trinary())
 
 
+def test_origin_written_without_float_noise(tmp_path):
+    m = MapImage(occupancy=np.full((2, 2), np.nan), resolution=0.025, origin=(-1.6000000000000005, 0.1 + 0.2, -0.0))
+    _, yml = write_map(tmp_path / "map", m)
+    text = yml.read_text()
+    assert yaml.safe_load(text)["origin"] == [-1.6, 0.3, 0.0]
+    assert "-1.6000" not in text and "0.3000" not in text and "-0.0" not in text
+
+
 def test_thresholds_decide_what_is_written():
     img = map_pixels(_map(), occupied_thresh=0.95, free_thresh=0.6)
     assert img[2, 0] == UNKNOWN and img[0, 3] == FREE

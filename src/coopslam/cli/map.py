@@ -19,8 +19,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("input", nargs="?", metavar="INPUT", help="CARMEN log (.clf/.log[.gz]) or ROS bag")
     p.add_argument("--out", "-o", default="coopslam-out", metavar="DIR", help="output folder (default coopslam-out)")
-    p.add_argument("--preset", choices=["improved", "gmapping"], help="parameter set (default improved)")
-    p.add_argument("--config", metavar="YAML", help="configuration file (e.g. a config.yaml of an earlier run)")
+    p.add_argument("--preset", choices=["improved", "gmapping"],
+                   help="parameter set (default improved; with --config, the file's own preset)")
+    p.add_argument("--config", metavar="YAML",
+                   help="configuration file (e.g. a config.yaml of an earlier run). Precedence: the preset, then "
+                        "the file, then the other flags. With --preset naming another preset than the file's, "
+                        "only what the file changes from its own preset is laid over --preset (a file without a "
+                        "'preset:' key: every key it sets)")
     p.add_argument("--matcher", choices=["plicp", "icp", "hillclimb"], help="scan matcher")
     p.add_argument("--resampler", choices=["classified", "systematic"], help="resampling scheme")
     p.add_argument("--particles", type=int, metavar="N", help="number of particles (default 30)")
@@ -48,7 +53,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="motion input: wheel odometry, or laser odometry (scan-to-map PL-ICP); auto (default): "
                    "wheel when the input has it")
     p.add_argument("--bag-out", metavar="FILE", help="also write the run as a ROS 2 bag (.mcap: one MCAP file): "
-                   "/map OccupancyGrid, /trajectory Path, map -> odom TF")
+                   "/map OccupancyGrid (100 / 0 / -1 as map.pgm), /trajectory Path, TF map -> odom -> base in "
+                   "the input's frames (map -> base with laser odometry), /tf_static base -> laser")
+    p.add_argument("--bag-scans", action="store_true",
+                   help="with --bag-out: the scans too, on /scan (LaserScan), so a replay draws them over the map")
     p.add_argument("--quiet", "-q", action="store_true",
                    help="no progress or summary (progress: a bar on a terminal, plain lines in a pipe or log)")
     add_bag_arguments(p)
@@ -56,12 +64,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def config_from_args(args: argparse.Namespace):
+    """The run's configuration: the preset, then the ``--config`` file, then the flags.
+
+    ``--config`` alone: the file, on top of the preset it names (``load_config``). With a ``--preset`` that
+    is not the file's, the file's values that differ from its own preset's are laid over ``--preset``
+    (a config.yaml written by a run holds every key, so laying all of it over another preset would bring
+    the first preset back under the second one's name); a file without a ``preset:`` key lays every key
+    it sets."""
     from ..config import load_config, preset
 
     if args.config:
         cfg = load_config(args.config)
-        if args.preset:
-            cfg = preset(args.preset).updated({k: v for k, v in cfg.model_dump().items() if k != "preset"})
+        if args.preset and args.preset != cfg.preset:
+            cfg = preset(args.preset).updated(_file_changes(args.config, cfg))
     else:
         cfg = preset(args.preset or "improved")
     changes: dict[str, dict] = {}
@@ -90,11 +105,31 @@ def config_from_args(args: argparse.Namespace):
     return cfg.updated(changes) if changes else cfg
 
 
+def _file_changes(path: str, cfg) -> dict[str, dict]:
+    """What the configuration file at ``path`` (read as ``cfg``) sets over a preset: the values it changes
+    from its own preset when it names one, else every key it sets."""
+    import yaml
+
+    from ..config import preset
+
+    raw = yaml.safe_load(Path(path).read_text()) or {}
+    data = cfg.model_dump()
+    if "preset" in raw:
+        own = preset(cfg.preset).model_dump()
+        keys = {section: [k for k in values if values[k] != own[section][k]]
+                for section, values in data.items() if isinstance(values, dict)}
+    else:
+        keys = {section: list(values) for section, values in raw.items() if isinstance(values, dict)}
+    return {section: {k: data[section][k] for k in ks} for section, ks in keys.items() if ks}
+
+
 def run(args: argparse.Namespace) -> int:
     from .. import pipeline
-    from ..errors import InputError
+    from ..errors import ConfigError, InputError
 
     cfg = config_from_args(args)
+    if args.bag_scans and not args.bag_out:
+        raise ConfigError("--bag-scans needs --bag-out FILE")
     if args.input is None:
         src = pipeline.example_log()
     else:
@@ -104,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
     progress = not args.quiet
     options = bag_options(args, flaser_fov_steps=cfg.input.flaser_fov_steps, max_range=cfg.input.max_range)
     result = pipeline.run(src, Path(args.out), cfg, progress=progress, options=options,
-                          bag_out=Path(args.bag_out) if args.bag_out else None)
+                          bag_out=Path(args.bag_out) if args.bag_out else None, bag_scans=args.bag_scans)
     if not args.quiet:
         r = result.report
         print(

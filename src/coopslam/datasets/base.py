@@ -3,13 +3,16 @@
 A dataset is an iterable of :class:`~coopslam.types.Scan` in stamp order, read lazily (streamed), with a
 ``stats`` attribute (:class:`~coopslam.types.ReadStats`) filled while iterating, a ``name``, and
 ``expected_scans``: how many scans it holds when the reader can tell without reading them (a bag's
-message count), for a progress total; None when it cannot (a CARMEN log).
+message count, a CARMEN log's laser lines), for a progress total; None when it cannot.
+A dataset may also name its frames (``frames``, a :class:`Frames`; :func:`frames_of` gives the
+defaults for one that does not), for the outputs ROS tools read.
 Readers raise :class:`~coopslam.errors.InputError` naming the file and line (or message) on bad input.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol, runtime_checkable
 
@@ -17,7 +20,23 @@ from ..errors import InputError
 from ..types import ReadStats, Scan
 from .options import DatasetOptions
 
-__all__ = ["Dataset", "open_dataset"]
+__all__ = ["Dataset", "Frames", "frames_of", "open_dataset"]
+
+
+@dataclass(frozen=True)
+class Frames:
+    """The input's frame names (REP-105): ``base`` the robot, ``odom`` its odometry's fixed frame,
+    ``laser`` the frame of the scans as read (the base frame for a cloud projected to a scan in it)."""
+
+    base: str = "base_link"
+    odom: str = "odom"
+    laser: str = "laser"
+
+
+def frames_of(dataset: object) -> Frames:
+    """``dataset.frames``, or the defaults (``base_link``, ``odom``, ``laser``) for one without."""
+    frames = getattr(dataset, "frames", None)
+    return frames if isinstance(frames, Frames) else Frames()
 
 
 @runtime_checkable

@@ -53,6 +53,7 @@ import numpy as np
 from ..errors import ConfigError, InputError
 from ..se2 import as_pose, relative, wrap_angle
 from ..types import ReadStats, Scan
+from .base import Frames
 from .options import DatasetOptions
 
 __all__ = ["CarmenLog", "DEFAULT_FLASER_MAX_RANGE", "count_scan_lines"]
@@ -157,6 +158,7 @@ class CarmenLog:
         self.name = name
         self.stats = ReadStats()
         self._expected: int | None | bool = False  # False: not counted yet
+        self.frames = Frames()  # a log names no frames: the defaults
 
     @property
     def expected_scans(self) -> int | None:

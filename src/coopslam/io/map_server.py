@@ -21,6 +21,14 @@ __all__ = ["write_map", "read_map", "map_pixels", "OCCUPIED", "FREE", "UNKNOWN"]
 OCCUPIED, FREE, UNKNOWN = 0, 254, 205
 
 
+ORIGIN_DIGITS = 6  # the origin in map.yaml, rounded to 1e-6 m (rad): -1.6000000000000005 is written -1.6
+
+
+def _tidy(v: float) -> float:
+    """``v`` without float noise in the YAML (and -0.0 as 0.0)."""
+    return round(float(v), ORIGIN_DIGITS) + 0.0
+
+
 def _pixels(m: MapImage, occupied_thresh: float, free_thresh: float) -> np.ndarray:
     t = m.trinary(occupied_thresh, free_thresh)
     img = np.full(t.shape, UNKNOWN, dtype=np.uint8)
@@ -47,7 +55,7 @@ def write_map(stem: str | Path, m: MapImage, occupied_thresh: float = OCCUPIED_T
         "image": pgm.name,
         "mode": "trinary",
         "resolution": float(m.resolution),
-        "origin": [float(m.origin[0]), float(m.origin[1]), float(m.origin[2])],
+        "origin": [_tidy(v) for v in m.origin],
         "negate": 0,
         "occupied_thresh": OCCUPIED_THRESH,
         "free_thresh": FREE_THRESH,

@@ -43,6 +43,7 @@ from ..cloud import (
     decode_pointcloud2,
     project_cloud,
 )
+from ..base import Frames
 from ..options import DatasetOptions
 from ..tf import TfBuffer, TfError, Transform, normalize_frame
 from .reader import deserialize, header_stamp, messages, open_reader
@@ -74,7 +75,7 @@ class RosbagDataset:
     Construction opens the bag once and chooses the scan and odometry topics (InputError when it cannot);
     :meth:`plan` reads TF and odometry (pass 1, cached) and says which frames will be used
     (:func:`~coopslam.datasets.rosbag.topics.plan_reading`). ``expected_scans``: the scan topic's message
-    count (scans the reader skips make the count read smaller).
+    count (scans the reader skips make the count read smaller). :attr:`frames`: the frames the plan uses.
     ``stats`` (:class:`~coopslam.types.ReadStats`) is refilled on each iteration.
     """
 
@@ -95,6 +96,14 @@ class RosbagDataset:
         self._motion: BagMotion | None = None
         self._plan: BagPlan | None = None
         self._track: OdomTrack | None = None
+
+    @property
+    def frames(self) -> Frames:
+        """The base, odometry and scan frames of :meth:`plan` (a cloud becomes a scan in the base frame;
+        without odometry, or a frame named in the bag, the default ``odom``)."""
+        plan = self.plan()
+        laser = plan.base_frame if plan.scan_kind != "laserscan" or not plan.scan_frame else plan.scan_frame
+        return Frames(base=plan.base_frame, odom=plan.odom_frame or Frames.odom, laser=laser)
 
     def __repr__(self) -> str:
         return f"RosbagDataset({str(self.path)!r}, scan_topic={self.scan.name!r})"
