@@ -15,7 +15,7 @@ def test_demo_end_to_end_tiny(tmp_path, capsys):
     assert "gmapping:" in captured.out and "improved:" in captured.out and "improved-no-loops:" in captured.out
     assert "mapping with preset improved and the back end" in captured.err
     assert "mapping with preset improved without the back end" in captured.err
-    for name in ("maps.png", "trajectories.png", "tables.md", "tables.txt", "evaluation.json", "report.html",
+    for name in ("maps.png", "path_errors.png", "tables.md", "tables.txt", "evaluation.json", "report.html",
                  "errors_house_length.png", "errors_aisle_width.png", "errors_row_length.png",
                  "sim/henhouse.clf", "sim/truth.yaml", "gmapping/map.yaml", "improved/map.yaml",
                  "improved/trajectory.tum", "improved-no-loops/map.yaml"):

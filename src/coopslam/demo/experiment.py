@@ -7,16 +7,18 @@ Output folder::
     improved-no-loops/        the improved preset's without its loop-closing back end (coopslam map --no-loops):
                               the paper's method alone
     maps.png                  the maps, with the true outline of the house
-    errors_<quantity>.png     measurement errors per preset (the paper's Figures 13–15)
-    trajectories.png          ground truth, odometry, the estimates after rigid alignment
-    tables.md, tables.txt     the comparison tables (Markdown) and each preset's tables (text)
-    evaluation.json           everything measured, per preset
-    report.html               one self-contained page of all of it
+    errors_<quantity>.png     measurement errors, one panel per run, in cm (the paper's Figures 13–15)
+    path_errors.png           position error along the path after rigid alignment: odometry and each run
+    tables.md, tables.txt     the comparison tables (Markdown) and each run's tables (text)
+    evaluation.json           everything measured, per run
+    report.html               one self-contained page of all of it, with the command, the version and the
+                              configuration of each run
 """
 
 from __future__ import annotations
 
 import json
+import shlex
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -36,6 +38,49 @@ VARIANTS = {"gmapping": ("gmapping", {}), "improved": ("improved", {}),
             "improved-no-loops": ("improved", {"backend": {"enabled": False}})}
 
 Say = Callable[[str], None]
+
+# what each run's folder holds (coopslam.pipeline's outputs), for the report's list of files
+RUN_FILES = ("map.yaml", "map.pgm", "map.png", "trajectory.tum", "config.yaml", "report.json")
+_FILE_NOTES = {
+    "sim/henhouse.clf": "the simulated log (CARMEN: ODOM + ROBOTLASER1)",
+    "sim/groundtruth.tum": "the robot's true poses at the scan stamps (TUM)",
+    "sim/truth.yaml": "the truth: true lengths, measuring lines, the outline",
+    "maps.png": "the maps with the true outline",
+    "path_errors.png": "position error along the path, the odometry and each run",
+    "tables.md": "the comparison tables (Markdown)",
+    "tables.txt": "each run's tables (text)",
+    "evaluation.json": "everything measured, per run",
+    "report.html": "this page",
+    "map.yaml": "the map (map_server / Nav2: PGM + YAML)",
+    "map.pgm": "the map's image (0 occupied, 254 free, 205 unknown)",
+    "map.png": "the map with the trajectory",
+    "trajectory.tum": "one pose per scan, map frame (TUM, for evo)",
+    "config.yaml": "the full configuration of the run (coopslam map --config)",
+    "report.json": "the run's report: scans, resamplings, timing, memory",
+}
+
+
+def _describe(rel: str) -> str:
+    if rel.startswith("errors_"):
+        return f"the {rel[7:-4].replace('_', ' ')} errors, one panel per run"
+    return _FILE_NOTES.get(rel, _FILE_NOTES.get(rel.rsplit("/", 1)[-1], ""))
+
+
+def _changes(cfg, base) -> list[tuple[str, object]]:
+    """(section.key, value) where ``cfg`` differs from ``base``, in the configuration's order."""
+    a, b = cfg.model_dump(), base.model_dump()
+    return [(f"{section}.{k}", v) for section, values in a.items() if isinstance(values, dict)
+            for k, v in values.items() if v != b[section][k]]
+
+
+def _command(out: Path, size: str, seed: int, presets: Sequence[str], particles: int | None) -> str:
+    """The ``coopslam demo`` command line that runs this experiment again."""
+    cmd = f"coopslam demo --out {shlex.quote(str(out))} --size {size} --seed {seed}"
+    if particles is not None:
+        cmd += f" --particles {particles}"
+    if tuple(presets) != tuple(VARIANTS):
+        cmd += f"  (runs {', '.join(presets)} only: run_demo(presets=...))"
+    return cmd
 
 
 @dataclass(frozen=True)
@@ -62,7 +107,7 @@ def run_demo(
     overrides the presets' particle count.
     say: receives one line per step; progress: the simulation's and each mapping's progress on stderr
     (:mod:`coopslam.progress`)."""
-    from .. import pipeline
+    from .. import __version__, pipeline
     from ..config import preset
     from ..datasets.carmen import CarmenLog
     from ..evaluation.truth import read_truth
@@ -94,7 +139,7 @@ def run_demo(
     groundtruth = read_tum(sim.groundtruth)
     tell(f"      {sim.n_scans} scans, {sim.distance:.0f} m of route in {seconds['simulate']:.0f} s")
 
-    maps, trajectories, evaluations, runs = {}, {}, {}, {}
+    maps, trajectories, evaluations, runs, configs = {}, {}, {}, {}, {}
     for k, name in enumerate(presets, start=2):
         base, changes = VARIANTS[name]
         cfg = preset(base).updated({"input": {"no_return_free": NO_RETURN_FREE},
@@ -115,7 +160,9 @@ def run_demo(
         runs[name] = {
             "scans processed": str(r["scans_processed"]),
             "mapping time (s)": f"{seconds[name]:.0f}",
+            "configuration": f"preset {base}, " + ", ".join(f"{k} {v}" for k, v in _changes(cfg, preset(base))),
         }
+        configs[name] = cfg.to_yaml()
         ate = f", ATE RMSE {ev.ate.rmse:.3f} m" if ev.ate is not None else ""
         tell(f"      {r['scans_processed']} scans processed in {seconds[name]:.0f} s{ate}")
 
@@ -123,6 +170,7 @@ def run_demo(
     odom = [s.odom for s in CarmenLog(sim.log)]
     odometry = Trajectory(groundtruth.stamps, np.array(odom)) if len(odom) == len(groundtruth) else None
     files = save_figures(out, truth, maps, evaluations, trajectories, groundtruth, odometry)
+    files.update({f"{name}/{f}": out / name / f for name in presets for f in RUN_FILES})
     files["tables_md"] = out / "tables.md"
     files["tables_txt"] = out / "tables.txt"
     files["evaluation"] = out / "evaluation.json"
@@ -155,8 +203,13 @@ def run_demo(
             f"{truth.params['odometry']['heading_drift_deg_per_m']}°/m"
         ),
         "measuring": "each length between the two map faces found along a line of the truth file (coopslam measure)",
+        "command": _command(out, size, seed, presets, particles),
+        "coopslam": f"version {__version__}",
     }
-    files["report"] = write_report(out / "report.html", truth, evaluations, files, facts, runs)
+    files["report"] = out / "report.html"
+    listed = [sim.log, sim.groundtruth, sim.truth, *files.values()]
+    outputs = {p.relative_to(out).as_posix(): _describe(p.relative_to(out).as_posix()) for p in listed}
+    write_report(files["report"], truth, evaluations, files, facts, runs, configs=configs, outputs=outputs)
     seconds["total"] = time.perf_counter() - t0
     tell(f"done in {seconds['total']:.0f} s: {files['report']}")
     return DemoResult(out, evaluations, files, seconds)

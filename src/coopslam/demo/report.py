@@ -1,7 +1,9 @@
 """Figures and the HTML page of the hen-house experiment (:mod:`coopslam.demo.experiment`).
 
-Each ``plot_*`` function draws into an ``Axes`` it is given; :func:`write_report` puts the figures
-(PNG files beside it, also embedded) and the tables into one ``report.html``.
+Each ``plot_*`` function draws into an ``Axes`` it is given; the errors get one panel per run, each
+with its own axis in cm, since GMapping's can be metres where the improved method's are millimetres.
+:func:`write_report` puts the figures (PNG files beside it, also embedded), the tables, the command,
+version and configuration of each run and the list of output files into one ``report.html``.
 """
 
 from __future__ import annotations
@@ -13,7 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..evaluation.henhouse import QUANTITY_TITLES, HenhouseEvaluation
+from ..evaluation.henhouse import QUANTITY_TITLES, AteResult, HenhouseEvaluation, ate
+from ..evaluation.relations import nearest_index
 from ..evaluation.truth import HenhouseTruth
 from ..mapping.image import MapImage
 from ..types import Trajectory
@@ -22,7 +25,8 @@ __all__ = [
     "to_map_frame",
     "plot_map",
     "plot_errors",
-    "plot_trajectories",
+    "plot_path_errors",
+    "path_errors",
     "comparison_tables",
     "save_figures",
     "write_report",
@@ -47,13 +51,6 @@ def to_map_frame(ev: HenhouseEvaluation | None, xy: np.ndarray) -> np.ndarray:
     c, s = np.cos(ev.ate.yaw), np.sin(ev.ate.yaw)
     q = xy - np.array(ev.ate.translation)
     return np.column_stack((c * q[:, 0] + s * q[:, 1], -s * q[:, 0] + c * q[:, 1]))
-
-
-def _to_gt_frame(ev: HenhouseEvaluation | None, xy: np.ndarray) -> np.ndarray:
-    if ev is None or ev.ate is None:
-        return xy
-    c, s = np.cos(ev.ate.yaw), np.sin(ev.ate.yaw)
-    return np.column_stack((c * xy[:, 0] - s * xy[:, 1], s * xy[:, 0] + c * xy[:, 1])) + np.array(ev.ate.translation)
 
 
 def plot_map(ax, m: MapImage, truth: HenhouseTruth, ev: HenhouseEvaluation | None = None, title: str = "") -> None:
@@ -91,41 +88,56 @@ def _outline_box(truth: HenhouseTruth, ev: HenhouseEvaluation | None) -> tuple[n
     return pts.min(axis=0), pts.max(axis=0)
 
 
-def plot_errors(ax, quantity: str, evaluations: Mapping[str, HenhouseEvaluation]) -> None:
-    """Errors (cm) of each measurement of ``quantity``, one line per preset (the paper's Figures 13–15)."""
-    true = None
-    for k, (name, ev) in enumerate(evaluations.items()):
-        q = ev.quantity(quantity)
-        true = q.true_length
-        err = np.array([r.error for r in q.lines]) * 100.0
-        ax.plot(np.arange(1, len(err) + 1), err, "o-", ms=4, lw=1, color=_colour(name, k),
-                label=f"{name} (max |e| {q.max_abs_error * 100:.1f} cm, RMSE {q.rmse * 100:.1f} cm)")
+def plot_errors(ax, quantity: str, name: str, ev: HenhouseEvaluation, colour: str = "C0") -> None:
+    """The errors (cm) of one run's measurements of ``quantity``, one point per line, on an axis of its
+    own (the paper's Figures 13–15); lines that could not be measured are marked on the zero line."""
+    q = ev.quantity(quantity)
+    err = np.array([r.error for r in q.lines]) * 100.0
+    k = np.arange(1, len(err) + 1)
+    ok = np.isfinite(err)
+    ax.plot(k[ok], err[ok], "o-", ms=4, lw=1, color=colour)
+    if not ok.all():
+        ax.plot(k[~ok], np.zeros((~ok).sum()), "x", ms=6, color="red", label="not measured")
+        ax.legend(fontsize=8, loc="upper right")
     ax.axhline(0.0, color="black", lw=0.6)
-    ax.set_xlabel("measurement")
     ax.set_ylabel("error (cm)")
-    ax.set_title(f"{_title(quantity)}: true {true:.2f} m", fontsize=10)
+    missed = f", {len(err) - ok.sum()} of {len(err)} not measured" if not ok.all() else ""
+    ax.set_title(f"{name}: max |error| {q.max_abs_error * 100:.1f} cm, RMSE {q.rmse * 100:.1f} cm{missed}",
+                 fontsize=9, loc="left")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
 
 
-def plot_trajectories(
-    ax, groundtruth: Trajectory, trajectories: Mapping[str, Trajectory], evaluations: Mapping[str, HenhouseEvaluation],
-    odometry: Trajectory | None = None,
-) -> None:
-    """Ground truth, odometry and each preset's trajectory (aligned to the ground truth), in the GT frame."""
-    ax.plot(groundtruth.poses[:, 0], groundtruth.poses[:, 1], color="black", lw=1.2, label="ground truth")
-    if odometry is not None:
-        ax.plot(odometry.poses[:, 0], odometry.poses[:, 1], color="grey", lw=0.8, ls="--", label="odometry")
-    for k, (name, tr) in enumerate(trajectories.items()):
-        ev = evaluations.get(name)
-        xy = _to_gt_frame(ev, tr.poses[:, :2])
-        ate = f", ATE {ev.ate.rmse:.3f} m" if ev is not None and ev.ate is not None else ""
-        ax.plot(xy[:, 0], xy[:, 1], color=_colour(name, k), lw=0.9, label=f"{name}{ate}")
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
+def path_errors(estimate: Trajectory, groundtruth: Trajectory, alignment: AteResult | None = None,
+                max_dt: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
+    """(distance along the ground truth at each paired pose (m), position error there (m)) of
+    ``estimate`` after the rigid alignment of the ATE (``alignment``, or computed here); empty arrays
+    when no pose pairs."""
+    order = np.argsort(groundtruth.stamps, kind="stable")
+    gs, gp = groundtruth.stamps[order], groundtruth.poses[order]
+    if alignment is None:
+        alignment = ate(estimate, groundtruth, max_dt)
+    if alignment is None or len(estimate) == 0:
+        return np.zeros(0), np.zeros(0)
+    idx, dt = nearest_index(gs, estimate.stamps)
+    ok = dt <= max_dt
+    travelled = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(gp[:, :2], axis=0).T))))
+    c, s = np.cos(alignment.yaw), np.sin(alignment.yaw)
+    xy = estimate.poses[ok, :2]
+    moved = np.column_stack((c * xy[:, 0] - s * xy[:, 1], s * xy[:, 0] + c * xy[:, 1])) + np.array(alignment.translation)
+    return travelled[idx[ok]], np.hypot(*(moved - gp[idx[ok], :2]).T)
+
+
+def plot_path_errors(ax, name: str, distance: np.ndarray, error: np.ndarray, colour: str = "C0") -> None:
+    """One run's position error (cm) along the path, after rigid alignment, on an axis of its own."""
+    ax.plot(distance, error * 100.0, lw=0.9, color=colour)
+    if error.size:
+        rmse = float(np.sqrt(np.mean(error**2)))
+        ax.set_title(f"{name}: ATE RMSE {rmse * 100:.1f} cm, max {error.max() * 100:.1f} cm", fontsize=9, loc="left")
+    else:
+        ax.set_title(f"{name}: no pose paired with the ground truth", fontsize=9, loc="left")
+    ax.set_ylim(bottom=0.0)
+    ax.set_ylabel("error (cm)")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="upper right")
 
 
 def comparison_tables(truth: HenhouseTruth, evaluations: Mapping[str, HenhouseEvaluation]) -> list[dict]:
@@ -181,7 +193,8 @@ def save_figures(
     groundtruth: Trajectory,
     odometry: Trajectory | None = None,
 ) -> dict[str, Path]:
-    """Write maps.png (the maps with the true outline), one error figure per quantity, trajectories.png."""
+    """Write maps.png (the maps with the true outline), errors_<quantity>.png (one panel per run) and
+    path_errors.png (each run's position error along the path, and the odometry's, one panel each)."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -203,19 +216,30 @@ def save_figures(
     fig.savefig(files["maps"], dpi=150)
     plt.close(fig)
 
+    runs = list(evaluations)
     for q in truth.quantities:
-        fig, ax = plt.subplots(figsize=(7, 3.6))
-        plot_errors(ax, q.name, evaluations)
+        fig, axes = plt.subplots(len(runs), 1, figsize=(7, 0.6 + 2.0 * len(runs)), sharex=True, squeeze=False)
+        for k, (ax, name) in enumerate(zip(axes[:, 0], runs)):
+            plot_errors(ax, q.name, name, evaluations[name], _colour(name, k))
+        axes[-1, 0].set_xlabel("measuring line")
+        fig.suptitle(f"{_title(q.name)}: true {q.true_length:.2f} m; error of each measurement", fontsize=10)
         fig.tight_layout()
         files[q.name] = out_dir / f"errors_{q.name}.png"
         fig.savefig(files[q.name], dpi=120)
         plt.close(fig)
 
-    fig, ax = plt.subplots(figsize=(16, max(3.0, 16 * span[1] / span[0] + 1.5)) if wide else (8, 6))
-    plot_trajectories(ax, groundtruth, trajectories, evaluations, odometry)
+    panels = [(name, trajectories[name], _colour(name, k), evaluations[name].ate if name in evaluations else None)
+              for k, name in enumerate(trajectories)]
+    if odometry is not None:
+        panels.insert(0, ("odometry", odometry, "grey", None))
+    fig, axes = plt.subplots(len(panels), 1, figsize=(10, 0.6 + 1.9 * len(panels)), sharex=True, squeeze=False)
+    for ax, (name, tr, colour, alignment) in zip(axes[:, 0], panels):
+        plot_path_errors(ax, name, *path_errors(tr, groundtruth, alignment), colour)
+    axes[-1, 0].set_xlabel("distance along the path (m)")
+    fig.suptitle("Position error along the path, after rigid alignment to the ground truth", fontsize=10)
     fig.tight_layout()
-    files["trajectories"] = out_dir / "trajectories.png"
-    fig.savefig(files["trajectories"], dpi=120)
+    files["path_errors"] = out_dir / "path_errors.png"
+    fig.savefig(files["path_errors"], dpi=120)
     plt.close(fig)
     return files
 
@@ -233,15 +257,21 @@ def write_report(
     figures: Mapping[str, Path],
     facts: Mapping[str, str],
     runs: Mapping[str, Mapping[str, str]],
+    *,
+    configs: Mapping[str, str] | None = None,
+    outputs: Mapping[str, str] | None = None,
 ) -> Path:
-    """A self-contained report.html: the facts of the run, per-preset summaries, tables, figures."""
+    """A self-contained report.html: the facts of the experiment (command, version, house, sensor...),
+    per-run summaries, tables, figures, each run's configuration (``configs``: name -> its config.yaml
+    text) and the output files (``outputs``: path relative to the page -> what it holds)."""
     names = list(evaluations)
     e = html.escape
     parts = [
         "<!doctype html><html><head><meta charset='utf-8'><title>coopslam hen-house experiment</title>",
         "<style>body{font-family:sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;color:#222}"
         "table{border-collapse:collapse;margin:0.5em 0 1.5em}td,th{border:1px solid #ccc;padding:2px 8px;"
-        "text-align:right}.l{text-align:left}img{max-width:100%}"
+        "text-align:right}.l{text-align:left}img{max-width:100%}pre{background:#f6f6f6;padding:0.5em;"
+        "font-size:0.85em;overflow:auto}code{font-size:0.95em}"
         "figure{margin:1em 0}figcaption{font-size:0.9em;color:#555}.sum td{font-weight:bold}</style></head><body>",
         "<h1>Hen-house mapping experiment</h1>",
         "<p>A simulated layered-cage house mapped by GMapping and by the improved method (point-to-line ICP "
@@ -250,7 +280,7 @@ def write_report(
         "<table>"
         + "".join(f"<tr><th class='l'>{e(k)}</th><td class='l'>{e(v)}</td></tr>" for k, v in facts.items())
         + "</table>",
-        "<h2>Summary</h2><table><tr><th class='l'>preset</th>"
+        "<h2>Summary</h2><table><tr><th class='l'>run</th>"
         + "".join(f"<th>{e(_title(q.name))}<br>max |error| / RMSE (m)</th>" for q in truth.quantities)
         + "<th>ATE RMSE (m)</th>" + "".join(f"<th>{e(k)}</th>" for k in next(iter(runs.values()), {}))
         + "</tr>",
@@ -262,7 +292,7 @@ def write_report(
             for q in truth.quantities
         )
         ate = _fmt(ev.ate.rmse) if ev.ate is not None else "-"
-        extra = "".join(f"<td>{e(v)}</td>" for v in runs.get(name, {}).values())
+        extra = "".join(f"<td class='l'>{e(v)}</td>" for v in runs.get(name, {}).values())
         parts.append(f"<tr><td class='l'>{e(name)}</td>{cells}<td>{ate}</td>{extra}</tr>")
     parts.append("</table>")
     if "maps" in figures:
@@ -282,10 +312,24 @@ def write_report(
         rows.append("</table>")
         parts.extend(rows)
         if t["name"] in figures:
-            parts.append(_img(figures[t["name"]], f"Errors of the {_title(t['name']).lower()} measurements"))
-    if "trajectories" in figures:
+            parts.append(_img(figures[t["name"]], f"Errors of the {_title(t['name']).lower()} measurements, "
+                                                  "one panel per run (each its own scale)"))
+    if "path_errors" in figures:
         parts.append("<h2>Trajectories</h2>")
-        parts.append(_img(figures["trajectories"], "Ground truth, odometry and the estimates after rigid alignment"))
+        parts.append(_img(figures["path_errors"], "Position error along the path after rigid alignment to the "
+                                                  "ground truth: the odometry and each run, each its own scale"))
+    if configs:
+        parts.append("<h2>Configuration of each run</h2>")
+        for name, text in configs.items():
+            parts.append(f"<details><summary><code>{e(name)}/config.yaml</code> (re-run it with "
+                         f"<code>coopslam map LOG --config {e(name)}/config.yaml</code>)</summary>"
+                         f"<pre>{e(text)}</pre></details>")
+    if outputs:
+        parts.append("<h2>Files</h2><table>")
+        for rel, what in outputs.items():
+            parts.append(f"<tr><td class='l'><a href='{e(rel)}'><code>{e(rel)}</code></a></td>"
+                         f"<td class='l'>{e(what)}</td></tr>")
+        parts.append("</table>")
     parts.append("</body></html>")
     path.write_text("\n".join(parts), encoding="utf-8")
     return path
