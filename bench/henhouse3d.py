@@ -1,6 +1,10 @@
 """The 3D path against the 2D one: the same simulated hen house and run (same seed: same route, movers
 and odometry), logged once as 2D scans (CARMEN) and once as Mid-360 clouds (ROS 2 bag), both mapped
-with the improved preset and measured with ``evaluate_henhouse``.
+with the improved preset at the hen-house recipe's export settings (the written map at 2.5 cm cells,
+``--export-l-free -0.6``, as ``coopslam demo``) and measured as written (the trinary map.pgm that
+``coopslam eval henhouse`` reads) with ``evaluate_henhouse``. No ``--no-return-free``: an empty bin of
+a projected cloud is a gap of the scan pattern as often as open space, and clearing along it would
+erase walls.
 
     python bench/henhouse3d.py                       # small house, 10 Hz as the Mid-360 (about 2000 frames), 20k points/frame
     python bench/henhouse3d.py --rate 2              # the same at 2 Hz: a quick check (about 400 frames)
@@ -62,11 +66,16 @@ def measure(log: Path, truth: Path, gt: Path, cfg, deskew: bool | None, window: 
     from coopslam.evaluation.truth import read_truth
     from coopslam.io.tum import read_tum
 
+    from coopslam.io.map_server import read_map, write_map
+
     t0 = time.perf_counter()
     options = None if deskew is None else pipeline.dataset_options(cfg, deskew=deskew)
     with projection_window(window):
         res = pipeline.run(log, None, cfg, options=options)
-    ev = evaluate_henhouse(read_truth(truth), res.map, res.trajectory, read_tum(gt))
+    with tempfile.TemporaryDirectory(prefix="bench-henhouse3d-map-") as tmp:  # measured as written
+        write_map(Path(tmp) / "map", res.map, cfg.map.export_occupied, cfg.map.export_free)
+        written = read_map(Path(tmp) / "map.yaml")
+    ev = evaluate_henhouse(read_truth(truth), written, res.trajectory, read_tum(gt))
     out = {"wall": time.perf_counter() - t0, "ate": ev.ate.rmse if ev.ate else float("nan")}
     for q in ev.quantities:
         out[q.name] = (q.rmse, q.max_abs_error, q.n_measured, len(q.lines))
@@ -136,7 +145,8 @@ def main(argv: list[str] | None = None) -> int:
     lines = [
         f"House `{args.size}`, seed {args.seed}, {r2.n_scans} scans / {r3.n_frames} frames at {args.rate:g} Hz, "
         f"{r3.n_points / r3.n_frames:.0f} points per 3D frame (of {args.points}), improved preset, "
-        f"{args.particles} particles, map measured at {export:g} m cells. Simulation: 2D {t1 - t0:.1f} s, 3D {t2 - t1:.1f} s "
+        f"{args.particles} particles, the written map (map.pgm) measured at {export:g} m cells, export_l_free "
+        f"{MAP_FREE_LOGODDS:g}. Simulation: 2D {t1 - t0:.1f} s, 3D {t2 - t1:.1f} s "
         f"({(t2 - t1) / r3.n_frames * 1e3:.0f} ms per frame incl. writing).",
         "",
         ("RMSE (max |error|) of each length over its measuring lines, cm" if len(seeds) == 1 else

@@ -142,3 +142,23 @@ def test_start_jitter_shifts_the_path_not_the_house(tmp_path):
     d = np.subtract(b.start_in_house[:2], a.start_in_house[:2])
     assert np.all((d >= 0) & (d < params.path.start_jitter)) and np.hypot(*d) > 0
     assert a.lengths == b.lengths
+
+
+def test_lines_of_a_face_the_route_only_glimpses_are_left_out():
+    """The tiny house's route (two rows, three aisles) comes back along the far cross aisle: row 1's near
+    end is only glimpsed from the aisles beside it, by the coarse sensor. The small house's denser
+    sensor sees it; the paper house's route (four aisles) drives past every near end."""
+    from coopslam.sim.henhouse import Henhouse
+    from coopslam.sim.run import measurable_lines, plan_route
+
+    def dropped(size):
+        params = SimulationParams.preset(size)
+        rng_place = np.random.default_rng(0).spawn(4)[3]  # as simulate_henhouse(..., 0) places its path
+        house = Henhouse(params.layout)
+        route, _ = plan_route(house, params, path_offset(params, rng_place))
+        lines = house.checked_truth_lines()
+        kept = measurable_lines(house, lines, route, params)
+        return sorted({ln.label for ln in lines} - {ln.label for ln in kept})
+
+    assert dropped("tiny") == ["row 1 y0.30", "row 1 y1.00", "row 1 y1.15"]
+    assert dropped("small") == [] and dropped("paper") == []

@@ -19,7 +19,8 @@ def register_world(worlds: argparse._SubParsersAction) -> None:
             "Simulate the hen-house robot with a Livox Mid-360 in 3D: cage tiers, floor and roof, the "
             "non-repetitive pattern (360 x -7..52 deg). Writes DIR/henhouse3d/ (ROS 2 bag: /livox/lidar, /odom, "
             "/tf, /tf_static), DIR/groundtruth.tum and DIR/truth.yaml. Same house, route, movers and odometry as "
-            "`simulate henhouse` with the same options and seed. Map it with `coopslam map DIR/henhouse3d --deskew`."
+            "`simulate henhouse` with the same options and seed. Map it with `coopslam map DIR/henhouse3d --deskew` (to measure it as the 2D "
+            "log: --export-resolution 0.025 --export-l-free -0.6, then `coopslam eval henhouse`)."
         ),
     )
     add_house_arguments(p)

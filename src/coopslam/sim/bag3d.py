@@ -257,6 +257,6 @@ def simulate_henhouse_3d(
     gt = truth_poses[:n]
     write_tum(gt_path, Trajectory(stamps, np.column_stack((gt[:, :2], wrap_angle(gt[:, 2])))))
     files = {"log": bag.name, "groundtruth": gt_path.name}
-    truth = henhouse_truth(house, start, params, None if seed is None else int(seed), files)
+    truth = henhouse_truth(house, start, params, None if seed is None else int(seed), files, route)
     truth_path = write_truth(out / "truth.yaml", truth)
     return Simulation3DResult(bag, gt_path, truth_path, n, total, route.distance, float(stamps[-1] - stamps[0]), gap)

@@ -23,14 +23,26 @@ from ..se2 import compose, inverse, relative, transform_points, wrap_angle
 from ..types import Trajectory
 from .henhouse import OUTLINE_KINDS, Henhouse
 from .odometry import simulate_odometry
-from .params import OdometryParams, SensorParams, SimulationParams
+from .params import MAP_RESOLUTION, OdometryParams, SensorParams, SimulationParams
 from .path import Route, route_clearance, smooth_route
 from .sensor import ANGLE_MIN, scan_ranges
 from .world import World
 
-__all__ = ["SimulationResult", "RunLog", "simulate_henhouse", "plan_route", "henhouse_truth", "write_run"]
+__all__ = ["SimulationResult", "RunLog", "simulate_henhouse", "plan_route", "henhouse_truth", "measurable_lines",
+           "write_run"]
 
 CLEARANCE_STEP = 0.25  # metres of route between clearance checks
+# Which measuring lines a run along the route can measure (measurable_lines): each face of a line must
+# be driven past (the route comes within FACED_WITHIN of the free stretch in front of it) or else be
+# seen from at least MIN_VIEWS of the scans a run processes (every PROCESS_STEP m or PROCESS_TURN rad),
+# unobstructed, with beams at most one measuring cell apart on it. With an odd count of aisles the
+# route comes back along the far cross aisle, and the first row's near end is only glimpsed from the
+# aisles beside it; with the tiny house's coarse sensor (1 degree, 2 Hz) a map drawn from the
+# ground-truth poses leaves gaps in that end panel, and its row-length lines read through them to a
+# cage divider 0.6-2 m on in 4 of 6 seeds (docs/RESULTS.md, "Measuring lines a run can measure").
+FACED_WITHIN = 0.25  # m
+MIN_VIEWS = 2
+PROCESS_STEP, PROCESS_TURN = 1.0, 0.5  # GMapping's linear and angular update
 
 
 @dataclass(frozen=True)
@@ -71,10 +83,56 @@ def plan_route(house: Henhouse, params: SimulationParams, offset=(0.0, 0.0)) -> 
     return route, gap
 
 
+def measurable_lines(house: Henhouse, lines, route: Route, params: SimulationParams, cell: float = MAP_RESOLUTION
+                     ) -> list:
+    """The ``lines`` (checked, with their edges; house frame) whose every face a run along ``route``
+    drives past or sees densely enough to map (see :data:`FACED_WITHIN`, :data:`MIN_VIEWS`); ``cell``:
+    the measured map's cell size. A face is taken as square to its line, as every truth line's is."""
+    world = house.static_world()
+    sensor = params.sensor
+    path = route.poses(np.arange(0.0, route.length + CLEARANCE_STEP, 0.5 * FACED_WITHIN))[:, :2]
+    reach = float(np.hypot(house.length, house.width)) + 1.0
+    glimpsed = []  # (line index, face point, unit vector from the face back along the line)
+    for k, ln in enumerate(lines):
+        for edge, start in ((ln.edge_from, ln.p_from), (ln.edge_to, ln.p_to)):
+            e = np.asarray(edge, dtype=np.float64)
+            u = (np.asarray(start) - e) / np.hypot(*(np.asarray(start) - e))
+            free = float(world.cast_rays(e + 1e-6 * u, [np.arctan2(u[1], u[0])], reach).ranges[0])
+            t = np.clip((path - e) @ u, 0.0, free if np.isfinite(free) else reach)
+            if np.hypot(*(path - (e + t[:, None] * u)).T).min() > FACED_WITHIN:
+                glimpsed.append((k, e, u))
+    if not glimpsed:
+        return list(lines)
+    faces = np.array([e for _, e, _ in glimpsed])
+    normals = np.array([u for _, _, u in glimpsed])
+    step = np.radians(sensor.angular_resolution_deg)
+    views = np.zeros(len(glimpsed), dtype=np.int64)
+    for laser in compose(_processed(route.sample(params.path.speed, sensor.rate_hz)), np.asarray(sensor.offset)):
+        v = faces - laser[:2]
+        d = np.hypot(v[:, 0], v[:, 1])
+        hit = world.cast_rays(laser[:2], np.arctan2(v[:, 1], v[:, 0]), sensor.range_max)
+        spacing = d * d * step / np.maximum(np.abs(np.sum(v * normals, axis=1)), 1e-9)  # beam spacing on the face
+        views += (d <= sensor.range_max) & (np.abs(hit.ranges - d) < 0.01) & (spacing <= cell)
+    dropped = {k for (k, _, _), n in zip(glimpsed, views) if n < MIN_VIEWS}
+    return [ln for k, ln in enumerate(lines) if k not in dropped]
+
+
+def _processed(poses: np.ndarray) -> np.ndarray:
+    """The poses a run processes: the first, then each after PROCESS_STEP of travel or PROCESS_TURN of turn."""
+    keep = [0]
+    for i in range(1, len(poses)):
+        d = poses[i] - poses[keep[-1]]
+        if np.hypot(d[0], d[1]) >= PROCESS_STEP or abs(wrap_angle(d[2])) >= PROCESS_TURN:
+            keep.append(i)
+    return poses[keep]
+
+
 def henhouse_truth(
-    house: Henhouse, start: np.ndarray, params: SimulationParams, seed: int | None, files: dict
+    house: Henhouse, start: np.ndarray, params: SimulationParams, seed: int | None, files: dict,
+    route: Route | None = None,
 ) -> HenhouseTruth:
-    """The truth of ``house`` in the frame of the robot's start pose ``start`` (house frame)."""
+    """The truth of ``house`` in the frame of the robot's start pose ``start`` (house frame); with the
+    ``route`` driven (house frame), only the lines a run along it can measure (:func:`measurable_lines`)."""
     to_gt = inverse(start)
 
     def gt(p) -> tuple[float, float]:
@@ -82,6 +140,8 @@ def henhouse_truth(
         return float(x), float(y)
 
     lines = house.checked_truth_lines()
+    if route is not None:
+        lines = measurable_lines(house, lines, route, params)
     quantities = []
     for name in ("house_length", "aisle_width", "row_length"):
         sel = tuple(
@@ -231,7 +291,7 @@ def simulate_henhouse(
     )
     log_path, gt_path, stamps, start = run.log, run.groundtruth, run.stamps, true_house[0]
     files = {"log": log_path.name, "groundtruth": gt_path.name}
-    truth = henhouse_truth(house, start, params, None if seed is None else int(seed), files)
+    truth = henhouse_truth(house, start, params, None if seed is None else int(seed), files, route)
     truth_path = write_truth(out / "truth.yaml", truth)
     return SimulationResult(
         log_path, gt_path, truth_path, len(stamps), route.distance, float(stamps[-1] - stamps[0]), gap
