@@ -44,36 +44,48 @@ class MotionConfig(_Section):
     as its code uses them (its documentation swaps the middle two).
     """
 
-    trans_from_trans: float = Field(0.1, ge=0)  # m of translation noise per m travelled
-    trans_from_rot: float = Field(0.1, ge=0)  # m of translation noise per rad turned
-    rot_from_trans: float = Field(0.2, ge=0)  # rad of heading noise per m travelled
-    rot_from_rot: float = Field(0.2, ge=0)  # rad of heading noise per rad turned
-    lateral_factor: float = Field(0.3, ge=0)  # GMapping's sxy = 0.3 * srr (cross-coupling)
+    trans_from_trans: float = Field(0.1, ge=0, description="translation noise per metre travelled, m/m (GMapping srr)")
+    trans_from_rot: float = Field(0.1, ge=0, description="translation noise per radian turned, m/rad (GMapping str)")
+    rot_from_trans: float = Field(0.2, ge=0, description="heading noise per metre travelled, rad/m (GMapping srt)")
+    rot_from_rot: float = Field(0.2, ge=0, description="heading noise per radian turned, rad/rad (GMapping stt)")
+    lateral_factor: float = Field(
+        0.3, ge=0, description="sideways noise as a fraction of the translation noise (GMapping's sxy = 0.3 srr)"
+    )
     # noise of laser-odometry increments (--odometry laser), as a fraction of the above. The laser
     # odometry's errors are small but heavy-tailed (a slip along a corridor); of 0.5 / 1 / 2 / 3 / 4, 2
     # maps Intel best (docs/RESULTS.md, "Laser odometry")
-    laser_scale: float = Field(2.0, ge=0)
+    laser_scale: float = Field(2.0, ge=0, description="noise of laser-odometry increments, as a multiple of the above")
 
 
 class MapConfig(_Section):
-    resolution: float = Field(0.05, gt=0.0, le=1.0)  # metres per cell
-    tile_size: int = Field(16, ge=4, le=256)  # cells per tile side (copy-on-write unit)
-    l_occ: float = 0.85  # log-odds added to a hit cell
-    l_free: float = -0.4  # log-odds added to a traversed cell
-    l_min: float = -2.0
-    l_max: float = 3.5
+    resolution: float = Field(0.05, gt=0.0, le=1.0, description="cell size of the filter's maps, m")
+    tile_size: int = Field(
+        16, ge=4, le=256, description="cells per tile side: the copy-on-write unit particles share (a power of two)"
+    )
+    l_occ: float = Field(0.85, description="log-odds added to a cell a beam ends in")
+    l_free: float = Field(-0.4, description="log-odds added to a cell a beam crosses")
+    l_min: float = Field(-2.0, description="lower clamp of a cell's log-odds")
+    l_max: float = Field(3.5, description="upper clamp of a cell's log-odds")
     # free space of a hit beam ends short of its endpoint by margin * (1 / sin(incidence) - 1): grazing
     # beams do not clear the surface they run along (coopslam.kernels.grid.insert_scan)
-    free_margin: float = Field(0.0, ge=0.0, le=1.0)
-    occupied_logodds: float = 0.0  # a cell with log-odds above this counts as occupied for matching
-    export_occupied: float = 0.65  # probability thresholds for the exported map
-    export_free: float = 0.196
+    free_margin: float = Field(
+        0.0, ge=0.0, le=1.0,
+        description="a hit beam's free space ends this far (m) times (1/sin(incidence) - 1) short of its end",
+    )
+    occupied_logodds: float = Field(0.0, description="a cell with log-odds above this counts as occupied for matching")
+    export_occupied: float = Field(
+        0.65, description="a cell of the written map with probability above this is occupied"
+    )
+    export_free: float = Field(0.196, description="a cell of the written map with probability below this is free")
     # The exported map (map.pgm) is drawn again from the best particle's trajectory when these differ
     # from the filter's own map settings: its cell size (None: resolution) and its free_margin (the
     # faces a person measures in it keep the cells that grazing beams would clear; the filter's
     # matching does better without). See coopslam.mapping.render.render_map.
-    export_resolution: float | None = Field(None, gt=0.0, le=1.0)
-    export_free_margin: float = Field(0.03, ge=0.0, le=1.0)
+    export_resolution: float | None = Field(
+        None, gt=0.0, le=1.0,
+        description="cell size of the written map, m, drawn again from the best trajectory (null: resolution)",
+    )
+    export_free_margin: float = Field(0.03, ge=0.0, le=1.0, description="free_margin of the written map, m")
     # ... and its log-odds for a traversed cell (None: l_free). With l_free's -0.4 against l_occ's 0.85
     # the cell just in front of a surface, which the range noise's short beams hit and the longer ones
     # cross, comes out occupied: every face is drawn towards the laser that saw it (about 7 mm for 2 cm
@@ -81,7 +93,10 @@ class MapConfig(_Section):
     # (coopslam.sim.params.MAP_FREE_LOGODDS, the hen-house measuring setting) the faces sit where they
     # are. Not the default: it also clears more of a wire-mesh face, and at 5 cm cells the aisles read
     # wider (docs/RESULTS.md, "`map.export_l_free`")
-    export_l_free: float | None = Field(None, lt=0.0)
+    export_l_free: float | None = Field(
+        None, lt=0.0,
+        description="log-odds of a crossed cell in the written map (null: l_free); -0.6 to measure a hen house",
+    )
 
     @property
     def export_free_logodds(self) -> float:
@@ -105,58 +120,95 @@ class MapConfig(_Section):
 
 
 class MatcherConfig(_Section):
-    kind: Literal["hillclimb", "icp", "plicp"] = "plicp"
+    kind: Literal["hillclimb", "icp", "plicp"] = Field(
+        "plicp", description="scan matcher: plicp (point-to-line ICP), icp (point-to-point), hillclimb (GMapping's)"
+    )
     # endpoints thinned to the first one per square voxel this wide (m) before matching and weighting, as
     # kiss-icp does (None: all). Without it the dense near-range hits (a post beside the robot gets
     # dozens) outweigh the far scene and pull the match; with it every surface counts by its extent
-    voxel: float | None = Field(None, gt=0)
+    voxel: float | None = Field(
+        None, gt=0,
+        description="endpoints thinned to the first per square voxel this wide before matching, m (null: all)",
+    )
     # likelihood (weighting and hillclimb score): GMapping's sigma, lsigma, kernelSize, lskip
-    score_sigma: float = Field(0.05, gt=0)  # GMapping 'sigma': score term exp(-d^2 / score_sigma)
-    likelihood_sigma: float = Field(0.075, gt=0)  # GMapping 'lsigma': log-likelihood -d^2 / likelihood_sigma
-    null_likelihood: float = -0.5  # GMapping nullLikelihood: log term for a beam with no match (/ lsigma)
-    kernel_size: int = Field(1, ge=0, le=5)  # cells searched around each endpoint for scoring
-    likelihood_skip: int = Field(0, ge=0)  # use every (skip+1)-th beam
+    score_sigma: float = Field(0.05, gt=0, description="GMapping sigma: the score term exp(-d^2 / score_sigma), m")
+    likelihood_sigma: float = Field(
+        0.075, gt=0, description="GMapping lsigma: the log-likelihood term -d^2 / likelihood_sigma, m"
+    )
+    null_likelihood: float = Field(
+        -0.5, description="GMapping nullLikelihood: the log term of a beam with no match (/ lsigma)"
+    )
+    kernel_size: int = Field(
+        1, ge=0, le=5, description="GMapping kernelSize: cells searched around each endpoint when scoring"
+    )
+    likelihood_skip: int = Field(0, ge=0, description="GMapping lskip: score every (skip + 1)-th beam")
     # hillclimb
-    linear_step: float = Field(0.05, gt=0)
-    angular_step: float = Field(0.05, gt=0)
-    refinements: int = Field(5, ge=1)
-    minimum_score: float = Field(0.0, ge=0)  # below it the odometry pose is kept
+    linear_step: float = Field(0.05, gt=0, description="hillclimb: first step in x and y, m (GMapping lstep)")
+    angular_step: float = Field(0.05, gt=0, description="hillclimb: first step in heading, rad (GMapping astep)")
+    refinements: int = Field(5, ge=1, description="hillclimb: step halvings (GMapping iterations)")
+    minimum_score: float = Field(
+        0.0, ge=0, description="a match scoring below this keeps the odometry pose (GMapping minimumScore)"
+    )
     # icp / plicp
-    max_iterations: int = Field(30, ge=1)
-    search_radius: float = Field(0.30, gt=0)  # m, correspondence search radius in the first iterations
-    final_radius: float = Field(0.10, gt=0)  # m, radius once close
-    max_distance: float = Field(0.20, gt=0)  # m, residuals above are outliers
-    trim_fraction: float = Field(0.1, ge=0, lt=0.9)  # worst inlier fraction dropped each iteration
-    epsilon_xy: float = Field(1e-4, gt=0)  # m: converged when a step moves less
-    epsilon_theta: float = Field(1e-4, gt=0)  # rad
-    min_correspondences: int = Field(20, ge=3)
-    coarse_refinements: int = Field(0, ge=0, le=10)  # plicp: hill-climbing halvings before PL-ICP (0: none)
-    coarse_max_shift: float = Field(0.2, gt=0)  # m: the coarse search moves the pose at most this far
+    max_iterations: int = Field(30, ge=1, description="icp, plicp: iterations at most")
+    search_radius: float = Field(
+        0.30, gt=0, description="icp, plicp: correspondence search radius in the first iterations, m"
+    )
+    final_radius: float = Field(0.10, gt=0, description="icp, plicp: correspondence search radius once close, m")
+    max_distance: float = Field(0.20, gt=0, description="icp, plicp: residuals above this are outliers, m")
+    trim_fraction: float = Field(
+        0.1, ge=0, lt=0.9, description="icp, plicp: the worst fraction of the inliers dropped each iteration"
+    )
+    epsilon_xy: float = Field(1e-4, gt=0, description="icp, plicp: converged when a step moves the pose less, m")
+    epsilon_theta: float = Field(1e-4, gt=0, description="icp, plicp: converged when a step turns the pose less, rad")
+    min_correspondences: int = Field(20, ge=3, description="icp, plicp: with fewer pairs the match fails")
+    coarse_refinements: int = Field(0, ge=0, le=10, description="plicp: hill-climbing halvings before PL-ICP (0: none)")
+    coarse_max_shift: float = Field(
+        0.2, gt=0, description="plicp: the coarse search moves the pose at most this far, m"
+    )
     # plicp: a point must project onto the segment between its two map points (the span of the means a
     # fitted line runs through) or at most this many cells beyond its ends (past the end of a mapped
     # surface the line is a guess); in every iteration
-    line_extension: float = Field(1000.0, ge=0.0)
+    line_extension: float = Field(
+        1000.0, ge=0.0,
+        description="plicp: a point must project onto its map line at most this many cells past its ends",
+    )
     # plicp: the line of a correspondence: 2 is Censi's, through the two nearest cell means; more fits the
     # line to that many nearest means (a surface two cells thick, like a wire-mesh face, then gives a
     # line along it, where the two nearest may lie across it and pull the scan along the aisle)
-    line_points: int = Field(2, ge=2, le=8)
+    line_points: int = Field(
+        2, ge=2, le=8,
+        description="plicp: a correspondence's line is fitted to this many nearest cell means (2: Censi's)",
+    )
     # plicp, with line_points > 2: once the match is close (the search radius down to final_radius), the
     # line is instead fitted to every occupied cell mean within this many cells of the nearest one, each
     # weighted by its hits, where those lie along a line (elsewhere, before, and with 0, the line_points
     # nearest, unweighted)
-    line_window: int = Field(0, ge=0, le=4)
+    line_window: int = Field(
+        0, ge=0, le=4,
+        description="plicp, line_points > 2: once close, the line through the weighted means this many cells around",
+    )
     # pull towards the noise-free odometry prediction, in units of one correspondence's information; holds
     # the directions a scan does not constrain (a featureless aisle) at the odometry
-    prior_weight_xy: float = Field(0.0, ge=0)
-    prior_weight_theta: float = Field(0.0, ge=0)  # (information, 1/rad^2)
+    prior_weight_xy: float = Field(
+        0.0, ge=0,
+        description="pull towards the odometry prediction in x, y, in units of one correspondence's information",
+    )
+    prior_weight_theta: float = Field(
+        0.0, ge=0, description="pull towards the odometry prediction in heading (information, 1/rad^2)"
+    )
 
 
 class ResamplerConfig(_Section):
-    kind: Literal["systematic", "classified"] = "classified"
-    neff_threshold: float = Field(0.5, gt=0, le=1.0)  # resample when Neff < threshold * N
-    neff_gate: bool = True  # classified: resample only when the Neff test fires (on by default)
-    high: float = Field(2.0, gt=0)  # classified: w >= high/N is a high-weight particle
-    low: float = Field(0.5, ge=0)  # classified: w < low/N is dropped
+    kind: Literal["systematic", "classified"] = Field(
+        "classified", description="resampling: classified (ours) or systematic (GMapping's)"
+    )
+    neff_threshold: float = Field(
+        0.5, gt=0, le=1.0, description="resample when Neff < neff_threshold * N (GMapping resampleThreshold)"
+    )
+    neff_gate: bool = Field(True, description="classified: resample only when the Neff test fires")
+    high: float = Field(2.0, gt=0, description="classified: a particle with weight >= high / N is a high-weight one")
+    low: float = Field(0.5, ge=0, description="classified: a particle with weight < low / N is dropped")
 
     @model_validator(mode="after")
     def _check(self) -> "ResamplerConfig":
@@ -166,25 +218,37 @@ class ResamplerConfig(_Section):
 
 
 class FilterConfig(_Section):
-    particles: int = Field(30, ge=1, le=10000)
-    linear_update: float = Field(1.0, ge=0)  # m travelled before a scan is processed
-    angular_update: float = Field(0.5, ge=0)  # rad turned before a scan is processed
-    temporal_update: float = Field(-1.0)  # s; <= 0 disables
-    obs_gain: float = Field(3.0, gt=0)  # GMapping ogain: weights = exp((l - lmax) / (obs_gain * N))
-    seed: int = 0
+    particles: int = Field(30, ge=1, le=10000, description="number of particles (GMapping particles)")
+    linear_update: float = Field(
+        1.0, ge=0, description="process a scan after this much travel, m (GMapping linearUpdate)"
+    )
+    angular_update: float = Field(0.5, ge=0, description="... or this much turning, rad (GMapping angularUpdate)")
+    temporal_update: float = Field(-1.0, description="... or this much time, s; <= 0: off (GMapping temporalUpdate)")
+    obs_gain: float = Field(3.0, gt=0, description="GMapping ogain: particle weights exp((l - l_max) / (obs_gain * N))")
+    seed: int = Field(0, description="seed of the one generator every random draw comes from")
     # poses of the scans between processed ones: "odometry" carries the last processed pose forward by
     # odometry (GMapping); "matched" also scan-matches each of them against the best particle's map
-    fill: Literal["odometry", "matched"] = "odometry"
+    fill: Literal["odometry", "matched"] = Field(
+        "odometry",
+        description="poses of the scans between processed ones: odometry (GMapping) or matched in the best map",
+    )
     # then spread the gap between the carried-forward pose and the next processed pose over the scans
     # between, in proportion to the distance travelled (a smoother for the trajectory; the map is the same)
-    fill_smoothing: bool = False
+    fill_smoothing: bool = Field(False, description="spread the gap to the next processed pose over the scans between")
     # a tracked scan's match is rejected (the prediction kept) if it moves the pose farther than this
-    track_gate_xy: float = Field(0.15, gt=0)  # m
-    track_gate_theta: float = Field(0.1, gt=0)  # rad
-    laser_search_radius: float = Field(0.6, gt=0)  # m: laser odometry's gate: a match farther from its guess is rejected
+    track_gate_xy: float = Field(
+        0.15, gt=0, description="a tracked scan's match that moves the pose farther is rejected, m"
+    )
+    track_gate_theta: float = Field(0.1, gt=0, description="... or that turns it more, rad")
+    laser_search_radius: float = Field(
+        0.6, gt=0, description="laser odometry: a match farther than this from its guess is rejected, m"
+    )
     # laser odometry's correlative window search before PL-ICP, half widths around its guess (both 0: none)
-    laser_window_xy: float = Field(0.2, ge=0, le=2.0)  # m
-    laser_window_theta: float = Field(0.4, ge=0, le=3.14)  # rad
+    laser_window_xy: float = Field(
+        0.2, ge=0, le=2.0,
+        description="laser odometry: half width in x, y of the correlative search before PL-ICP, m (both 0: none)",
+    )
+    laser_window_theta: float = Field(0.4, ge=0, le=3.14, description="laser odometry: its half width in heading, rad")
 
 
 class BackendConfig(_Section):
@@ -198,34 +262,59 @@ class BackendConfig(_Section):
     loops are in, and at the end, robustly (:mod:`coopslam.posegraph.graph`). Measured in
     docs/RESULTS.md, "Loop closure"."""
 
-    enabled: bool = False
-    submap_nodes: int = Field(10, ge=2)  # consecutive processed scans per submap
+    enabled: bool = Field(
+        False, description="the loop-closing back end (on in the improved preset; coopslam map --loops / --no-loops)"
+    )
+    submap_nodes: int = Field(10, ge=2, description="consecutive processed scans per submap")
     # the filter's step between two processed scans, its standard deviations: along, across, heading (rad),
     # as measured against simulated hen-house truth (bench/graph_edges.py)
-    step_sigma: tuple[float, float, float] = (0.01, 0.005, 0.005)
-    loops: bool = True  # search for loop closures (False: the graph holds only the filter's steps)
-    loop_radius: float = Field(15.0, gt=0)  # m: submaps whose centre lies within this of the node's estimate
-    loop_min_gap_nodes: int = Field(20, ge=1)  # ... and whose scans lie at least this many nodes back
-    loop_candidates: int = Field(3, ge=1)  # at most this many submaps searched per node, nearest first
+    step_sigma: tuple[float, float, float] = Field(
+        (0.01, 0.005, 0.005),
+        description="the filter's step between processed scans, its sigmas: along, across (m), heading (rad)",
+    )
+    loops: bool = Field(True, description="search for loop closures (false: the graph holds only the filter's steps)")
+    loop_radius: float = Field(
+        15.0, gt=0, description="submaps searched lie with their centre within this of the node's estimate, m"
+    )
+    loop_min_gap_nodes: int = Field(20, ge=1, description="... and their scans at least this many nodes back")
+    loop_candidates: int = Field(3, ge=1, description="submaps searched per node at most, nearest first")
     # the search window's half width: (at least, per metre along the graph between the two, at most)
-    loop_window_xy: tuple[float, float, float] = (1.0, 0.05, 5.0)  # m, m/m, m
-    loop_window_theta: tuple[float, float, float] = (0.1745, 0.005236, 0.5236)  # rad: 10 deg + 0.3 deg/m, 30 deg
-    loop_min_score: float = Field(0.6, gt=0, le=1)  # the search's best pose must score this (mean likelihood)
-    loop_confirm_nodes: int = Field(40, ge=1)  # a match is confirmed by another of a scan at most this far
-    loop_degenerate_ratio: float = Field(0.25, ge=0, lt=1)  # weaker directions of a match are left free
-    loop_sigma: float = Field(0.02, gt=0)  # m: the most a loop match claims in its strongest direction
-    match_sigma: float = Field(0.05, gt=0)  # m: a PL-ICP pair's residual, scales a match's J^T J to information
-    search_resolution: float = Field(0.1, gt=0)  # m: cell of the search's likelihood grid
-    search_sigma: float = Field(0.15, gt=0)  # m: its blur
-    search_range: float = Field(10.0, gt=0)  # m: endpoints searched with (the heading step follows from it)
-    search_radius: float = Field(25.0, gt=0)  # m: a submap's search grid holds its cells within this of its centre
-    search_depth: int = Field(5, ge=0, le=10)  # levels of the branch and bound's pyramid
-    optimize_every: int = Field(10, ge=1)  # nodes between solutions of the graph while mapping
-    robust_chi2: float = Field(9.0, gt=0)  # a loop edge above this chi-square at the solution is an outlier
-    iterations: int = Field(15, ge=1)  # Gauss-Newton steps per graduation step
+    loop_window_xy: tuple[float, float, float] = Field(
+        (1.0, 0.05, 5.0),
+        description="the search window's half width in x, y: at least, per metre of graph between, at most (m)",
+    )
+    loop_window_theta: tuple[float, float, float] = Field(
+        (0.1745, 0.005236, 0.5236),
+        description="its half width in heading: at least, per metre of graph between, at most (rad)",
+    )
+    loop_min_score: float = Field(
+        0.6, gt=0, le=1, description="the search's best pose must score this (mean likelihood, 0 to 1)"
+    )
+    loop_confirm_nodes: int = Field(
+        40, ge=1, description="a match is confirmed by another agreeing one of a scan at most this many nodes away"
+    )
+    loop_degenerate_ratio: float = Field(
+        0.25, ge=0, lt=1, description="directions of a match weaker than this share of its strongest are left free"
+    )
+    loop_sigma: float = Field(0.02, gt=0, description="the most a loop match claims in its strongest direction, m")
+    match_sigma: float = Field(
+        0.05, gt=0, description="a PL-ICP pair's residual, m: scales a match's J^T J to information"
+    )
+    search_resolution: float = Field(0.1, gt=0, description="cell of the search's likelihood grid, m")
+    search_sigma: float = Field(0.15, gt=0, description="blur of that grid, m")
+    search_range: float = Field(10.0, gt=0, description="endpoints within this range are searched with, m")
+    search_radius: float = Field(
+        25.0, gt=0, description="a submap's search grid holds its cells within this of its centre, m"
+    )
+    search_depth: int = Field(5, ge=0, le=10, description="levels of the branch and bound's pyramid")
+    optimize_every: int = Field(10, ge=1, description="nodes between solutions of the graph while mapping")
+    robust_chi2: float = Field(9.0, gt=0, description="a loop edge above this chi-square at the solution is an outlier")
+    iterations: int = Field(15, ge=1, description="Gauss-Newton steps per graduation step")
     # every scan located again (PL-ICP, the filter's matcher) in the map drawn from the processed scans'
     # final poses, within the filter's track gates
-    relocate: bool = True
+    relocate: bool = Field(
+        True, description="every scan located again in the final map (PL-ICP, within the filter's track gates)"
+    )
 
     @model_validator(mode="after")
     def _check(self) -> "BackendConfig":
@@ -239,17 +328,27 @@ class BackendConfig(_Section):
 
 
 class InputConfig(_Section):
-    max_range: float | None = Field(None, gt=0)  # beams at or beyond are no-hits (None: from the log)
-    usable_range: float | None = Field(None, gt=0)  # beams beyond are clipped: free space only
+    max_range: float | None = Field(None, gt=0, description="readings at or beyond are no-hits, m (null: from the log)")
+    usable_range: float | None = Field(
+        None, gt=0, description="beams beyond are clipped: they only clear free space, m"
+    )
     # beams with no return (at the maximum range, or +inf) clear free space this far (None: ignored, as
     # GMapping does); for a sensor that reports "nothing in range" reliably, e.g. a Mid-360 down an aisle
-    no_return_free: float | None = Field(None, gt=0)
-    flaser_fov_steps: Literal["n-1", "n"] = "n-1"
-    odometry: Literal["wheel", "laser", "auto"] = "auto"
+    no_return_free: float | None = Field(
+        None, gt=0, description="beams with no return clear free space this far, m (null: ignored, as GMapping does)"
+    )
+    flaser_fov_steps: Literal["n-1", "n"] = Field(
+        "n-1", description="how a CARMEN FLASER line's 180 degrees spread over its n beams: n-1 or n steps"
+    )
+    odometry: Literal["wheel", "laser", "auto"] = Field(
+        "auto", description="motion input: wheel, laser (scan-to-map PL-ICP) or auto (wheel when the input has it)"
+    )
 
 
 class Config(_Section):
-    preset: str = "improved"
+    preset: str = Field(
+        "improved", description="the preset this configuration started from (a label: the values below are what runs)"
+    )
     input: InputConfig = InputConfig()
     filter: FilterConfig = FilterConfig()
     motion: MotionConfig = MotionConfig()
