@@ -108,7 +108,8 @@ def reference_markdown() -> str:
         "",
     ]
     top = Config.model_fields["preset"]
-    out += ["## `preset`", "", f"`preset` ({_type(top.annotation)}, default {_value(top.default)}): {top.description}.", ""]
+    head = f"`preset` ({_type(top.annotation)}, default {_value(top.default)}): {top.description}."
+    out += ["## `preset`", "", head, ""]
     for name, model in _sections():
         out += [f"## `{name}`", ""]
         doc = _doc(model)

@@ -160,7 +160,8 @@ def run_demo(
         runs[name] = {
             "scans processed": str(r["scans_processed"]),
             "mapping time (s)": f"{seconds[name]:.0f}",
-            "configuration": f"preset {base}, " + ", ".join(f"{k} {v}" for k, v in _changes(cfg, preset(base))),
+            "configuration": f"preset {base}, "
+            + ", ".join(f"{k} {json.dumps(v)}" for k, v in _changes(cfg, preset(base))),
         }
         configs[name] = cfg.to_yaml()
         ate = f", ATE RMSE {ev.ate.rmse:.3f} m" if ev.ate is not None else ""

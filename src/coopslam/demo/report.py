@@ -123,7 +123,8 @@ def path_errors(estimate: Trajectory, groundtruth: Trajectory, alignment: AteRes
     travelled = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(gp[:, :2], axis=0).T))))
     c, s = np.cos(alignment.yaw), np.sin(alignment.yaw)
     xy = estimate.poses[ok, :2]
-    moved = np.column_stack((c * xy[:, 0] - s * xy[:, 1], s * xy[:, 0] + c * xy[:, 1])) + np.array(alignment.translation)
+    moved = np.column_stack((c * xy[:, 0] - s * xy[:, 1], s * xy[:, 0] + c * xy[:, 1]))
+    moved += np.array(alignment.translation)
     return travelled[idx[ok]], np.hypot(*(moved - gp[idx[ok], :2]).T)
 
 
@@ -321,9 +322,9 @@ def write_report(
     if configs:
         parts.append("<h2>Configuration of each run</h2>")
         for name, text in configs.items():
-            parts.append(f"<details><summary><code>{e(name)}/config.yaml</code> (re-run it with "
-                         f"<code>coopslam map LOG --config {e(name)}/config.yaml</code>)</summary>"
-                         f"<pre>{e(text)}</pre></details>")
+            parts.append(f"<details><summary><code>{e(name)}/config.yaml</code> (in this folder, again: "
+                         f"<code>coopslam map sim/henhouse.clf --out {e(name)}-again --config {e(name)}/config.yaml"
+                         f"</code>)</summary><pre>{e(text)}</pre></details>")
     if outputs:
         parts.append("<h2>Files</h2><table>")
         for rel, what in outputs.items():
