@@ -12,7 +12,7 @@ from .datasets.options import DatasetOptions
 from .errors import ResourceError
 from .io.outputs import check_bag_out, check_writable, write_outputs
 from .mapper import Mapper, MappingResult
-from .progress import start_progress
+from .progress import compile_notice, start_progress
 
 __all__ = ["MappingResult", "build_map", "run", "dataset_options", "example_log"]
 
@@ -29,7 +29,8 @@ def dataset_options(config: Config, **extra) -> DatasetOptions:
 def build_map(dataset: Dataset, config: Config, progress: bool = False, keep_scans: bool = False) -> MappingResult:
     """Map every scan of ``dataset``. Raises InputError for data it cannot use (no scans, no odometry).
     ``keep_scans``: the result also holds the processed scans (``MappingResult.scans``)."""
-    mapper = Mapper(config, name=str(dataset.name), keep_scans=keep_scans)
+    with compile_notice(enabled=progress):  # the mapper compiles its kernels first (a minute, once)
+        mapper = Mapper(config, name=str(dataset.name), keep_scans=keep_scans)
     total = getattr(dataset, "expected_scans", None)
     with start_progress("mapping", "scans", total=total, enabled=progress) as bar:
         for scan in dataset:
@@ -43,9 +44,9 @@ def build_map(dataset: Dataset, config: Config, progress: bool = False, keep_sca
 
 def run(input_path: str | Path, out_dir: str | Path | None, config: Config, progress: bool = False,
         dataset: Dataset | None = None, options: DatasetOptions | None = None,
-        bag_out: str | Path | None = None) -> MappingResult:
-    """Map ``input_path`` with ``config``; write the outputs to ``out_dir`` (and a ROS 2 bag to ``bag_out``)
-    only on success."""
+        bag_out: str | Path | None = None, bag_scans: bool = False) -> MappingResult:
+    """Map ``input_path`` with ``config``; write the outputs to ``out_dir`` (and a ROS 2 bag to ``bag_out``,
+    with the scans on ``/scan`` when ``bag_scans``: :func:`~coopslam.io.mcap.write_run_bag`) only on success."""
     if out_dir is not None:
         check_writable(out_dir)
     if bag_out is not None:
@@ -53,5 +54,5 @@ def run(input_path: str | Path, out_dir: str | Path | None, config: Config, prog
     ds = dataset or open_dataset(input_path, options or dataset_options(config))
     result = build_map(ds, config, progress=progress)
     if out_dir is not None or bag_out is not None:
-        write_outputs(result, out_dir, bag_out=bag_out)
+        write_outputs(result, out_dir, bag_out=bag_out, dataset=ds, bag_scans=bag_scans)
     return result

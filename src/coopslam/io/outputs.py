@@ -141,11 +141,13 @@ def _reason(err: BaseException, tmp: Path, final: Path) -> str:
     return text[len(str(final)) + 2:] if text.startswith(f"{final}: ") else text
 
 
-def write_outputs(result, out_dir: str | Path | None, bag_out: str | Path | None = None) -> dict[str, Path]:
+def write_outputs(result, out_dir: str | Path | None, bag_out: str | Path | None = None, *,
+                  dataset=None, bag_scans: bool = False) -> dict[str, Path]:
     """Write every output file of a finished run (a :class:`~coopslam.mapper.MappingResult`) into
-    ``out_dir`` (None: none), and the run as a ROS 2 bag to ``bag_out`` when given: all of them, or
-    none (see the module). Returns the paths written by name. OutputError names the file that could
-    not be written."""
+    ``out_dir`` (None: none), and the run as a ROS 2 bag to ``bag_out`` when given (its frames, laser
+    mount and, with ``bag_scans``, scans from ``dataset``: :func:`~coopslam.io.mcap.write_run_bag`):
+    all of them, or none (see the module). Returns the paths written by name. OutputError names the
+    file that could not be written."""
     paths: dict[str, Path] = {}
     writers = {}
     if out_dir is not None:
@@ -164,12 +166,11 @@ def write_outputs(result, out_dir: str | Path | None, bag_out: str | Path | None
             "yaml": lambda p: write_map_yaml(p, result.map, paths["pgm"].name),
         }
     if bag_out is not None:
-        from .mcap import write_bag_out
+        from .mcap import write_run_bag
 
         check_bag_out(bag_out)
         paths["bag"] = Path(bag_out)
-        writers["bag"] = lambda p: write_bag_out(p, result.map, result.trajectory.stamps, result.trajectory.poses,
-                                                 odom_poses=result.odometry)
+        writers["bag"] = lambda p: write_run_bag(p, result, dataset, scans=bag_scans)
     with StagedFiles() as staged:
         for name, final in paths.items():
             tmp = staged.path(final)
