@@ -90,16 +90,16 @@ def main() -> int:
     ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     ap.add_argument("--filter-seeds", nargs="+", type=int, default=[0],
                     help="the filter's seeds, each mapping every house seed (default 0). One house maps "
-                         "differently with each: judge a change over several (docs/RESULTS.md, \"Eleventh session\")")
+                         "differently with each: judge a change over several (docs/RESULTS.md, \"A direction check on PL-ICP's pairs\")")
     ap.add_argument("--resolution", type=float, default=0.05, help="the filter's cells")
     ap.add_argument("--export-resolution", type=float, default=MAP_RESOLUTION, help="the written (measured) map's cells")
     ap.add_argument("--no-second", action="store_true", help="skip the second house")
     ap.add_argument("--start-jitter", type=float, default=None,
                     help="the simulator's path placement jitter (m; default: the simulator's, 0.05; 0: every wall "
-                         "at a fixed phase of the grid, the setting of the tables before 2026-12-14's sixth session)")
+                         "at a fixed phase of the grid, the setting of the tables measured before 2026-12-14)")
     ap.add_argument("--scale-error", type=float, default=None,
                     help="the paper house's odometry scale error (default: the simulator's, 0.005). The improved "
-                         "preset's along-aisle scale depends on it (docs/RESULTS.md, \"Tenth session\"): judge "
+                         "preset's along-aisle scale depends on it (docs/RESULTS.md, \"The along-aisle scale is a balance\"): judge "
                          "a change at 0 and -0.005 too")
     ap.add_argument("--improved-config", metavar="YAML",
                     help="a configuration file for the improved preset's rows (coopslam map --config)")

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import gzip
 import json
 import os
+import re
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from coopslam import pipeline
@@ -56,14 +59,26 @@ def test_loops_turn_the_back_end_on_and_off(tmp_path):
 
 def test_map_default_input_and_bag_out(tmp_path):
     out = tmp_path / "o"
-    rc = main(["map", "--out", str(out), "--particles", "4", "-q", "--bag-out", str(tmp_path / "run.mcap")])
+    rc = main(["map", "--out", str(out), "--particles", "4", "-q", "--bag-out", str(tmp_path / "run.mcap"),
+               "--bag-scans"])
     assert rc == 0
     assert json.loads((out / "report.json").read_text())["scans_read"] == 158
     from rosbags.highlevel import AnyReader
 
+    from coopslam.io.map_server import FREE, OCCUPIED, map_pixels, read_map
+
+    got = {}
     with AnyReader([tmp_path / "run.mcap"]) as reader:
-        topics = {c.topic for c in reader.connections}
-    assert {"/map", "/trajectory", "/tf"} <= topics
+        for c, _, raw in reader.messages():
+            got.setdefault(c.topic, []).append(reader.deserialize(raw, c.msgtype))
+    assert set(got) == {"/map", "/trajectory", "/tf", "/tf_static", "/scan"}
+    assert len(got["/scan"]) == 158
+    # the grid is the PGM's trinary map: what Nav2's static layer reads as lethal, free and unknown
+    pgm = map_pixels(read_map(out / "map.yaml"))[::-1].reshape(-1)
+    np.testing.assert_array_equal(got["/map"][0].data, np.where(pgm == OCCUPIED, 100, np.where(pgm == FREE, 0, -1)))
+    pairs = {(t.header.frame_id, t.child_frame_id) for msg in got["/tf"] for t in msg.transforms}
+    assert pairs == {("map", "odom"), ("odom", "base_link")}  # a CARMEN log: the default frames
+    assert main(["map", "--out", str(tmp_path / "x"), "-q", "--bag-scans"]) == 2  # needs --bag-out
 
 
 @pytest.mark.parametrize("content, where", [
@@ -104,3 +119,119 @@ def test_no_traceback_from_the_command(tmp_path):
                        capture_output=True, text=True, env={**os.environ, "PYTHONWARNINGS": "ignore"})
     assert p.returncode == 2
     assert "Traceback" not in p.stderr and "t.clf.gz" in p.stderr and len(p.stderr.strip().splitlines()) == 1
+
+
+# -- bad values refused in one line; a failed run leaves an earlier one's files --------------------
+
+
+def corrupted_log(path, scan: int, dx: float) -> int:
+    """The example log with scan ``scan``'s odometry (and laser pose) moved ``dx`` m; returns its line."""
+    lines, k, where = [], 0, None
+    with gzip.open(pipeline.example_log(), "rt") as f:
+        for lineno, line in enumerate(f, start=1):
+            t = line.split()
+            if t and t[0] == "ROBOTLASER1":
+                if k == scan:
+                    n = int(t[8])
+                    i = 10 + n + int(t[9 + n])  # laser x, then robot x three fields on
+                    t[i], t[i + 3] = f"{float(t[i]) + dx:.6f}", f"{float(t[i + 3]) + dx:.6f}"
+                    line, where = " ".join(t) + "\n", lineno
+                k += 1
+            lines.append(line)
+    path.write_text("".join(lines))
+    return where
+
+
+def one_error_line(capsys) -> str:
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("coopslam map: error: "), err
+    return err.strip()
+
+
+@pytest.mark.parametrize("dx", [1000.0, 1e6])
+def test_an_odometry_jump_is_refused_with_file_and_line(tmp_path, capsys, dx):
+    log = tmp_path / "jump.clf"
+    line = corrupted_log(log, 5, dx)
+    assert main(["map", str(log), "--out", str(tmp_path / "o"), "-q", "--preset", "gmapping", "--particles", "2"]) == 2
+    err = one_error_line(capsys)
+    assert f"jump.clf:{line}: odometry jumps" in err and "input.max_odometry_jump (10 m)" in err
+    assert not (tmp_path / "o" / "map.yaml").exists()
+
+
+def test_the_grid_memory_is_estimated_before_it_is_allocated(tmp_path, capsys):
+    """With the jump check off, the map that a pose 1000 km off would need is refused, naming its size."""
+    earlier = tmp_path / "o"
+    assert main(["map", "--out", str(earlier), "-q", "--preset", "gmapping", "--particles", "2"]) == 0
+    before = {p.name: p.read_bytes() for p in earlier.iterdir()}
+    log = tmp_path / "jump.clf"
+    line = corrupted_log(log, 5, 1e6)
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("preset: gmapping\nfilter: {particles: 2}\ninput: {max_odometry_jump: null}\n")
+    assert main(["map", str(log), "--out", str(earlier), "-q", "--config", str(cfg)]) == 2
+    err = one_error_line(capsys)
+    assert re.search(rf"jump\.clf:{line}: the map would need [\d.]+ [GTP]B for the tile tables", err), err
+    assert {p.name: p.read_bytes() for p in earlier.iterdir()} == before
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--resolution", "1e-4"], "map.resolution: Input should be greater than or equal to 0.005"),
+    (["--export-resolution", "0.0001"], "map.export_resolution"),
+    (["--resolution", "nan"], "argument --resolution: not a number: 'nan'"),
+    (["--seed", "-1"], "argument --seed: must be >= 0, got -1"),
+    (["--particles", "true"], "argument --particles: not an integer: 'true'"),
+])
+def test_bad_option_values(tmp_path, capsys, args, message):
+    try:
+        rc = main(["map", "--out", str(tmp_path / "o"), "-q", *args])
+    except SystemExit as info:  # argparse's own refusal: usage, then the error
+        rc = info.code
+    assert rc == 2
+    assert message in capsys.readouterr().err.strip().splitlines()[-1]
+    assert not (tmp_path / "o" / "map.yaml").exists()
+
+
+@pytest.mark.parametrize("content, message", [
+    (b"\x89PNG\r\n\x1a\n\0\0", "not a text file"),
+    (b"filter:\n  particles: [5\n", "c.yaml:3:1: invalid YAML"),
+    (b"filter:\n  particles: true\n", "filter.particles: Input should be a valid integer (got True)"),
+    (b"filter:\n  seed: -5\n", "filter.seed"),
+])
+def test_bad_config_files(tmp_path, capsys, content, message):
+    cfg = tmp_path / "c.yaml"
+    cfg.write_bytes(content)
+    assert main(["map", "--out", str(tmp_path / "o"), "-q", "--config", str(cfg)]) == 2
+    assert message in one_error_line(capsys)
+
+
+# -- precedence: the preset, then the --config file, then the flags --------------------------------
+
+
+def _config(tmp_path, argv, text=None):
+    from coopslam.cli.main import build_parser
+    from coopslam.cli.map import config_from_args
+
+    if text is not None:
+        (tmp_path / "c.yaml").write_text(text)
+        argv = [*argv, "--config", str(tmp_path / "c.yaml")]
+    return config_from_args(build_parser().parse_args(["map", *argv]))
+
+
+def test_a_runs_config_over_another_preset_brings_only_its_changes(tmp_path):
+    from coopslam.config import preset
+
+    improved = preset("improved")
+    # a config.yaml written by a run: every key, the improved preset's, one changed
+    written = improved.updated({"filter": {"particles": 50}}).to_yaml()
+    cfg = _config(tmp_path, ["--preset", "gmapping"], written)
+    assert cfg == preset("gmapping").updated({"filter": {"particles": 50}})
+    assert cfg.preset == "gmapping" and cfg.matcher.kind == "hillclimb" and not cfg.backend.enabled
+    # the file unchanged over its own preset is the file; the flags win over both
+    assert _config(tmp_path, ["--preset", "improved"], written).filter.particles == 50
+    assert _config(tmp_path, [], written) == improved.updated({"filter": {"particles": 50}})
+    assert _config(tmp_path, ["--preset", "gmapping", "--particles", "7"], written).filter.particles == 7
+    # a file without a preset: every key it sets, over --preset
+    cfg = _config(tmp_path, ["--preset", "gmapping"], "matcher: {kind: plicp}\n")
+    assert cfg == preset("gmapping").updated({"matcher": {"kind": "plicp"}})
+    # a file of the gmapping preset over improved: its change only
+    gm = preset("gmapping").updated({"map": {"resolution": 0.1}}).to_yaml()
+    assert _config(tmp_path, ["--preset", "improved"], gm) == improved.updated({"map": {"resolution": 0.1}})

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 
+from .arguments import integer
 from .house_options import add_house_arguments, simulation_params
 
 __all__ = ["register_world", "run"]
@@ -19,15 +20,16 @@ def register_world(worlds: argparse._SubParsersAction) -> None:
             "Simulate the hen-house robot with a Livox Mid-360 in 3D: cage tiers, floor and roof, the "
             "non-repetitive pattern (360 x -7..52 deg). Writes DIR/henhouse3d/ (ROS 2 bag: /livox/lidar, /odom, "
             "/tf, /tf_static), DIR/groundtruth.tum and DIR/truth.yaml. Same house, route, movers and odometry as "
-            "`simulate henhouse` with the same options and seed. Map it with `coopslam map DIR/henhouse3d --deskew`."
+            "`simulate henhouse` with the same options and seed. Map it with `coopslam map DIR/henhouse3d --deskew` (to measure it as the 2D "
+            "log: --export-resolution 0.025 --export-l-free -0.6, then `coopslam eval henhouse`)."
         ),
     )
     add_house_arguments(p)
     p.add_argument("--format", choices=["pointcloud2", "livox"], default="pointcloud2",
                    help="cloud message: sensor_msgs/PointCloud2 (default) or livox_ros_driver2/CustomMsg")
     p.add_argument("--storage", choices=["mcap", "sqlite3"], default="mcap", help="bag storage (default mcap)")
-    p.add_argument("--points", type=int, default=None, metavar="N", help="points per frame (default 20000)")
-    p.add_argument("--frames", type=int, default=None, metavar="N", help="write only the first N frames")
+    p.add_argument("--points", type=integer(ge=1), default=None, metavar="N", help="points per frame (default 20000)")
+    p.add_argument("--frames", type=integer(ge=1), default=None, metavar="N", help="write only the first N frames")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=run)
 

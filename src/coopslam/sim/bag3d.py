@@ -250,13 +250,16 @@ def simulate_henhouse_3d(
                 else:
                     w.write(c_cloud, t_ns + frame_ns, livox_cdr(t_ns, LIDAR_FRAME, t_ns, fr))
                 progress.update()
-    except OSError as err:
-        raise OutputError(f"{bag}: cannot write the bag: {err.strerror or err}") from err
+    except BaseException as err:
+        shutil.rmtree(bag, ignore_errors=True)  # a partial bag would read as a shorter run
+        if isinstance(err, OSError):
+            raise OutputError(f"{bag}: cannot write the bag: {err.strerror or err}") from err
+        raise
 
     gt_path = out / "groundtruth.tum"
     gt = truth_poses[:n]
     write_tum(gt_path, Trajectory(stamps, np.column_stack((gt[:, :2], wrap_angle(gt[:, 2])))))
     files = {"log": bag.name, "groundtruth": gt_path.name}
-    truth = henhouse_truth(house, start, params, None if seed is None else int(seed), files)
+    truth = henhouse_truth(house, start, params, None if seed is None else int(seed), files, route)
     truth_path = write_truth(out / "truth.yaml", truth)
     return Simulation3DResult(bag, gt_path, truth_path, n, total, route.distance, float(stamps[-1] - stamps[0]), gap)
