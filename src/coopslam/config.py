@@ -414,10 +414,8 @@ PRESETS: dict[str, dict] = {
     # (5 cm) against lines fitted to the 5 nearest cell means, and once close to the hit-weighted line
     # of a 5 x 5 window of cells (line_window 2); a point must project onto the mapped part of its line,
     # at most one cell past its ends (line_extension 1): past the end of a mapped surface the line is a
-    # guess, and matching to it bends the aisles of the randomly placed hen house. With the limit all of
-    # its seeds 0-5 map (the window alone: 5), and ACES's median is 0.086 m (the window alone: 0.138
-    # m); it breaks one of three filter seeds of the 2 Hz 3D bench bag (docs/RESULTS.md, "a line only
-    # where the map has its surface").
+    # guess, and matching to it bends the hen house's aisles (docs/RESULTS.md, "A line only where the map
+    # has its surface": what it gains and what it costs).
     "improved": {
         "preset": "improved",
         "matcher": {"kind": "plicp", "coarse_refinements": 3, "prior_weight_xy": 3.0, "prior_weight_theta": 1.0,
