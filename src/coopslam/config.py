@@ -65,6 +65,11 @@ class MapConfig(_Section):
     # free space of a hit beam ends short of its endpoint by margin * (1 / sin(incidence) - 1): grazing
     # beams do not clear the surface they run along (coopslam.kernels.grid.insert_scan)
     free_margin: float = Field(0.0, ge=0.0, le=1.0)
+    # the filter's maps clear free space along every beam; False: they hold the hits alone, as GMapping's
+    # particle maps do (its ROS node turns the matcher's generateMap off): a cell once hit stays occupied
+    # for matching, and the written map is drawn again from the trajectory (docs/RESULTS.md, "GMapping
+    # fidelity")
+    filter_free_space: bool = True
     occupied_logodds: float = 0.0  # a cell with log-odds above this counts as occupied for matching
     export_occupied: float = 0.65  # probability thresholds for the exported map
     export_free: float = 0.196
@@ -82,6 +87,12 @@ class MapConfig(_Section):
     # are. Not the default: it also clears more of a wire-mesh face, and at 5 cm cells the aisles read
     # wider (docs/RESULTS.md, "`map.export_l_free`")
     export_l_free: float | None = Field(None, lt=0.0)
+    # how the exported map is drawn: "logodds", with the log-odds above; "counts", GMapping's (its ROS node's
+    # published map): every beam counts a visit in each cell it crosses and a hit in its endpoint's, a cell
+    # is occupied where hits / visits > export_hit_ratio (its occ_thresh), free where visited otherwise
+    # (the free margin and export_l_free do not apply)
+    export_model: Literal["logodds", "counts"] = "logodds"
+    export_hit_ratio: float = Field(0.25, gt=0.0, lt=1.0)
 
     @property
     def export_free_logodds(self) -> float:
@@ -116,6 +127,10 @@ class MatcherConfig(_Section):
     null_likelihood: float = -0.5  # GMapping nullLikelihood: log term for a beam with no match (/ lsigma)
     kernel_size: int = Field(1, ge=0, le=5)  # cells searched around each endpoint for scoring
     likelihood_skip: int = Field(0, ge=0)  # use every (skip+1)-th beam
+    # a cell counts for an endpoint only where its neighbour about 1.4 cells back towards the laser is not
+    # occupied; that neighbour: "beam", the beam's direction times 1.4 rounded to whole cells; "endpoint",
+    # GMapping's, the cell of the point 1.4 cells back from the endpoint less the endpoint's cell
+    free_cell: Literal["beam", "endpoint"] = "beam"
     # hillclimb
     linear_step: float = Field(0.05, gt=0)
     angular_step: float = Field(0.05, gt=0)
@@ -171,6 +186,10 @@ class FilterConfig(_Section):
     angular_update: float = Field(0.5, ge=0)  # rad turned before a scan is processed
     temporal_update: float = Field(-1.0)  # s; <= 0 disables
     obs_gain: float = Field(3.0, gt=0)  # GMapping ogain: weights = exp((l - lmax) / (obs_gain * N))
+    # the best particle (the trajectory and map written): "weight", the highest weight since the last
+    # resampling; "history", the highest log-likelihood summed over the particle's whole history,
+    # carried through resampling (GMapping's getBestParticleIndex, its weightSum)
+    best_particle: Literal["weight", "history"] = "weight"
     seed: int = 0
     # poses of the scans between processed ones: "odometry" carries the last processed pose forward by
     # odometry (GMapping); "matched" also scan-matches each of them against the best particle's map

@@ -13,6 +13,7 @@ from coopslam.kernels.params import Param
 from coopslam.kernels.plicp import plicp_information, plicp_match
 from coopslam.kernels.reference import (
     correspondences_dense,
+    count_scan_dense,
     hillclimb_match_dense,
     icp_match_dense,
     insert_scan_dense,
@@ -51,8 +52,9 @@ def _assert_maps_equal(maps: MapSet, k: int, twin: dict):
         assert not outside.any(), f"{key}: the twin wrote outside MapSet.dense's crop"
 
 
-@pytest.mark.parametrize("tile_size,margin", [(8, 0.0), (16, 0.0), (16, 0.03)])
-def test_insert_scan_matches_dense_twin(tile_size, margin):
+@pytest.mark.parametrize("tile_size,margin,free_space", [(8, 0.0, True), (16, 0.0, True), (16, 0.03, True),
+                                                         (16, 0.0, False)])
+def test_insert_scan_matches_dense_twin(tile_size, margin, free_space):
     rng = np.random.default_rng(7 + tile_size)
     poses, scans = _random_scans(rng, 6)
     assert sum(int((~hit).sum()) for _, hit in scans) > 50  # clipped non-hit beams are exercised
@@ -63,25 +65,52 @@ def test_insert_scan_matches_dense_twin(tile_size, margin):
     twin = empty_dense(maps)
     origin = maps.geom[:2].copy()
     for p, (pts, hit) in zip(poses, scans):
-        n = maps.insert(0, p, SENSOR, pts, hit, *LOGODDS, margin=margin)
+        n = maps.insert(0, p, SENSOR, pts, hit, *LOGODDS, margin=margin, free_space=free_space)
         before = twin["logodds"].copy(), twin["hits"].copy()
-        insert_scan_dense(twin, origin, MAP.resolution, p, SENSOR, pts, hit, *LOGODDS, margin=margin)
+        insert_scan_dense(twin, origin, MAP.resolution, p, SENSOR, pts, hit, *LOGODDS, margin=margin,
+                          free_space=free_space)
         changed = (twin["logodds"] != before[0]) | (twin["hits"] != before[1])
         assert n >= changed.sum() > 0  # cells written (clamped ones count as written too)
     np.testing.assert_array_equal(maps.geom[:2], origin)  # prepared up front: the table never moved
     assert np.unique(maps.tables[0][maps.tables[0] >= 0]).size > 4  # the scans span many tiles
     _assert_maps_equal(maps, 0, twin)
-    assert twin["logodds"].max() > LOGODDS[0] and twin["logodds"].min() == LOGODDS[2]  # repeated updates, clamps
+    assert twin["logodds"].max() > LOGODDS[0]  # repeated updates
+    # with free space the floor is reached; without, no cell is ever lowered (hits only, GMapping's particle maps)
+    assert twin["logodds"].min() == (LOGODDS[2] if free_space else 0.0)
 
     # a copy-on-write sibling: map 1 shares map 0's tiles, then takes two more scans of its own
     maps.resample(np.array([0, 0]))
     sib = {key: v.copy() for key, v in twin.items()}
     for p, (pts, hit) in zip(poses[:2], scans[:2]):
-        maps.insert(1, compose(p, [0.03, -0.02, 0.01]), SENSOR, pts, hit, *LOGODDS, margin=margin)
+        maps.insert(1, compose(p, [0.03, -0.02, 0.01]), SENSOR, pts, hit, *LOGODDS, margin=margin,
+                    free_space=free_space)
         insert_scan_dense(sib, origin, MAP.resolution, compose(p, [0.03, -0.02, 0.01]), SENSOR, pts, hit, *LOGODDS,
-                          margin=margin)
+                          margin=margin, free_space=free_space)
     _assert_maps_equal(maps, 0, twin)
     _assert_maps_equal(maps, 1, sib)
+
+
+def test_count_scan_matches_dense_twin():
+    """GMapping's hit/visit counting (the written map of the gmapping preset) against its twin."""
+    rng = np.random.default_rng(5)
+    poses, scans = _random_scans(rng, 5)
+    maps = MapSet(1, MAP.resolution, 8)
+    for p, (pts, _) in zip(poses, scans):
+        maps.prepare(p[None, :], SENSOR, pts)
+    origin = maps.geom[:2].copy()
+    shape = (maps.tables.shape[1] * maps.tile_size, maps.tables.shape[2] * maps.tile_size)
+    twin = {key: np.zeros(shape) for key in ("visits", "mean_dx", "mean_dy", "hits")}
+    for p, (pts, hit) in zip(poses, scans):
+        before = twin["visits"].sum()
+        n = maps.count(0, p, SENSOR, pts, hit)
+        count_scan_dense(twin, origin, MAP.resolution, p, SENSOR, pts, hit)
+        assert n == twin["visits"].sum() - before  # one update per visit
+    got = full_dense(maps, 0)
+    for key, twin_key in (("logodds", "visits"), ("mean_dx", "mean_dx"), ("mean_dy", "mean_dy"), ("hits", "hits")):
+        np.testing.assert_allclose(got[key], twin[twin_key], rtol=0, atol=1e-5, err_msg=twin_key)
+    # no update marker: the laser's own cell is visited by every beam of its scan
+    assert twin["visits"].max() >= max(len(pts) for pts, _ in scans)
+    assert (twin["hits"] <= twin["visits"]).all() and twin["hits"].max() > 1
 
 
 @pytest.fixture(scope="module")
@@ -96,8 +125,8 @@ def random_map():
     return maps
 
 
-@pytest.mark.parametrize("kernel,step", [(0, 1), (1, 1), (2, 3)])
-def test_score_scan_matches_dense_twin(random_map, kernel, step):
+@pytest.mark.parametrize("kernel,step,free_from_endpoint", [(0, 1, False), (1, 1, False), (2, 3, False), (1, 1, True)])
+def test_score_scan_matches_dense_twin(random_map, kernel, step, free_from_endpoint):
     maps = random_map
     grid = full_dense(maps, 0)
     rng = np.random.default_rng(kernel * 10 + step)
@@ -105,7 +134,7 @@ def test_score_scan_matches_dense_twin(random_map, kernel, step):
         pts, _ = scan_at(pose, n_beams=180, max_range=4.0)
         for dp in ([0.0, 0.0, 0.0], [0.04, -0.03, 0.02], [-0.1, 0.07, -0.05]):
             p = compose(pose, dp)
-            args = (SENSOR, pts, kernel, 0.0, 0.05, 0.075, -0.5, step)
+            args = (SENSOR, pts, kernel, 0.0, 0.05, 0.075, -0.5, step, free_from_endpoint)
             got = score_scan(maps.tables[0], maps.data, maps.geom, p, *args)
             want = score_scan_dense(grid, maps.geom[:2], maps.resolution, p, *args)
             assert got[2] == want[2]

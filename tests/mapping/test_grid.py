@@ -81,6 +81,38 @@ def test_repeated_insertion_accumulates_and_clamps(tiny):
     assert at(tiny, 0, 0.25, 0.05) == pytest.approx(L_MIN)
 
 
+def test_hits_only_insertion_writes_no_free_space(tiny):
+    """free_space False (GMapping's particle maps): the hit cells as with free space, nothing else."""
+    n = tiny.insert(0, POSE, ZERO, BEAMS, HITS, *LOGODDS, free_space=False)
+    assert n == 2
+    assert at(tiny, 0, 0.45, 0.05) == pytest.approx(L_OCC) and at(tiny, 0, 0.45, 0.05, 3) == 2.0
+    assert at(tiny, 0, 0.65, 0.05) == pytest.approx(L_OCC)
+    dense, _ = tiny.dense(0)
+    assert np.count_nonzero(dense) == 2  # beam 3 passed the cell at x 0.45..0.55 and left it alone
+
+
+def test_counting_hand_computed_cells(tiny):
+    """GMapping's hit/visit counting: one visit per beam and cell, a hit and a visit at each hit end."""
+    n = tiny.count(0, POSE, ZERO, BEAMS, HITS)
+    visits = lambda x, y: at(tiny, 0, x, y, 0)  # noqa: E731
+    assert visits(0.05, 0.05) == 4.0  # every ray starts in the sensor's cell: no update marker
+    assert visits(0.15, 0.05) == visits(0.35, 0.05) == 3.0  # beams 0, 1, 3
+    # beams 0 and 1 end in the cell at x 0.4..0.5, beam 3 passes it: 3 visits, 2 hits
+    assert visits(0.45, 0.05) == 3.0 and at(tiny, 0, 0.45, 0.05, 3) == 2.0
+    assert at(tiny, 0, 0.45, 0.05, 1) == pytest.approx(0.03, abs=1e-6)
+    assert visits(0.55, 0.05) == 1.0 and at(tiny, 0, 0.55, 0.05, 3) == 0.0
+    assert visits(0.65, 0.05) == 1.0 and at(tiny, 0, 0.65, 0.05, 3) == 1.0
+    # beam 2 (no hit) visits the cells before its end, not its end
+    assert visits(0.05, 0.25) == 1.0 and visits(0.05, 0.35) == 0.0
+    assert n == 4 + 3 * 3 + 3 + 1 + 1 + 2  # the visits along x, then beam 2's two above the sensor's cell
+    from coopslam.mapping.render import count_image
+
+    img = count_image(tiny, 0, 0.25)
+    occupied = img.trinary() == 1
+    assert occupied.sum() == 2  # 2/3 and 1/1 above the quarter; 0 hits free
+    assert np.isnan(img.occupancy).sum() == img.occupancy.size - 9  # 7 cells visited along x, 2 along y
+
+
 def test_cell_kernels_read_the_table(tiny):
     tiny.insert(0, POSE, ZERO, BEAMS, HITS, *LOGODDS)
     ix, iy = tiny.world_to_cell([0.47, 0.05])

@@ -86,6 +86,7 @@ class RBPF:
         self.maps = MapSet(n, config.map.resolution, config.map.tile_size)
         self.poses = np.zeros((n, 3))
         self.logw = np.zeros(n)
+        self.logw_history = np.zeros(n)  # log-likelihood summed over each particle's history (GMapping's weightSum)
         self.nodes: list[TrajectoryNode | None] = [None] * n
         self.stats = FilterStats()
         self._odom: np.ndarray | None = None  # odometry at the last prediction
@@ -101,6 +102,10 @@ class RBPF:
 
     @property
     def best(self) -> int:
+        """The best particle: the highest weight, or with ``filter.best_particle: history`` the highest
+        log-likelihood over its whole history."""
+        if self.config.filter.best_particle == "history":
+            return int(np.argmax(self.logw_history))
         return int(np.argmax(self.logw))
 
     def predict(self, odom: np.ndarray | None, scale: float | None = None) -> None:
@@ -137,6 +142,7 @@ class RBPF:
                                            match_pts, expected)
                 self.poses = r.poses
                 self.logw += r.loglik
+                self.logw_history += r.loglik
                 self.stats.match_iterations.append(float(r.iterations.mean()))
                 self.stats.match_converged.append(float(r.converged.mean()))
                 self.stats.match_used.append(float(r.used_match.mean()))
@@ -151,7 +157,7 @@ class RBPF:
         self.maps.prepare(self.poses, sensor, pts)
         for k in range(self.n):
             self.maps.insert(k, self.poses[k], sensor, pts, hit, mc.l_occ, mc.l_free, mc.l_min, mc.l_max,
-                             mc.free_margin)
+                             mc.free_margin, mc.filter_free_space)
             self.nodes[k] = TrajectoryNode(self.poses[k].copy(), index, self.nodes[k])
         self.anchor = self.poses.copy()
         self._since = np.zeros(3)
@@ -164,6 +170,7 @@ class RBPF:
     def _replace(self, parents: np.ndarray) -> None:
         """Particle k becomes a copy of particle ``parents[k]``: pose, trajectory node and map (shared tiles)."""
         self.poses = self.poses[parents]
+        self.logw_history = self.logw_history[parents]
         self.nodes = [self.nodes[p] for p in parents]
         self.maps.resample(parents)
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["CHANNELS", "cell_logodds", "cell_mean", "insert_scan"]
+__all__ = ["CHANNELS", "cell_logodds", "cell_mean", "insert_scan", "count_scan"]
 
 # per-cell channels of ``data`` (layout in :mod:`coopslam.kernels`)
 CHANNELS = 4
@@ -104,7 +104,7 @@ def _incidence_sine(pts, hit, sensor, i):
 
 @njit(cache=True)
 def insert_scan(table, data, stamp, refcount, free_ids, n_free, geom, pose, sensor, pts, hit, marker,
-                l_occ, l_free, l_min, l_max, margin):
+                l_occ, l_free, l_min, l_max, margin, free_space=True):
     """Insert one scan into one particle's map (in place), copying shared tiles on first write.
 
     pose: float64 (3,) robot pose in the world. sensor: float64 (2,) laser origin in the base frame.
@@ -122,7 +122,8 @@ def insert_scan(table, data, stamp, refcount, free_ids, n_free, geom, pose, sens
     surface runs through the cells of that surface for a long way before it ends on it, and would clear
     them; square to a surface, stopping short would only move the surface towards the sensor (a
     margin / sin rule does: house lengths read short, row lengths long). Clipped beams clear to their end.
-    Returns the number of cells written (or -1 if the free stack ran out).
+    free_space False: the hit cells only, no free rays (GMapping's particle maps: a cell once hit stays
+    occupied). Returns the number of cells written (or -1 if the free stack ran out).
     """
     ox, oy, res, shift = geom[0], geom[1], geom[2], int(geom[3])
     msk = (1 << shift) - 1
@@ -162,6 +163,8 @@ def insert_scan(table, data, stamp, refcount, free_ids, n_free, geom, pose, sens
         dy = wy - (oy + (iy + 0.5) * res)
         data[t, cy, cx, 1] += (dx - data[t, cy, cx, 1]) / n
         data[t, cy, cx, 2] += (dy - data[t, cy, cx, 2]) / n
+    if not free_space:
+        return written
     for i in range(m):
         x1 = ex[i]
         y1 = ey[i]
@@ -223,6 +226,69 @@ def insert_scan(table, data, stamp, refcount, free_ids, n_free, geom, pose, sens
                 err += ddx
                 y += sty
     return written
+
+
+@njit(cache=True)
+def count_scan(table, data, stamp, refcount, free_ids, n_free, geom, pose, sensor, pts, hit):
+    """Count one scan into one map (in place), GMapping's way (its ``PointAccumulator`` with the matcher's
+    generateMap on, as its ROS node draws the published map): channel 0 counts visits, channel 3 hits.
+
+    Every beam visits each cell its ray crosses from the laser's cell on (Bresenham, the endpoint's cell
+    excluded); a hit beam (``hit`` True) also visits its endpoint's cell, hits it and moves its endpoint
+    mean (channels 1, 2). No update marker: a cell crossed by k beams of one scan gets k visits.
+    A cell's occupancy is hits / visits. Arguments as :func:`insert_scan`'s. Returns the number of cell
+    updates (or -1 if the free stack ran out)."""
+    ox, oy, res, shift = geom[0], geom[1], geom[2], int(geom[3])
+    msk = (1 << shift) - 1
+    ny = table.shape[0] << shift
+    nx = table.shape[1] << shift
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    sx = pose[0] + c * sensor[0] - s * sensor[1]
+    sy = pose[1] + s * sensor[0] + c * sensor[1]
+    x0 = int(np.floor((sx - ox) / res))
+    y0 = int(np.floor((sy - oy) / res))
+    updates = 0
+    for i in range(pts.shape[0]):
+        wx = pose[0] + c * pts[i, 0] - s * pts[i, 1]
+        wy = pose[1] + s * pts[i, 0] + c * pts[i, 1]
+        x1 = int(np.floor((wx - ox) / res))
+        y1 = int(np.floor((wy - oy) / res))
+        ddx = abs(x1 - x0)
+        ddy = -abs(y1 - y0)
+        stx = 1 if x0 < x1 else -1
+        sty = 1 if y0 < y1 else -1
+        err = ddx + ddy
+        x = x0
+        y = y0
+        while True:
+            end = x == x1 and y == y1
+            if end and not hit[i]:
+                break
+            if x >= 0 and y >= 0 and x < nx and y < ny:
+                t = _writable(table, data, stamp, refcount, free_ids, n_free, x >> shift, y >> shift)
+                if t < 0:
+                    return -1
+                cy = y & msk
+                cx = x & msk
+                data[t, cy, cx, 0] += 1.0
+                updates += 1
+                if end:
+                    n = data[t, cy, cx, 3] + 1.0
+                    data[t, cy, cx, 3] = n
+                    dx = wx - (ox + (x + 0.5) * res)
+                    dy = wy - (oy + (y + 0.5) * res)
+                    data[t, cy, cx, 1] += (dx - data[t, cy, cx, 1]) / n
+                    data[t, cy, cx, 2] += (dy - data[t, cy, cx, 2]) / n
+            if end:
+                break
+            e2 = 2 * err
+            if e2 >= ddy:
+                err += ddy
+                x += stx
+            if e2 <= ddx:
+                err += ddx
+                y += sty
+    return updates
 
 
 @njit(cache=True)

@@ -10,7 +10,7 @@ import numpy as np
 
 from .correspond import ELONGATION
 
-__all__ = ["bresenham", "insert_scan_dense", "score_scan_dense", "correspondences_dense", "plicp_match_dense",
+__all__ = ["bresenham", "insert_scan_dense", "count_scan_dense", "score_scan_dense", "correspondences_dense", "plicp_match_dense",
            "plicp_information_dense", "icp_match_dense", "hillclimb_match_dense", "likelihood_grid_dense",
            "correlative_scores_dense"]
 
@@ -53,7 +53,8 @@ def _incidence_sine(pts, hit, sensor, i) -> float:
     return max(abs(t[0] * b[1] - t[1] * b[0]) / (tn * bn), 0.1)
 
 
-def insert_scan_dense(grid: dict, origin, res, pose, sensor, pts, hit, l_occ, l_free, l_min, l_max, margin=0.0) -> None:
+def insert_scan_dense(grid: dict, origin, res, pose, sensor, pts, hit, l_occ, l_free, l_min, l_max, margin=0.0,
+                      free_space=True) -> None:
     """Twin of :func:`coopslam.kernels.grid.insert_scan` on a dict of dense arrays (keys logodds,
     mean_dx, mean_dy, hits), in place."""
     lo, mdx, mdy, nh = grid["logodds"], grid["mean_dx"], grid["mean_dy"], grid["hits"]
@@ -73,6 +74,8 @@ def insert_scan_dense(grid: dict, origin, res, pose, sensor, pts, hit, l_occ, l_
         cy = origin[1] + (iy + 0.5) * res
         mdx[iy, ix] += ((wx - cx) - mdx[iy, ix]) / nh[iy, ix]
         mdy[iy, ix] += ((wy - cy) - mdy[iy, ix]) / nh[iy, ix]
+    if not free_space:
+        return
     for i, ((ix, iy), (wx, wy), h) in enumerate(zip(cells, w, hit)):
         if h and margin > 0.0:
             length = np.hypot(wx - s[0], wy - s[1])
@@ -90,6 +93,24 @@ def insert_scan_dense(grid: dict, origin, res, pose, sensor, pts, hit, l_occ, l_
                 lo[y, x] = max(l_min, lo[y, x] + l_free)
 
 
+def count_scan_dense(grid: dict, origin, res, pose, sensor, pts, hit) -> None:
+    """Twin of :func:`coopslam.kernels.grid.count_scan` on a dict of dense arrays (keys visits, mean_dx,
+    mean_dy, hits), in place."""
+    w = _world(pose, pts)
+    s = _world(pose, np.asarray(sensor, float).reshape(1, 2))[0]
+    cells = np.floor((w - origin) / res).astype(int)
+    c0 = np.floor((s - origin) / res).astype(int)
+    for (ix, iy), (wx, wy), h in zip(cells, w, hit):
+        for x, y in bresenham(c0[0], c0[1], ix, iy):
+            grid["visits"][y, x] += 1
+        if h:
+            grid["visits"][iy, ix] += 1
+            grid["hits"][iy, ix] += 1
+            n = grid["hits"][iy, ix]
+            grid["mean_dx"][iy, ix] += ((wx - (origin[0] + (ix + 0.5) * res)) - grid["mean_dx"][iy, ix]) / n
+            grid["mean_dy"][iy, ix] += ((wy - (origin[1] + (iy + 0.5) * res)) - grid["mean_dy"][iy, ix]) / n
+
+
 def _cell_means(grid, origin, res, ix, iy):
     h, w = grid["logodds"].shape
     inside = (ix >= 0) & (iy >= 0) & (ix < w) & (iy < h)
@@ -100,7 +121,8 @@ def _cell_means(grid, origin, res, ix, iy):
     return lo, mx, my
 
 
-def score_scan_dense(grid, origin, res, pose, sensor, pts, kernel, occ, score_sigma, lik_sigma, null_lik, step):
+def score_scan_dense(grid, origin, res, pose, sensor, pts, kernel, occ, score_sigma, lik_sigma, null_lik, step,
+                     free_from_endpoint=False):
     """Twin of :func:`coopslam.kernels.scoring.score_scan`."""
     pts = pts[::step]
     w = _world(pose, pts)
@@ -108,8 +130,11 @@ def score_scan_dense(grid, origin, res, pose, sensor, pts, kernel, occ, score_si
     b = w - s
     bn = np.hypot(b[:, 0], b[:, 1])
     bn[bn == 0] = np.inf
-    f = np.rint(-1.41421356 * b / bn[:, None]).astype(int)
     cell = np.floor((w - origin) / res).astype(int)
+    if free_from_endpoint:
+        f = np.floor((w - 1.41421356 * res * b / bn[:, None] - origin) / res).astype(int) - cell
+    else:
+        f = np.rint(-1.41421356 * b / bn[:, None]).astype(int)
     best = np.full(len(w), np.inf)
     for yy in range(-kernel, kernel + 1):
         for xx in range(-kernel, kernel + 1):

@@ -12,13 +12,17 @@ __all__ = ["score_scan", "score_with_params"]
 
 
 @njit(cache=True)
-def score_scan(table, data, geom, pose, sensor, pts, kernel, occ, score_sigma, lik_sigma, null_lik, step):
+def score_scan(table, data, geom, pose, sensor, pts, kernel, occ, score_sigma, lik_sigma, null_lik, step,
+               free_from_endpoint=False):
     """GMapping's ``likelihoodAndScore`` for one scan at one pose.
 
     For every ``step``-th endpoint (float64 (m, 2), base frame) the cells within ``kernel`` cells of its
     cell are searched for an occupied one (log-odds > occ) whose neighbour back along the beam
     (about 1.4 cells towards the sensor) is not occupied; d is the distance from the endpoint to the
-    nearest such cell's mean endpoint. Returns (score, loglik, n_matched) with
+    nearest such cell's mean endpoint. The neighbour's offset: the beam's direction times 1.4, rounded
+    to whole cells (the same for every endpoint of a direction); with ``free_from_endpoint``, GMapping's:
+    the cell that holds the point 1.4 cells back from the endpoint, less the endpoint's cell (one or two
+    cells back, with the endpoint's place in its cell). Returns (score, loglik, n_matched) with
     score = sum exp(-d^2 / score_sigma) and loglik = sum(-d^2 / lik_sigma), or null_lik / lik_sigma for an
     endpoint without a match.
     """
@@ -37,14 +41,17 @@ def score_scan(table, data, geom, pose, sensor, pts, kernel, occ, score_sigma, l
         bx = wx - sx
         by = wy - sy
         bn = np.sqrt(bx * bx + by * by)
-        if bn > 0.0:
-            fx = int(np.rint(-1.41421356 * bx / bn))
-            fy = int(np.rint(-1.41421356 * by / bn))
-        else:
-            fx = 0
-            fy = 0
         ix = int(np.floor((wx - ox) / res))
         iy = int(np.floor((wy - oy) / res))
+        if bn == 0.0:
+            fx = 0
+            fy = 0
+        elif free_from_endpoint:
+            fx = int(np.floor((wx - 1.41421356 * res * bx / bn - ox) / res)) - ix
+            fy = int(np.floor((wy - 1.41421356 * res * by / bn - oy) / res)) - iy
+        else:
+            fx = int(np.rint(-1.41421356 * bx / bn))
+            fy = int(np.rint(-1.41421356 * by / bn))
         best = np.inf
         for yy in range(iy - kernel, iy + kernel + 1):
             for xx in range(ix - kernel, ix + kernel + 1):
@@ -75,4 +82,4 @@ def score_with_params(table, data, geom, pose, sensor, pts, prm):
     (score, loglik, n_matched)."""
     return score_scan(table, data, geom, pose, sensor, pts, int(prm[Param.kernel]), prm[Param.occ],
                       prm[Param.score_sigma], prm[Param.likelihood_sigma], prm[Param.null_likelihood],
-                      int(prm[Param.step]))
+                      int(prm[Param.step]), prm[Param.free_from_endpoint] > 0.0)

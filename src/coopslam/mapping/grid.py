@@ -5,14 +5,15 @@ map is a table of tile ids. Resampling copies tables (references), and a map's f
 shares copies that one tile (see :func:`coopslam.kernels.grid.insert_scan`). Memory therefore grows with
 the area mapped plus the tiles particles changed since they last shared an ancestor, not with
 particles × area. Cell contents: log-odds occupancy, the mean offset of the endpoints that hit the cell
-from its centre (sub-cell accuracy for matching), and the hit count.
+from its centre (sub-cell accuracy for matching), and the hit count. A map drawn by :meth:`MapSet.count`
+instead (GMapping's hit/visit counting) holds the visit count where the others hold the log-odds.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..kernels.grid import CHANNELS, insert_scan, scan_tiles_bbox
+from ..kernels.grid import CHANNELS, count_scan, insert_scan, scan_tiles_bbox
 
 __all__ = ["MapSet"]
 
@@ -124,16 +125,30 @@ class MapSet:
         self.ensure_covers(lo_x, lo_y, hi_x, hi_y)
 
     def insert(self, k: int, pose: np.ndarray, sensor: np.ndarray, pts: np.ndarray, hit: np.ndarray,
-               l_occ: float, l_free: float, l_min: float, l_max: float, margin: float = 0.0) -> int:
+               l_occ: float, l_free: float, l_min: float, l_max: float, margin: float = 0.0,
+               free_space: bool = True) -> int:
         """Insert a scan (endpoints in the base frame) into map k at ``pose``; call :meth:`prepare` first.
-        ``margin``: hit beams clear free space only up to this many metres short of their endpoints."""
+        ``margin``: hit beams clear free space only up to this many metres short of their endpoints;
+        ``free_space`` False: only the hits are written, no free space."""
         self._reserve(self._tiles_bound(pts, sensor))
         self.marker += 1
         n = insert_scan(self.tables[k], self.data, self.stamp, self.refcount, self.free_ids, self.n_free, self.geom,
                         np.asarray(pose, dtype=np.float64), sensor, pts, hit, np.int32(self.marker),
-                        l_occ, l_free, l_min, l_max, float(margin))
+                        l_occ, l_free, l_min, l_max, float(margin), bool(free_space))
         if n < 0:  # cannot happen: the reserve bounds the tiles a scan touches
             raise RuntimeError("tile pool exhausted during insertion")
+        self.peak_tiles = max(self.peak_tiles, self.live_tiles)
+        return n
+
+    def count(self, k: int, pose: np.ndarray, sensor: np.ndarray, pts: np.ndarray, hit: np.ndarray) -> int:
+        """Count a scan into map k at ``pose``, GMapping's way (:func:`~coopslam.kernels.grid.count_scan`:
+        channel 0 visits, channel 3 hits); call :meth:`prepare` first. A map is either counted or
+        inserted into, never both."""
+        self._reserve(self._tiles_bound(pts, sensor))
+        n = count_scan(self.tables[k], self.data, self.stamp, self.refcount, self.free_ids, self.n_free, self.geom,
+                       np.asarray(pose, dtype=np.float64), sensor, pts, hit)
+        if n < 0:  # cannot happen: the reserve bounds the tiles a scan touches
+            raise RuntimeError("tile pool exhausted during counting")
         self.peak_tiles = max(self.peak_tiles, self.live_tiles)
         return n
 
@@ -155,7 +170,7 @@ class MapSet:
 
     # -- reading ----------------------------------------------------------------------------------
     def dense(self, k: int, channel: int = 0) -> tuple[np.ndarray, tuple[float, float]]:
-        """Map k's channel (0 log-odds, 1/2 mean offsets, 3 hits) as a dense float32 (H, W) array cropped to
+        """Map k's channel (0 log-odds or visits, 1/2 mean offsets, 3 hits) as a dense float32 (H, W) array cropped to
         the written tiles (row 0 = min y), and the world (x, y) of its lower-left corner."""
         table = self.tables[k]
         t = self.tile_size

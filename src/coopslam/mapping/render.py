@@ -9,7 +9,7 @@ from ..config import MapConfig
 from .grid import MapSet
 from .image import MapImage
 
-__all__ = ["map_image", "renders_export", "render_map", "draw_scans"]
+__all__ = ["map_image", "count_image", "renders_export", "render_map", "draw_scans", "count_scans"]
 
 
 def map_image(maps: MapSet, k: int) -> MapImage:
@@ -26,10 +26,21 @@ def map_image(maps: MapSet, k: int) -> MapImage:
     return MapImage(occupancy=p, resolution=maps.resolution, origin=(origin[0], origin[1], 0.0))
 
 
+def count_image(maps: MapSet, k: int, hit_ratio: float) -> MapImage:
+    """Map k of ``maps``, drawn by :meth:`MapSet.count`, as GMapping's ROS node publishes it: 1 (occupied)
+    where hits / visits > ``hit_ratio``, 0 (free) where visited otherwise, NaN where never visited."""
+    visits, origin = maps.dense(k, 0)
+    hits = maps.dense(k, 3)[0]
+    p = np.full(visits.shape, np.nan)
+    seen = visits > 0
+    p[seen] = hits[seen] > hit_ratio * visits[seen]
+    return MapImage(occupancy=p, resolution=maps.resolution, origin=(origin[0], origin[1], 0.0))
+
+
 def renders_export(mc: MapConfig) -> bool:
     """Whether the exported map differs from the filter's own (and is drawn again by :func:`render_map`)."""
-    return (mc.export_cell_size != mc.resolution or mc.export_free_margin != mc.free_margin
-            or mc.export_free_logodds != mc.l_free)
+    return (not mc.filter_free_space or mc.export_model == "counts" or mc.export_cell_size != mc.resolution
+            or mc.export_free_margin != mc.free_margin or mc.export_free_logodds != mc.l_free)
 
 
 def render_map(scans, poses: np.ndarray, mc: MapConfig) -> MapImage:
@@ -40,7 +51,10 @@ def render_map(scans, poses: np.ndarray, mc: MapConfig) -> MapImage:
     The filter's maps serve its matching: there a free margin hurts (thicker faces pull the matches).
     What a person measures is different: beams that graze a wire-mesh face on their way down an aisle
     clear the face's cells, and a margin that grows at grazing incidence keeps them (``bench/gtposes.py``).
-    GMapping's ROS node draws its published map the same way, from the best particle's trajectory."""
+    GMapping's ROS node draws its published map the same way, from the best particle's trajectory; with
+    ``export_model: counts`` also by its rule (:func:`count_scans`, :func:`count_image`)."""
+    if mc.export_model == "counts":
+        return count_image(count_scans(scans, poses, mc.export_cell_size, mc.tile_size), 0, mc.export_hit_ratio)
     maps = draw_scans(scans, poses, mc, mc.export_cell_size, mc.export_free_logodds, mc.export_free_margin)
     return map_image(maps, 0)
 
@@ -58,4 +72,16 @@ def draw_scans(scans, poses: np.ndarray, mc: MapConfig, resolution: float | None
         pts = np.ascontiguousarray(pts, dtype=np.float64)
         maps.prepare(pose[None, :], sensor, pts)
         maps.insert(0, pose, sensor, pts, hit, mc.l_occ, lf, mc.l_min, mc.l_max, margin)
+    return maps
+
+
+def count_scans(scans, poses: np.ndarray, resolution: float, tile_size: int = 16) -> MapSet:
+    """One map of ``scans`` ((sensor, endpoints, hit) in the base frame) counted at ``poses`` (k, 3),
+    GMapping's way (:meth:`MapSet.count`)."""
+    maps = MapSet(1, resolution, tile_size)
+    for (sensor, pts, hit), pose in zip(scans, np.asarray(poses, dtype=np.float64)):
+        sensor = np.asarray(sensor, dtype=np.float64)
+        pts = np.ascontiguousarray(pts, dtype=np.float64)
+        maps.prepare(pose[None, :], sensor, pts)
+        maps.count(0, pose, sensor, pts, hit)
     return maps
