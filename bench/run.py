@@ -4,6 +4,8 @@
     python bench/run.py accuracy            # one section: accuracy | cost | memory | determinism | inputs | odometry
     python bench/run.py accuracy --datasets intel --seeds 0 1 2
     python bench/run.py inputs --seeds 0 1 2 3 4 5 6 7 8 9 --jobs 2   # two runs at a time
+    python bench/run.py gmapping-fidelity --seeds 0 1 2 --jobs 2      # the gmapping preset against C++ GMapping
+    python bench/run.py gmapping-ablation --seeds 0 1 2 --jobs 2      # ... each of its GMapping behaviours undone
 
 With ``--jobs`` above 1 (accuracy and inputs) that many runs go at once: faster through many seeds, but
 each run's wall time is then measured beside the others (the tables say so).
@@ -28,6 +30,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT.parent / "shared" / "data" / "freiburg"
 RESULTS = ROOT / "docs" / "RESULTS.md"
+REFERENCE = ROOT.parent / "shared" / "data" / "reference" / "gmapping-cpp"
 PY = sys.executable
 
 from coopslam.sim.params import NO_RETURN_FREE  # noqa: E402
@@ -268,6 +271,153 @@ def odometry(args, tmp: Path) -> None:
     write_section("odometry", text)
 
 
+# -- the gmapping preset against the original C++ GMapping ------------------------------------------------
+
+# The reference's figures that need its own map or its own clock, as its README gives them: the hen house's
+# max errors (m) measured on its map, and wall time (s) and peak RSS (MB) of single runs on 2 cores.
+CPP_HENHOUSE_MAX_ERROR = {"house_length": 0.957, "aisle_width": 0.461, "row_length": 0.922}
+CPP_COST = {"intel": ("76-79", "336-344"), "aces": ("34.5", "380"), "mit-csail": ("55.2", "1,014"),
+            "henhouse": ("81.4", "354")}
+HENHOUSE_SHA256 = "ff52d7a6"  # first digits of the simulated house the reference mapped (its README)
+QUANTITY_NAMES = {"house_length": "house length", "aisle_width": "aisle width", "row_length": "cage-row length"}
+# the gmapping preset's GMapping behaviours, each undone in turn by gmapping-ablation: name -> config changes
+GMAPPING_ABLATION = {
+    "the gmapping preset": {},
+    "filter maps clear free space (log-odds)": {"map": {"filter_free_space": True}},
+    "best particle: highest weight since the last resampling": {"filter": {"best_particle": "weight"}},
+    "free cell from the beam's direction": {"matcher": {"free_cell": "beam"}},
+    "written map by log-odds": {"map": {"export_model": "logodds"}},
+}
+
+
+def simulated_house(tmp: Path) -> Path:
+    """The paper house as the reference mapped it (``coopslam simulate henhouse``, seed 0)."""
+    sim = tmp / "henhouse-sim"
+    if not (sim / "henhouse.clf").exists():
+        p = coopslam("simulate", "henhouse", "--out", str(sim), "--quiet")
+        if p.returncode != 0:
+            raise RuntimeError(p.stderr)
+    import hashlib
+
+    digest = hashlib.sha256((sim / "henhouse.clf").read_bytes()).hexdigest()
+    if not digest.startswith(HENHOUSE_SHA256):
+        print(f"bench: the simulated house ({digest[:8]}) is not the one the reference mapped ({HENHOUSE_SHA256})",
+              file=sys.stderr)
+    return sim
+
+
+def fidelity_run(name: str, tmp: Path, preset: str, seed: int, changes: dict | None = None) -> dict:
+    """One run of ``preset`` (plus config ``changes``) on input ``name`` (a Freiburg log or "henhouse"), with
+    its scores: relations, or the hen house's max errors and ATE."""
+    import yaml
+
+    log = simulated_house(tmp) / "henhouse.clf" if name == "henhouse" else DATA / f"{name}.clf.gz"
+    tag = "-".join(f"{k}" for k in sorted(changes or {})) or "base"
+    out = tmp / f"fid-{name}-{preset}-{seed}-{tag}-{abs(hash(repr(changes))) % 10**6}"
+    opts = ["--preset", preset, "--seed", str(seed)]
+    if changes:
+        cfg = out.parent / f"{out.name}.yaml"
+        cfg.write_text(yaml.safe_dump({"preset": preset, **changes}))
+        opts += ["--config", str(cfg)]
+    r = map_run(log, out, *opts)
+    if name == "henhouse":
+        sim = log.parent
+        e = coopslam("eval", "henhouse", str(sim / "truth.yaml"), str(out / "map.yaml"), str(out / "trajectory.tum"),
+                     "--json")
+        ev = json.loads(e.stdout)
+        r["henhouse"] = {q["name"]: q["max_abs_error"] for q in ev["quantities"]}
+        r["henhouse"]["ate"] = ev["ate"]["rmse"]
+    return r
+
+
+def reference_scores(tmp: Path) -> dict:
+    """The reference's relations errors and the hen house's ATE, from its trajectories."""
+    from coopslam.evaluation.henhouse import ate
+    from coopslam.io.tum import read_tum
+
+    out = {}
+    for name in ("intel", "aces", "mit-csail"):
+        e = coopslam("eval", "relations", str(REFERENCE / f"{name}.tum"), str(DATA / f"{name}.relations"), "--json")
+        out[name] = json.loads(e.stdout)
+    sim = simulated_house(tmp)
+    out["henhouse"] = {**CPP_HENHOUSE_MAX_ERROR,
+                       "ate": ate(read_tum(REFERENCE / "henhouse-demo-seed0.tum"), read_tum(sim / "groundtruth.tum")).rmse}
+    return out
+
+
+def _fidelity_runs(args, tmp: Path, preset: str, seeds, changes: dict | None = None) -> dict:
+    jobs = [(name, s) for name in ("intel", "aces", "mit-csail", "henhouse") for s in seeds]
+    runs = pmap(lambda j: fidelity_run(j[0], tmp, preset, j[1], changes), jobs, args.jobs)
+    out: dict[str, list] = {}
+    for (name, _), r in zip(jobs, runs):
+        out.setdefault(name, []).append(r)
+    return out
+
+
+def gmapping_fidelity(args, tmp: Path) -> None:
+    """The gmapping preset over ``--seeds`` against the original C++ GMapping (the reference trajectories
+    in ../shared/data/reference/gmapping-cpp) on its four inputs, and both presets' costs beside its."""
+    ref = reference_scores(tmp)
+    ours = _fidelity_runs(args, tmp, "gmapping", args.seeds)
+    seeds = " ".join(map(str, args.seeds))
+    rows = [f"| input | measure | C++ GMapping | gmapping preset, median (seeds {seeds}) | ratio |",
+            "| --- | --- | --- | --- | --- |"]
+    for name in ("intel", "aces", "mit-csail"):
+        rel = [r["relations"] for r in ours[name]]
+        for key, unit in (("trans_mean", "m"), ("rot_mean_deg", "deg")):
+            c, m = ref[name][key], median([x[key] for x in rel])
+            per = ", ".join(f"{x[key]:.4f}" for x in rel)
+            rows.append(f"| {name} | relations, mean {'translation' if unit == 'm' else 'rotation'} ({unit}) "
+                        f"| {c:.4f} | {m:.4f} ({per}) | {m / c:.2f} |")
+    for key in ("house_length", "aisle_width", "row_length", "ate"):
+        c = ref["henhouse"][key]
+        vals = [r["henhouse"][key] for r in ours["henhouse"]]
+        label = f"{QUANTITY_NAMES[key]}, max error (m)" if key != "ate" else "ATE RMSE (m)"
+        rows.append(f"| paper hen house | {label} | {c:.3f} | {median(vals):.3f} "
+                    f"({', '.join(f'{v:.3f}' for v in vals)}) | {median(vals) / c:.2f} |")
+    improved = _fidelity_runs(args, tmp, "improved", args.seeds[:1])
+    cost = ["| input | C++ GMapping wall (s), peak RSS (MB) | gmapping preset wall (s), peak RSS (MB) "
+            f"| improved preset wall (s), peak RSS (MB), seed {args.seeds[0]} |", "| --- | --- | --- | --- |"]
+    for name in ("intel", "aces", "mit-csail", "henhouse"):
+        g = ours[name]
+        i = improved[name][0]
+        cost.append(f"| {name} | {CPP_COST[name][0]}, {CPP_COST[name][1]} "
+                    f"| {median([r['wall_seconds'] for r in g]):.1f}, {median([r['peak_rss_mb'] for r in g]):.0f} "
+                    f"| {i['wall_seconds']:.1f}, {i['peak_rss_mb']:.0f} |")
+    text = "\n".join(rows) + "\n\n" + "\n".join(cost) + stamp(
+        f"python bench/run.py gmapping-fidelity --seeds {seeds}{jobs_flag(args)}")
+    text += ("C++ GMapping: relations errors and the hen house's ATE computed here from its trajectories "
+             "(../shared/data/reference/gmapping-cpp); its hen-house max errors (measured on its own map), wall "
+             "times and peak RSS as its README gives them. Ratio: ours / C++. Our wall time includes reading "
+             "the input; the hen house is `coopslam simulate henhouse` (seed 0) mapped at 0.05 m with the "
+             "presets' defaults, filter seeds as listed.\n") + jobs_note(args)
+    write_section("gmapping-fidelity", text)
+
+
+def gmapping_ablation(args, tmp: Path) -> None:
+    """The gmapping preset with each of its GMapping behaviours undone in turn (:data:`GMAPPING_ABLATION`),
+    over ``--seeds``: what each one changes."""
+    seeds = " ".join(map(str, args.seeds))
+    rows = [f"| variant | Intel (m) | ACES (m) | MIT CSAIL (m) | hen house: house length max error (m) | ATE (m) |",
+            "| --- | --- | --- | --- | --- | --- |"]
+    for label, changes in GMAPPING_ABLATION.items():
+        runs = _fidelity_runs(args, tmp, "gmapping", args.seeds, changes)
+        cells = []
+        for name in ("intel", "aces", "mit-csail"):
+            vals = [r["relations"]["trans_mean"] for r in runs[name]]
+            cells.append(f"{median(vals):.4f} ({', '.join(f'{v:.4f}' for v in vals)})")
+        for key in ("house_length", "ate"):
+            vals = [r["henhouse"][key] for r in runs["henhouse"]]
+            cells.append(f"{median(vals):.3f} ({', '.join(f'{v:.3f}' for v in vals)})")
+        rows.append(f"| {label} | " + " | ".join(cells) + " |")
+        print(rows[-1], flush=True)
+    text = "\n".join(rows) + stamp(f"python bench/run.py gmapping-ablation --seeds {seeds}{jobs_flag(args)}")
+    text += (f"Relations: median over filter seeds {seeds} of the mean translation error (per seed in brackets); "
+             "the hen house: `coopslam simulate henhouse` (seed 0) mapped at 0.05 m, the same filter seeds.\n"
+             + jobs_note(args))
+    write_section("gmapping-ablation", text)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("sections", nargs="*", default=["accuracy", "cost", "memory", "determinism", "inputs", "odometry"])
@@ -275,14 +425,15 @@ def main() -> int:
     ap.add_argument("--presets", nargs="+", default=["gmapping", "improved"])
     ap.add_argument("--seeds", nargs="+", type=int, default=[0])
     ap.add_argument("--particles", type=int, default=30)
-    ap.add_argument("--jobs", type=int, default=1, help="accuracy, inputs: runs at a time (default 1)")
+    ap.add_argument("--jobs", type=int, default=1,
+                    help="accuracy, inputs, gmapping-fidelity, gmapping-ablation: runs at a time (default 1)")
     args = ap.parse_args()
     if not DATA.exists():
         print(f"bench: {DATA} not found (the benchmark needs ../shared/data)", file=sys.stderr)
         return 2
     with tempfile.TemporaryDirectory(prefix="coopslam-bench-") as d:
         for section in args.sections:
-            globals()[section](args, Path(d))
+            globals()[section.replace("-", "_")](args, Path(d))
     return 0
 
 

@@ -16,7 +16,10 @@ def test_presets():
     i = preset("improved")
     assert (i.preset, i.matcher.kind, i.resampler.kind) == ("improved", "plicp", "classified")
     assert set(PRESETS) == {"gmapping", "improved"}
-    assert g.motion == i.motion and g.map == i.map and g.filter.particles == i.filter.particles
+    assert g.motion == i.motion and g.filter.particles == i.filter.particles
+    # the same map geometry and log-odds; GMapping's particle maps hold hits only, its written map counts
+    assert g.map == i.map.model_copy(update={"filter_free_space": False, "export_model": "counts"})
+    assert (g.filter.best_particle, g.matcher.free_cell, g.input.flaser_fov_steps) == ("history", "endpoint", "gmapping")
     with pytest.raises(ConfigError, match="unknown preset"):
         preset("cartographer")
 

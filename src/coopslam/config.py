@@ -4,7 +4,8 @@ Unknown keys are rejected; values are checked once here, so the components can t
 ``preset("gmapping")`` is GMapping's own parameter set (the ROS ``slam_gmapping`` defaults: 30
 particles, updates every 1 m / 0.5 rad, srr/srt/str/stt 0.1/0.2/0.1/0.2, sigma 0.05, lsigma 0.075,
 ogain 3, kernel 1, steps 0.05, 5 refinements, resampling below Neff/N = 0.5, poses between processed
-scans by odometry); ``preset("improved")`` is ours: PL-ICP matching, classified resampling, and the
+scans by odometry) and its code's behaviour (hits-only particle maps, hit/visit counting for the
+written map, its CARMEN beam angles, the best particle by its history); ``preset("improved")`` is ours: PL-ICP matching, classified resampling, and the
 scans between processed ones scan-matched against the best particle's map.
 """
 
@@ -263,7 +264,8 @@ class InputConfig(_Section):
     # beams with no return (at the maximum range, or +inf) clear free space this far (None: ignored, as
     # GMapping does); for a sensor that reports "nothing in range" reliably, e.g. a Mid-360 down an aisle
     no_return_free: float | None = Field(None, gt=0)
-    flaser_fov_steps: Literal["n-1", "n"] = "n-1"
+    # CARMEN FLASER beams over 180 degrees: "n-1", "n" or "gmapping" (coopslam.datasets.carmen)
+    flaser_fov_steps: Literal["n-1", "n", "gmapping"] = "n-1"
     odometry: Literal["wheel", "laser", "auto"] = "auto"
 
 
@@ -292,11 +294,18 @@ class Config(_Section):
 
 
 PRESETS: dict[str, dict] = {
-    # GMapping (OpenSLAM C++ / ROS slam_gmapping defaults): hill-climbing matcher, systematic resampling.
+    # GMapping (OpenSLAM C++ / ROS slam_gmapping defaults): hill-climbing matcher, systematic resampling,
+    # and what its code does beyond its parameters: the particles' maps hold hits only (the ROS node turns
+    # generateMap off), a candidate cell's free neighbour found from the endpoint, the best particle by its
+    # whole history (weightSum), FLASER beams at GMapping's CARMEN angles, the written map by hit/visit
+    # counting (docs/RESULTS.md, "GMapping fidelity")
     "gmapping": {
         "preset": "gmapping",
-        "matcher": {"kind": "hillclimb"},
+        "input": {"flaser_fov_steps": "gmapping"},
+        "matcher": {"kind": "hillclimb", "free_cell": "endpoint"},
         "resampler": {"kind": "systematic"},
+        "map": {"filter_free_space": False, "export_model": "counts"},
+        "filter": {"best_particle": "history"},
     },
     # Ours: point-to-line ICP matching and classified resampling. PL-ICP matches a voxel-thinned scan
     # (5 cm) against lines fitted to the 5 nearest cell means, and once close to the hit-weighted line

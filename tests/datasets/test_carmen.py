@@ -102,6 +102,10 @@ def test_scan_ranges_are_read_only():
         ("n-1", 361, -PI / 2, PI / 360),
         ("n", 180, -PI / 2 + PI / 360, PI / 180),
         ("n", 3, -PI / 2 + PI / 6, PI / 3),
+        ("gmapping", 180, -PI / 2, PI / 180),  # GMapping's CARMEN reader: -90 to +89 degrees
+        ("gmapping", 181, -PI / 2, PI / 180),
+        ("gmapping", 361, -PI / 2, PI / 360),
+        ("gmapping", 91, -PI / 2, PI / 90),
     ],
 )
 def test_flaser_fov_conventions(tmp_path, steps, n, angle_min, inc):
@@ -110,8 +114,10 @@ def test_flaser_fov_conventions(tmp_path, steps, n, angle_min, inc):
     assert scan.angle_min == pytest.approx(angle_min)
     assert scan.angle_increment == pytest.approx(inc)
     a = scan.angles()
-    if steps == "n-1":
+    if steps == "n-1" or (steps == "gmapping" and n % 2):
         assert a[-1] == pytest.approx(PI / 2)
+    elif steps == "gmapping":
+        assert a[-1] == pytest.approx(PI / 2 - PI / 180)
     else:
         assert a[0] + a[-1] == pytest.approx(0.0, abs=1e-12)  # centred
 

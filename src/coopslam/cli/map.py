@@ -41,7 +41,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--linear-update", type=float, metavar="M", help="process a scan after this much travel")
     p.add_argument("--angular-update", type=float, metavar="RAD", help="... or this much turning")
     p.add_argument("--temporal-update", type=float, metavar="S", help="... or this much time (<= 0: off)")
-    p.add_argument("--fov-steps", choices=["n-1", "n"], help="CARMEN FLASER beam spread over 180 degrees")
+    p.add_argument("--fov-steps", choices=["n-1", "n", "gmapping"], help="CARMEN FLASER beam spread over 180 degrees")
     p.add_argument("--fill", choices=["matched", "odometry"],
                    help="poses between processed scans: scan-matched or odometry only")
     p.add_argument("--odometry", choices=["auto", "wheel", "laser"],

@@ -16,7 +16,9 @@ Any other record (SYNC, RAWLASER*, TRUEPOS, NMEA...) is counted in ``stats.unkno
 Each :class:`~coopslam.types.Scan` carries its own geometry, so a log may mix beam counts:
 
 * FLASER/RLASER spread 180 degrees over their n beams as ``options.flaser_fov_steps`` says: ``"n-1"``
-  (angle_min -pi/2, increment pi/(n-1)) or ``"n"`` (increment pi/n, angle_min -pi/2 + increment/2).
+  (angle_min -pi/2, increment pi/(n-1)), ``"n"`` (increment pi/n, angle_min -pi/2 + increment/2) or
+  ``"gmapping"`` (GMapping's CARMEN reader: angle_min -pi/2, increment pi/180 for 180 or 181 beams,
+  pi/360 for 360 or 361, else pi/(n-1)).
   range_max: ``options.max_range``, else a PARAM (``robot_front_laser_max``...), else 80 m.
 * ROBOTLASER1 gives start angle, resolution and maximum range; a smaller ``options.max_range`` wins.
 
@@ -144,8 +146,9 @@ class CarmenLog:
     def __init__(self, path: str | Path, options: DatasetOptions | None = None) -> None:
         self.path = Path(path)
         self.options = options or DatasetOptions()
-        if self.options.flaser_fov_steps not in ("n-1", "n"):
-            raise ConfigError(f"flaser_fov_steps must be 'n-1' or 'n', got {self.options.flaser_fov_steps!r}")
+        if self.options.flaser_fov_steps not in ("n-1", "n", "gmapping"):
+            raise ConfigError(f"flaser_fov_steps must be 'n-1', 'n' or 'gmapping', "
+                              f"got {self.options.flaser_fov_steps!r}")
         mr = self.options.max_range
         if mr is not None and not (math.isfinite(mr) and mr > 0):
             raise ConfigError(f"max_range must be a positive number of metres, got {mr!r}")
@@ -293,6 +296,9 @@ class _Parser:
         if g is None:
             if self.options.flaser_fov_steps == "n-1":
                 g = (-math.pi / 2.0, math.pi / (n - 1))
+            elif self.options.flaser_fov_steps == "gmapping":
+                steps = 180 if n in (180, 181) else 360 if n in (360, 361) else n - 1
+                g = (-math.pi / 2.0, math.pi / steps)
             else:
                 inc = math.pi / n
                 g = (-math.pi / 2.0 + inc / 2.0, inc)

@@ -13,7 +13,8 @@ class DatasetOptions:
     """Options a reader may use; each reader ignores those that do not apply to its format.
 
     flaser_fov_steps: how a CARMEN FLASER line's 180 degrees spread over its n beams: "n-1"
-      (first and last beam at -90/+90 degrees, increment pi/(n-1)) or "n" (increment pi/n, centred).
+      (first and last beam at -90/+90 degrees, increment pi/(n-1)), "n" (increment pi/n, centred) or
+      "gmapping" (GMapping's: from -90 degrees, 1 degree steps for 180 or 181 beams, 0.5 for 360 or 361).
     max_range: metres; readings at or beyond it are no-hits. None: from the log (PARAM, message) or 80 m.
     scan_topic, odom_topic, base_frame: ROS bag selections (None: found automatically).
     min_height, max_height, cloud_angular_resolution, deskew: how a point cloud becomes a planar scan
