@@ -19,7 +19,8 @@ def test_presets():
     assert g.motion == i.motion and g.filter.particles == i.filter.particles
     # the same map geometry and log-odds; GMapping's particle maps hold hits only, its written map counts
     assert g.map == i.map.model_copy(update={"filter_free_space": False, "export_model": "counts"})
-    assert (g.filter.best_particle, g.matcher.free_cell, g.input.flaser_fov_steps) == ("history", "endpoint", "gmapping")
+    assert (g.matcher.free_cell, g.input.flaser_fov_steps) == ("none", "gmapping")
+    assert (i.matcher.free_cell, i.input.flaser_fov_steps) == ("beam", "n-1")
     with pytest.raises(ConfigError, match="unknown preset"):
         preset("cartographer")
 

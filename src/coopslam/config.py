@@ -4,9 +4,10 @@ Unknown keys are rejected; values are checked once here, so the components can t
 ``preset("gmapping")`` is GMapping's own parameter set (the ROS ``slam_gmapping`` defaults: 30
 particles, updates every 1 m / 0.5 rad, srr/srt/str/stt 0.1/0.2/0.1/0.2, sigma 0.05, lsigma 0.075,
 ogain 3, kernel 1, steps 0.05, 5 refinements, resampling below Neff/N = 0.5, poses between processed
-scans by odometry) and its code's behaviour (hits-only particle maps, hit/visit counting for the
-written map, its CARMEN beam angles, the best particle by its history); ``preset("improved")`` is ours: PL-ICP matching, classified resampling, and the
-scans between processed ones scan-matched against the best particle's map.
+scans by odometry) and its code's behaviour (hits-only particle maps, no free-cell test in its
+likelihood, its CARMEN beam angles, hit/visit counting for the written map); ``preset("improved")``
+is ours: PL-ICP matching, classified resampling, and the scans between processed ones scan-matched
+against the best particle's map.
 """
 
 from __future__ import annotations
@@ -128,10 +129,11 @@ class MatcherConfig(_Section):
     null_likelihood: float = -0.5  # GMapping nullLikelihood: log term for a beam with no match (/ lsigma)
     kernel_size: int = Field(1, ge=0, le=5)  # cells searched around each endpoint for scoring
     likelihood_skip: int = Field(0, ge=0)  # use every (skip+1)-th beam
-    # a cell counts for an endpoint only where its neighbour about 1.4 cells back towards the laser is not
-    # occupied; that neighbour: "beam", the beam's direction times 1.4 rounded to whole cells; "endpoint",
-    # GMapping's, the cell of the point 1.4 cells back from the endpoint less the endpoint's cell
-    free_cell: Literal["beam", "endpoint"] = "beam"
+    # which occupied cells near an endpoint count for it: "beam", those whose neighbour about 1.4 cells
+    # back towards the laser is not occupied (a wall's near face, not its back); "none", any, as GMapping's
+    # code runs: its neighbour's index is computed as if an offset were a world point, lands about half the
+    # map away in cells never visited, and the test always passes (docs/RESULTS.md, "GMapping fidelity")
+    free_cell: Literal["beam", "none"] = "beam"
     # hillclimb
     linear_step: float = Field(0.05, gt=0)
     angular_step: float = Field(0.05, gt=0)
@@ -187,10 +189,6 @@ class FilterConfig(_Section):
     angular_update: float = Field(0.5, ge=0)  # rad turned before a scan is processed
     temporal_update: float = Field(-1.0)  # s; <= 0 disables
     obs_gain: float = Field(3.0, gt=0)  # GMapping ogain: weights = exp((l - lmax) / (obs_gain * N))
-    # the best particle (the trajectory and map written): "weight", the highest weight since the last
-    # resampling; "history", the highest log-likelihood summed over the particle's whole history,
-    # carried through resampling (GMapping's getBestParticleIndex, its weightSum)
-    best_particle: Literal["weight", "history"] = "weight"
     seed: int = 0
     # poses of the scans between processed ones: "odometry" carries the last processed pose forward by
     # odometry (GMapping); "matched" also scan-matches each of them against the best particle's map
@@ -296,16 +294,15 @@ class Config(_Section):
 PRESETS: dict[str, dict] = {
     # GMapping (OpenSLAM C++ / ROS slam_gmapping defaults): hill-climbing matcher, systematic resampling,
     # and what its code does beyond its parameters: the particles' maps hold hits only (the ROS node turns
-    # generateMap off), a candidate cell's free neighbour found from the endpoint, the best particle by its
-    # whole history (weightSum), FLASER beams at GMapping's CARMEN angles, the written map by hit/visit
-    # counting (docs/RESULTS.md, "GMapping fidelity")
+    # generateMap off), any occupied cell near an endpoint counts (its free-cell test never fails), FLASER
+    # beams at GMapping's CARMEN angles, the written map by hit/visit counting (docs/RESULTS.md,
+    # "GMapping fidelity")
     "gmapping": {
         "preset": "gmapping",
         "input": {"flaser_fov_steps": "gmapping"},
-        "matcher": {"kind": "hillclimb", "free_cell": "endpoint"},
+        "matcher": {"kind": "hillclimb", "free_cell": "none"},
         "resampler": {"kind": "systematic"},
         "map": {"filter_free_space": False, "export_model": "counts"},
-        "filter": {"best_particle": "history"},
     },
     # Ours: point-to-line ICP matching and classified resampling. PL-ICP matches a voxel-thinned scan
     # (5 cm) against lines fitted to the 5 nearest cell means, and once close to the hit-weighted line

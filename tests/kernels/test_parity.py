@@ -125,8 +125,8 @@ def random_map():
     return maps
 
 
-@pytest.mark.parametrize("kernel,step,free_from_endpoint", [(0, 1, False), (1, 1, False), (2, 3, False), (1, 1, True)])
-def test_score_scan_matches_dense_twin(random_map, kernel, step, free_from_endpoint):
+@pytest.mark.parametrize("kernel,step,free_check", [(0, 1, True), (1, 1, True), (2, 3, True), (1, 1, False)])
+def test_score_scan_matches_dense_twin(random_map, kernel, step, free_check):
     maps = random_map
     grid = full_dense(maps, 0)
     rng = np.random.default_rng(kernel * 10 + step)
@@ -134,7 +134,7 @@ def test_score_scan_matches_dense_twin(random_map, kernel, step, free_from_endpo
         pts, _ = scan_at(pose, n_beams=180, max_range=4.0)
         for dp in ([0.0, 0.0, 0.0], [0.04, -0.03, 0.02], [-0.1, 0.07, -0.05]):
             p = compose(pose, dp)
-            args = (SENSOR, pts, kernel, 0.0, 0.05, 0.075, -0.5, step, free_from_endpoint)
+            args = (SENSOR, pts, kernel, 0.0, 0.05, 0.075, -0.5, step, free_check)
             got = score_scan(maps.tables[0], maps.data, maps.geom, p, *args)
             want = score_scan_dense(grid, maps.geom[:2], maps.resolution, p, *args)
             assert got[2] == want[2]

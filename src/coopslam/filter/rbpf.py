@@ -86,7 +86,6 @@ class RBPF:
         self.maps = MapSet(n, config.map.resolution, config.map.tile_size)
         self.poses = np.zeros((n, 3))
         self.logw = np.zeros(n)
-        self.logw_history = np.zeros(n)  # log-likelihood summed over each particle's history (GMapping's weightSum)
         self.nodes: list[TrajectoryNode | None] = [None] * n
         self.stats = FilterStats()
         self._odom: np.ndarray | None = None  # odometry at the last prediction
@@ -102,10 +101,6 @@ class RBPF:
 
     @property
     def best(self) -> int:
-        """The best particle: the highest weight, or with ``filter.best_particle: history`` the highest
-        log-likelihood over its whole history."""
-        if self.config.filter.best_particle == "history":
-            return int(np.argmax(self.logw_history))
         return int(np.argmax(self.logw))
 
     def predict(self, odom: np.ndarray | None, scale: float | None = None) -> None:
@@ -142,7 +137,6 @@ class RBPF:
                                            match_pts, expected)
                 self.poses = r.poses
                 self.logw += r.loglik
-                self.logw_history += r.loglik
                 self.stats.match_iterations.append(float(r.iterations.mean()))
                 self.stats.match_converged.append(float(r.converged.mean()))
                 self.stats.match_used.append(float(r.used_match.mean()))
@@ -170,7 +164,6 @@ class RBPF:
     def _replace(self, parents: np.ndarray) -> None:
         """Particle k becomes a copy of particle ``parents[k]``: pose, trajectory node and map (shared tiles)."""
         self.poses = self.poses[parents]
-        self.logw_history = self.logw_history[parents]
         self.nodes = [self.nodes[p] for p in parents]
         self.maps.resample(parents)
 

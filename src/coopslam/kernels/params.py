@@ -40,7 +40,7 @@ class MatchParams(NamedTuple):
     likelihood_sigma: float
     null_likelihood: float
     step: float  # every step-th endpoint is scored
-    free_from_endpoint: float  # 1: the free neighbour of a candidate cell found from the endpoint (GMapping's), 0: from the beam
+    free_check: float  # 1: a candidate cell counts only where its neighbour back along the beam is free, 0: any
     # hillclimb
     linear_step: float  # m
     angular_step: float  # rad

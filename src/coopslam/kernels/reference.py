@@ -122,7 +122,7 @@ def _cell_means(grid, origin, res, ix, iy):
 
 
 def score_scan_dense(grid, origin, res, pose, sensor, pts, kernel, occ, score_sigma, lik_sigma, null_lik, step,
-                     free_from_endpoint=False):
+                     free_check=True):
     """Twin of :func:`coopslam.kernels.scoring.score_scan`."""
     pts = pts[::step]
     w = _world(pose, pts)
@@ -131,17 +131,14 @@ def score_scan_dense(grid, origin, res, pose, sensor, pts, kernel, occ, score_si
     bn = np.hypot(b[:, 0], b[:, 1])
     bn[bn == 0] = np.inf
     cell = np.floor((w - origin) / res).astype(int)
-    if free_from_endpoint:
-        f = np.floor((w - 1.41421356 * res * b / bn[:, None] - origin) / res).astype(int) - cell
-    else:
-        f = np.rint(-1.41421356 * b / bn[:, None]).astype(int)
+    f = np.rint(-1.41421356 * b / bn[:, None]).astype(int)
     best = np.full(len(w), np.inf)
     for yy in range(-kernel, kernel + 1):
         for xx in range(-kernel, kernel + 1):
             ix, iy = cell[:, 0] + xx, cell[:, 1] + yy
             lo, mx, my = _cell_means(grid, origin, res, ix, iy)
             lof, _, _ = _cell_means(grid, origin, res, ix + f[:, 0], iy + f[:, 1])
-            ok = (lo > occ) & ~(lof > occ)
+            ok = (lo > occ) & ~((lof > occ) & free_check)
             d2 = np.where(ok, (mx - w[:, 0]) ** 2 + (my - w[:, 1]) ** 2, np.inf)
             best = np.minimum(best, d2)
     found = np.isfinite(best)

@@ -13,16 +13,16 @@ __all__ = ["score_scan", "score_with_params"]
 
 @njit(cache=True)
 def score_scan(table, data, geom, pose, sensor, pts, kernel, occ, score_sigma, lik_sigma, null_lik, step,
-               free_from_endpoint=False):
+               free_check=True):
     """GMapping's ``likelihoodAndScore`` for one scan at one pose.
 
     For every ``step``-th endpoint (float64 (m, 2), base frame) the cells within ``kernel`` cells of its
     cell are searched for an occupied one (log-odds > occ) whose neighbour back along the beam
-    (about 1.4 cells towards the sensor) is not occupied; d is the distance from the endpoint to the
-    nearest such cell's mean endpoint. The neighbour's offset: the beam's direction times 1.4, rounded
-    to whole cells (the same for every endpoint of a direction); with ``free_from_endpoint``, GMapping's:
-    the cell that holds the point 1.4 cells back from the endpoint, less the endpoint's cell (one or two
-    cells back, with the endpoint's place in its cell). Returns (score, loglik, n_matched) with
+    (the beam's direction times 1.4, rounded to whole cells: towards the sensor) is not occupied; d is
+    the distance from the endpoint to the nearest such cell's mean endpoint. ``free_check`` False: any
+    occupied cell counts, as in GMapping's code as it runs (its neighbour's index comes out about half
+    the map away, in cells never visited; docs/RESULTS.md, "GMapping fidelity"). Returns
+    (score, loglik, n_matched) with
     score = sum exp(-d^2 / score_sigma) and loglik = sum(-d^2 / lik_sigma), or null_lik / lik_sigma for an
     endpoint without a match.
     """
@@ -43,15 +43,12 @@ def score_scan(table, data, geom, pose, sensor, pts, kernel, occ, score_sigma, l
         bn = np.sqrt(bx * bx + by * by)
         ix = int(np.floor((wx - ox) / res))
         iy = int(np.floor((wy - oy) / res))
-        if bn == 0.0:
-            fx = 0
-            fy = 0
-        elif free_from_endpoint:
-            fx = int(np.floor((wx - 1.41421356 * res * bx / bn - ox) / res)) - ix
-            fy = int(np.floor((wy - 1.41421356 * res * by / bn - oy) / res)) - iy
-        else:
+        if bn > 0.0:
             fx = int(np.rint(-1.41421356 * bx / bn))
             fy = int(np.rint(-1.41421356 * by / bn))
+        else:
+            fx = 0
+            fy = 0
         best = np.inf
         for yy in range(iy - kernel, iy + kernel + 1):
             for xx in range(ix - kernel, ix + kernel + 1):
@@ -60,7 +57,7 @@ def score_scan(table, data, geom, pose, sensor, pts, kernel, occ, score_sigma, l
                     continue
                 cy = yy & msk
                 cx = xx & msk
-                if occupied_tile(table, data, shift, msk, xx + fx, yy + fy, occ) >= 0:
+                if free_check and occupied_tile(table, data, shift, msk, xx + fx, yy + fy, occ) >= 0:
                     continue
                 mx = ox + (xx + 0.5) * res + data[t, cy, cx, 1] - wx
                 my = oy + (yy + 0.5) * res + data[t, cy, cx, 2] - wy
@@ -82,4 +79,4 @@ def score_with_params(table, data, geom, pose, sensor, pts, prm):
     (score, loglik, n_matched)."""
     return score_scan(table, data, geom, pose, sensor, pts, int(prm[Param.kernel]), prm[Param.occ],
                       prm[Param.score_sigma], prm[Param.likelihood_sigma], prm[Param.null_likelihood],
-                      int(prm[Param.step]), prm[Param.free_from_endpoint] > 0.0)
+                      int(prm[Param.step]), prm[Param.free_check] > 0.0)

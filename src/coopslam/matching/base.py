@@ -69,7 +69,7 @@ class ScanMatcher:
             likelihood_sigma=config.likelihood_sigma,
             null_likelihood=config.null_likelihood,
             step=config.likelihood_skip + 1,
-            free_from_endpoint=float(config.free_cell == "endpoint"),
+            free_check=float(config.free_cell == "beam"),
             linear_step=config.linear_step,
             angular_step=config.angular_step,
             refinements=config.refinements,
