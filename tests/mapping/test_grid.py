@@ -264,3 +264,47 @@ def test_growth_to_negative_coordinates_keeps_world_positions():
     world_hit = compose(pose, [*pts[hit][0], 0.0])[:2]
     assert at(maps, 0, *world_hit) == at(maps, 1, *world_hit) > 0
 
+
+
+def test_free_check_rejects_the_back_of_a_thick_wall(tiny):
+    """matcher.free_cell: "beam" scores an endpoint only against cells whose neighbour towards the laser is
+    free; "none" (GMapping's code as it runs) against any occupied cell. A wall two cells thick, hits only:
+    an endpoint in its back cell matches the back cell only without the check."""
+    from coopslam.kernels.scoring import score_scan
+
+    wall = np.array([[0.45, 0.05], [0.55, 0.05]])  # the cells at x 0.4..0.5 and 0.5..0.6
+    tiny.insert(0, POSE, ZERO, wall - POSE[:2], np.array([True, True]), *LOGODDS, free_space=False)
+    probe = np.array([[0.48, 0.0]])  # world (0.53, 0.05): in the back cell, 2 cm short of its mean
+    args = (tiny.tables[0], tiny.data, tiny.geom, POSE, ZERO, probe, 0, 0.0, 0.05, 0.075, -0.5, 1)
+    s_beam, l_beam, n_beam = score_scan(*args, True)
+    s_none, l_none, n_none = score_scan(*args, False)
+    assert (n_beam, l_beam) == (0, pytest.approx(-0.5 / 0.075))  # the front cell is occupied: no match
+    assert n_none == 1 and l_none == pytest.approx(-(0.02**2) / 0.075)
+    assert s_none == pytest.approx(np.exp(-(0.02**2) / 0.05))
+
+
+def test_written_map_by_counts_against_log_odds():
+    """map.export_model: "counts" draws the written map by GMapping's hit/visit rule: a cell hit once in
+    three visits is occupied (1/3 > 0.25), where log-odds (one hit, two passes: p 0.51) leaves it unknown;
+    hits-only filter maps make the written map be drawn again."""
+    from coopslam.config import MapConfig
+    from coopslam.mapping.render import render_map, renders_export
+
+    pose = np.array([0.05, 0.05, 0.0])
+    hit_short = (ZERO, np.array([[0.40, 0.0]]), np.array([True]))  # ends in the cell at x 0.4..0.5
+    pass_through = (ZERO, np.array([[0.90, 0.0]]), np.array([True]))  # crosses it
+    scans = [hit_short, pass_through, pass_through]
+    poses = np.repeat(pose[None, :], 3, axis=0)
+    mc = MapConfig(resolution=0.1, export_model="counts")
+    assert renders_export(mc) and renders_export(MapConfig(resolution=0.1, filter_free_space=False))
+    counts = render_map(scans, poses, mc)
+    logodds = render_map(scans, poses, mc.model_copy(update={"export_model": "logodds"}))
+
+    def cell(img, x):
+        ix, iy = (int(v) for v in img.world_to_cell(x, 0.05))
+        return img.trinary()[iy, ix]
+
+    assert cell(counts, 0.45) == 1 and cell(logodds, 0.45) != 1
+    assert cell(counts, 0.95) == cell(logodds, 0.95) == 1  # hit twice, never passed
+    # passed three times: free by counts (visited, never hit), still unknown by log-odds (p 0.23 > 0.196)
+    assert cell(counts, 0.25) == 0 and cell(logodds, 0.25) == -1
