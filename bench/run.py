@@ -11,13 +11,14 @@ With ``--jobs`` above 1 (accuracy and inputs) that many runs go at once: faster 
 each run's wall time is then measured beside the others (the tables say so).
 
 Every run is a separate ``coopslam map`` process (so peak RSS is that run's own), reading
-``../shared/data/freiburg``; the tables go into docs/RESULTS.md between ``<!-- bench:NAME -->`` markers
-and are printed. Numbers are medians over seeds where several seeds are given.
+``../shared/data/freiburg`` (``../../shared`` from a worktree); the tables go into docs/RESULTS.md between
+``<!-- bench:NAME -->`` markers and are printed. Numbers are medians over seeds where several seeds are given.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import statistics
@@ -28,9 +29,11 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-DATA = ROOT.parent / "shared" / "data" / "freiburg"
+# the shared data beside the repository (or beside the folder of its worktrees)
+SHARED = next((p / "shared" for p in ROOT.parents if (p / "shared" / "data").is_dir()), ROOT.parent / "shared")
+DATA = SHARED / "data" / "freiburg"
 RESULTS = ROOT / "docs" / "RESULTS.md"
-REFERENCE = ROOT.parent / "shared" / "data" / "reference" / "gmapping-cpp"
+REFERENCE = SHARED / "data" / "reference" / "gmapping-cpp"
 PY = sys.executable
 
 from coopslam.sim.params import NO_RETURN_FREE  # noqa: E402
@@ -280,13 +283,17 @@ CPP_COST = {"intel": ("76-79", "336-344"), "aces": ("34.5", "380"), "mit-csail":
             "henhouse": ("81.4", "354")}
 HENHOUSE_SHA256 = "ff52d7a6"  # first digits of the simulated house the reference mapped (its README)
 QUANTITY_NAMES = {"house_length": "house length", "aisle_width": "aisle width", "row_length": "cage-row length"}
-# the gmapping preset's GMapping behaviours, each undone in turn by gmapping-ablation: name -> config changes
+# the gmapping preset's GMapping behaviours, each undone in turn by gmapping-ablation: name -> (config
+# changes, the inputs it can change: FLASER beam angles are not in the MIT log's 361 beams nor the hen
+# house's ROBOTLASER1 lines, the written map is not in the trajectory)
+FREIBURG = ("intel", "aces", "mit-csail")
+ALL_INPUTS = FREIBURG + ("henhouse",)
 GMAPPING_ABLATION = {
-    "the gmapping preset": {},
-    "filter maps clear free space (log-odds)": {"map": {"filter_free_space": True}},
-    "best particle: highest weight since the last resampling": {"filter": {"best_particle": "weight"}},
-    "free cell from the beam's direction": {"matcher": {"free_cell": "beam"}},
-    "written map by log-odds": {"map": {"export_model": "logodds"}},
+    "the gmapping preset": ({}, ALL_INPUTS),
+    "filter maps clear free space (log-odds, occupied above 0)": ({"map": {"filter_free_space": True}}, ALL_INPUTS),
+    "a candidate cell's neighbour towards the laser must be free": ({"matcher": {"free_cell": "beam"}}, ALL_INPUTS),
+    "FLASER beams pi/(n-1) apart": ({"input": {"flaser_fov_steps": "n-1"}}, ("intel", "aces")),
+    "written map by log-odds": ({"map": {"export_model": "logodds"}}, ("henhouse",)),
 }
 
 
@@ -297,8 +304,6 @@ def simulated_house(tmp: Path) -> Path:
         p = coopslam("simulate", "henhouse", "--out", str(sim), "--quiet")
         if p.returncode != 0:
             raise RuntimeError(p.stderr)
-    import hashlib
-
     digest = hashlib.sha256((sim / "henhouse.clf").read_bytes()).hexdigest()
     if not digest.startswith(HENHOUSE_SHA256):
         print(f"bench: the simulated house ({digest[:8]}) is not the one the reference mapped ({HENHOUSE_SHA256})",
@@ -312,13 +317,20 @@ def fidelity_run(name: str, tmp: Path, preset: str, seed: int, changes: dict | N
     import yaml
 
     log = simulated_house(tmp) / "henhouse.clf" if name == "henhouse" else DATA / f"{name}.clf.gz"
-    tag = "-".join(f"{k}" for k in sorted(changes or {})) or "base"
-    out = tmp / f"fid-{name}-{preset}-{seed}-{tag}-{abs(hash(repr(changes))) % 10**6}"
+    from coopslam.config import preset as preset_config
+
+    # runs are named by the configuration they resolve to: a variant that equals the preset is its run
+    resolved = preset_config(preset).updated(changes or {}).to_yaml()
+    key = hashlib.sha256(resolved.encode()).hexdigest()[:10]
+    out = tmp / f"fid-{name}-{preset}-{seed}-{key}"
     opts = ["--preset", preset, "--seed", str(seed)]
     if changes:
         cfg = out.parent / f"{out.name}.yaml"
         cfg.write_text(yaml.safe_dump({"preset": preset, **changes}))
         opts += ["--config", str(cfg)]
+    done = out / "result.json"  # one run serves both sections of one invocation
+    if done.exists():
+        return json.loads(done.read_text())
     r = map_run(log, out, *opts)
     if name == "henhouse":
         sim = log.parent
@@ -327,6 +339,7 @@ def fidelity_run(name: str, tmp: Path, preset: str, seed: int, changes: dict | N
         ev = json.loads(e.stdout)
         r["henhouse"] = {q["name"]: q["max_abs_error"] for q in ev["quantities"]}
         r["henhouse"]["ate"] = ev["ate"]["rmse"]
+    done.write_text(json.dumps(r))
     return r
 
 
@@ -340,13 +353,15 @@ def reference_scores(tmp: Path) -> dict:
         e = coopslam("eval", "relations", str(REFERENCE / f"{name}.tum"), str(DATA / f"{name}.relations"), "--json")
         out[name] = json.loads(e.stdout)
     sim = simulated_house(tmp)
-    out["henhouse"] = {**CPP_HENHOUSE_MAX_ERROR,
-                       "ate": ate(read_tum(REFERENCE / "henhouse-demo-seed0.tum"), read_tum(sim / "groundtruth.tum")).rmse}
+    cpp = ate(read_tum(REFERENCE / "henhouse-demo-seed0.tum"), read_tum(sim / "groundtruth.tum"))
+    out["henhouse"] = {**CPP_HENHOUSE_MAX_ERROR, "ate": cpp.rmse}
     return out
 
 
-def _fidelity_runs(args, tmp: Path, preset: str, seeds, changes: dict | None = None) -> dict:
-    jobs = [(name, s) for name in ("intel", "aces", "mit-csail", "henhouse") for s in seeds]
+def _fidelity_runs(args, tmp: Path, preset: str, seeds, changes: dict | None = None,
+                   inputs=("intel", "aces", "mit-csail", "henhouse"), henhouse_seeds=None) -> dict:
+    simulated_house(tmp)  # once, before the runs that share it
+    jobs = [(name, s) for name in inputs for s in (henhouse_seeds or seeds if name == "henhouse" else seeds)]
     runs = pmap(lambda j: fidelity_run(j[0], tmp, preset, j[1], changes), jobs, args.jobs)
     out: dict[str, list] = {}
     for (name, _), r in zip(jobs, runs):
@@ -358,7 +373,7 @@ def gmapping_fidelity(args, tmp: Path) -> None:
     """The gmapping preset over ``--seeds`` against the original C++ GMapping (the reference trajectories
     in ../shared/data/reference/gmapping-cpp) on its four inputs, and both presets' costs beside its."""
     ref = reference_scores(tmp)
-    ours = _fidelity_runs(args, tmp, "gmapping", args.seeds)
+    ours = _fidelity_runs(args, tmp, "gmapping", args.seeds, henhouse_seeds=args.seeds[:1])
     seeds = " ".join(map(str, args.seeds))
     rows = [f"| input | measure | C++ GMapping | gmapping preset, median (seeds {seeds}) | ratio |",
             "| --- | --- | --- | --- | --- |"]
@@ -395,26 +410,36 @@ def gmapping_fidelity(args, tmp: Path) -> None:
 
 
 def gmapping_ablation(args, tmp: Path) -> None:
-    """The gmapping preset with each of its GMapping behaviours undone in turn (:data:`GMAPPING_ABLATION`),
-    over ``--seeds``: what each one changes."""
+    """The gmapping preset with each of its GMapping behaviours undone in turn (:data:`GMAPPING_ABLATION`):
+    the Freiburg logs over ``--seeds``, the hen house on the first of them. What each one changes."""
     seeds = " ".join(map(str, args.seeds))
-    rows = [f"| variant | Intel (m) | ACES (m) | MIT CSAIL (m) | hen house: house length max error (m) | ATE (m) |",
-            "| --- | --- | --- | --- | --- | --- |"]
-    for label, changes in GMAPPING_ABLATION.items():
-        runs = _fidelity_runs(args, tmp, "gmapping", args.seeds, changes)
+    hh = ("house_length", "aisle_width", "row_length", "ate")
+    rows = ["| variant | Intel (m) | ACES (m) | MIT CSAIL (m) | hen house: house length, aisle width, cage-row "
+            "length max error (m) | ATE (m) |", "| --- | --- | --- | --- | --- | --- |"]
+    for label, (changes, inputs) in GMAPPING_ABLATION.items():
+        chosen = [name for name in inputs if name in args.inputs]
+        runs = _fidelity_runs(args, tmp, "gmapping", args.seeds, changes, chosen, args.seeds[:1])
         cells = []
-        for name in ("intel", "aces", "mit-csail"):
+        for name in FREIBURG:
+            if name not in runs:
+                cells.append("same" if name not in inputs else "not run")
+                continue
             vals = [r["relations"]["trans_mean"] for r in runs[name]]
             cells.append(f"{median(vals):.4f} ({', '.join(f'{v:.4f}' for v in vals)})")
-        for key in ("house_length", "ate"):
-            vals = [r["henhouse"][key] for r in runs["henhouse"]]
-            cells.append(f"{median(vals):.3f} ({', '.join(f'{v:.3f}' for v in vals)})")
+        if "henhouse" in runs:
+            r = runs["henhouse"][0]["henhouse"]
+            cells += [" / ".join(f"{r[k]:.3f}" for k in hh[:3]), f"{r['ate']:.3f}"]
+        else:
+            cells += ["same" if "henhouse" not in inputs else "not run"] * 2
         rows.append(f"| {label} | " + " | ".join(cells) + " |")
         print(rows[-1], flush=True)
-    text = "\n".join(rows) + stamp(f"python bench/run.py gmapping-ablation --seeds {seeds}{jobs_flag(args)}")
-    text += (f"Relations: median over filter seeds {seeds} of the mean translation error (per seed in brackets); "
-             "the hen house: `coopslam simulate henhouse` (seed 0) mapped at 0.05 m, the same filter seeds.\n"
-             + jobs_note(args))
+    only = "" if set(args.inputs) == set(ALL_INPUTS) else " --inputs " + " ".join(args.inputs)
+    text = "\n".join(rows) + stamp(f"python bench/run.py gmapping-ablation --seeds {seeds}{only}{jobs_flag(args)}")
+    text += (f"Relations: median over filter seeds {seeds} of the mean translation error (per seed in brackets). "
+             f"The hen house: `coopslam simulate henhouse` (seed 0) mapped at 0.05 m, filter seed {args.seeds[0]}. "
+             "\"same\": the variant cannot change that input (the MIT log's 361 beams are 0.5 degrees apart in "
+             "both conventions, the hen house's ROBOTLASER1 lines give their angles; the written map is not "
+             "in the trajectory); \"not run\": left out by `--inputs`.\n" + jobs_note(args))
     write_section("gmapping-ablation", text)
 
 
@@ -427,10 +452,20 @@ def main() -> int:
     ap.add_argument("--particles", type=int, default=30)
     ap.add_argument("--jobs", type=int, default=1,
                     help="accuracy, inputs, gmapping-fidelity, gmapping-ablation: runs at a time (default 1)")
+    ap.add_argument("--inputs", nargs="+", choices=ALL_INPUTS, default=list(ALL_INPUTS),
+                    help="gmapping-ablation: the inputs its variants run on (default all four)")
+    ap.add_argument("--work", type=Path, default=None,
+                    help="folder for the runs, kept (default: a temporary one); gmapping-fidelity and "
+                         "gmapping-ablation reuse the runs they find there")
     args = ap.parse_args()
     if not DATA.exists():
         print(f"bench: {DATA} not found (the benchmark needs ../shared/data)", file=sys.stderr)
         return 2
+    if args.work is not None:  # kept, and its finished runs reused (gmapping-fidelity, gmapping-ablation)
+        args.work.mkdir(parents=True, exist_ok=True)
+        for section in args.sections:
+            globals()[section.replace("-", "_")](args, args.work)
+        return 0
     with tempfile.TemporaryDirectory(prefix="coopslam-bench-") as d:
         for section in args.sections:
             globals()[section.replace("-", "_")](args, Path(d))
