@@ -388,24 +388,30 @@ def gmapping_fidelity(args, tmp: Path) -> None:
         c = ref["henhouse"][key]
         vals = [r["henhouse"][key] for r in ours["henhouse"]]
         label = f"{QUANTITY_NAMES[key]}, max error (m)" if key != "ate" else "ATE RMSE (m)"
-        rows.append(f"| paper hen house | {label} | {c:.3f} | {median(vals):.3f} "
+        rows.append(f"| paper hen house (filter seed {args.seeds[0]}) | {label} | {c:.3f} | {median(vals):.3f} "
                     f"({', '.join(f'{v:.3f}' for v in vals)}) | {median(vals) / c:.2f} |")
     improved = _fidelity_runs(args, tmp, "improved", args.seeds[:1])
-    cost = ["| input | C++ GMapping wall (s), peak RSS (MB) | gmapping preset wall (s), peak RSS (MB) "
-            f"| improved preset wall (s), peak RSS (MB), seed {args.seeds[0]} |", "| --- | --- | --- | --- |"]
+    cost = ["| input | C++ GMapping wall (s), peak RSS (MB) | gmapping preset wall (s) (numba compile), peak RSS (MB) "
+            f"| improved preset wall (s) (numba compile), peak RSS (MB), seed {args.seeds[0]} |",
+            "| --- | --- | --- | --- |"]
+
+    def wall(runs):  # median wall time, and the compile time of the run with that wall time
+        r = sorted(runs, key=lambda x: x["wall_seconds"])[(len(runs) - 1) // 2]
+        return f"{r['wall_seconds']:.1f} ({r['compile_seconds']:.1f})"
+
     for name in ("intel", "aces", "mit-csail", "henhouse"):
         g = ours[name]
-        i = improved[name][0]
         cost.append(f"| {name} | {CPP_COST[name][0]}, {CPP_COST[name][1]} "
-                    f"| {median([r['wall_seconds'] for r in g]):.1f}, {median([r['peak_rss_mb'] for r in g]):.0f} "
-                    f"| {i['wall_seconds']:.1f}, {i['peak_rss_mb']:.0f} |")
+                    f"| {wall(g)}, {median([r['peak_rss_mb'] for r in g]):.0f} "
+                    f"| {wall(improved[name])}, {improved[name][0]['peak_rss_mb']:.0f} |")
     text = "\n".join(rows) + "\n\n" + "\n".join(cost) + stamp(
         f"python bench/run.py gmapping-fidelity --seeds {seeds}{jobs_flag(args)}")
     text += ("C++ GMapping: relations errors and the hen house's ATE computed here from its trajectories "
              "(../shared/data/reference/gmapping-cpp); its hen-house max errors (measured on its own map), wall "
              "times and peak RSS as its README gives them. Ratio: ours / C++. Our wall time includes reading "
-             "the input; the hen house is `coopslam simulate henhouse` (seed 0) mapped at 0.05 m with the "
-             "presets' defaults, filter seeds as listed.\n") + jobs_note(args)
+             "the input and the numba compilation where a kernel was not yet cached (the cost table's brackets); the hen house is "
+             f"`coopslam simulate henhouse` (seed 0) mapped at 0.05 m with the presets' defaults, filter seed "
+             f"{args.seeds[0]}; the Freiburg logs over filter seeds {seeds} (per seed in brackets).\n") + jobs_note(args)
     write_section("gmapping-fidelity", text)
 
 
