@@ -291,9 +291,9 @@ ALL_INPUTS = FREIBURG + ("henhouse",)
 GMAPPING_ABLATION = {
     "the gmapping preset": ({}, ALL_INPUTS),
     "filter maps clear free space (log-odds, occupied above 0)": ({"map": {"filter_free_space": True}}, ALL_INPUTS),
+    "written map by log-odds": ({"map": {"export_model": "logodds"}}, ("henhouse",)),
     "a candidate cell's neighbour towards the laser must be free": ({"matcher": {"free_cell": "beam"}}, ALL_INPUTS),
     "FLASER beams pi/(n-1) apart": ({"input": {"flaser_fov_steps": "n-1"}}, ("intel", "aces")),
-    "written map by log-odds": ({"map": {"export_model": "logodds"}}, ("henhouse",)),
 }
 
 
@@ -311,26 +311,29 @@ def simulated_house(tmp: Path) -> Path:
     return sim
 
 
-def fidelity_run(name: str, tmp: Path, preset: str, seed: int, changes: dict | None = None) -> dict:
+def fidelity_run(name: str, tmp: Path, preset: str, seed: int, changes: dict | None = None,
+                 cached_only: bool = False) -> dict | None:
     """One run of ``preset`` (plus config ``changes``) on input ``name`` (a Freiburg log or "henhouse"), with
     its scores: relations, or the hen house's max errors and ATE."""
     import yaml
 
-    log = simulated_house(tmp) / "henhouse.clf" if name == "henhouse" else DATA / f"{name}.clf.gz"
     from coopslam.config import preset as preset_config
 
+    log = simulated_house(tmp) / "henhouse.clf" if name == "henhouse" else DATA / f"{name}.clf.gz"
     # runs are named by the configuration they resolve to: a variant that equals the preset is its run
     resolved = preset_config(preset).updated(changes or {}).to_yaml()
     key = hashlib.sha256(resolved.encode()).hexdigest()[:10]
     out = tmp / f"fid-{name}-{preset}-{seed}-{key}"
     opts = ["--preset", preset, "--seed", str(seed)]
+    done = out / "result.json"  # one run serves both sections of one invocation
+    if done.exists():
+        return json.loads(done.read_text())
+    if cached_only:
+        return None
     if changes:
         cfg = out.parent / f"{out.name}.yaml"
         cfg.write_text(yaml.safe_dump({"preset": preset, **changes}))
         opts += ["--config", str(cfg)]
-    done = out / "result.json"  # one run serves both sections of one invocation
-    if done.exists():
-        return json.loads(done.read_text())
     r = map_run(log, out, *opts)
     if name == "henhouse":
         sim = log.parent
@@ -362,10 +365,12 @@ def _fidelity_runs(args, tmp: Path, preset: str, seeds, changes: dict | None = N
                    inputs=("intel", "aces", "mit-csail", "henhouse"), henhouse_seeds=None) -> dict:
     simulated_house(tmp)  # once, before the runs that share it
     jobs = [(name, s) for name in inputs for s in (henhouse_seeds or seeds if name == "henhouse" else seeds)]
-    runs = pmap(lambda j: fidelity_run(j[0], tmp, preset, j[1], changes), jobs, args.jobs)
+    cached_only = getattr(args, "cached_only", False)
+    runs = pmap(lambda j: fidelity_run(j[0], tmp, preset, j[1], changes, cached_only), jobs, args.jobs)
     out: dict[str, list] = {}
     for (name, _), r in zip(jobs, runs):
-        out.setdefault(name, []).append(r)
+        if r is not None:
+            out.setdefault(name, []).append(r)
     return out
 
 
@@ -427,7 +432,7 @@ def gmapping_ablation(args, tmp: Path) -> None:
         runs = _fidelity_runs(args, tmp, "gmapping", args.seeds, changes, chosen, args.seeds[:1])
         cells = []
         for name in FREIBURG:
-            if name not in runs:
+            if len(runs.get(name, [])) < len(args.seeds):  # all seeds or none
                 cells.append("same" if name not in inputs else "not run")
                 continue
             vals = [r["relations"]["trans_mean"] for r in runs[name]]
@@ -440,12 +445,14 @@ def gmapping_ablation(args, tmp: Path) -> None:
         rows.append(f"| {label} | " + " | ".join(cells) + " |")
         print(rows[-1], flush=True)
     only = "" if set(args.inputs) == set(ALL_INPUTS) else " --inputs " + " ".join(args.inputs)
+    only += " --cached-only" if args.cached_only else ""
     text = "\n".join(rows) + stamp(f"python bench/run.py gmapping-ablation --seeds {seeds}{only}{jobs_flag(args)}")
     text += (f"Relations: median over filter seeds {seeds} of the mean translation error (per seed in brackets). "
              f"The hen house: `coopslam simulate henhouse` (seed 0) mapped at 0.05 m, filter seed {args.seeds[0]}. "
              "\"same\": the variant cannot change that input (the MIT log's 361 beams are 0.5 degrees apart in "
              "both conventions, the hen house's ROBOTLASER1 lines give their angles; the written map is not "
-             "in the trajectory); \"not run\": left out by `--inputs`.\n" + jobs_note(args))
+             "in the trajectory); \"not run\": left out by `--inputs`, or with `--cached-only` not among the runs kept.\n"
+             + jobs_note(args))
     write_section("gmapping-ablation", text)
 
 
@@ -460,6 +467,8 @@ def main() -> int:
                     help="accuracy, inputs, gmapping-fidelity, gmapping-ablation: runs at a time (default 1)")
     ap.add_argument("--inputs", nargs="+", choices=ALL_INPUTS, default=list(ALL_INPUTS),
                     help="gmapping-ablation: the inputs its variants run on (default all four)")
+    ap.add_argument("--cached-only", action="store_true",
+                    help="gmapping-ablation: start no run, tabulate the runs found in --work (\"not run\" for the rest)")
     ap.add_argument("--work", type=Path, default=None,
                     help="folder for the runs, kept (default: a temporary one); gmapping-fidelity and "
                          "gmapping-ablation reuse the runs they find there")
