@@ -4,6 +4,8 @@
     python bench/run.py accuracy            # one section: accuracy | cost | memory | determinism | inputs | odometry
     python bench/run.py accuracy --datasets intel --seeds 0 1 2
     python bench/run.py inputs --seeds 0 1 2 3 4 5 6 7 8 9 --jobs 2   # two runs at a time
+    python bench/run.py gmapping-fidelity --seeds 0 1 2 --jobs 2      # the gmapping preset against C++ GMapping
+    python bench/run.py gmapping-ablation --seeds 0 1 2 --jobs 2      # ... each of its GMapping behaviours undone
 
 With ``--jobs`` above 1 (accuracy and inputs) that many runs go at once: faster through many seeds, but
 each run's wall time is then measured beside the others (the tables say so).
@@ -17,6 +19,7 @@ and are printed. Numbers are medians over seeds where several seeds are given.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import statistics
@@ -40,6 +43,7 @@ def data_dir() -> Path:
 
 DATA = data_dir() / "freiburg"
 RESULTS = ROOT / "docs" / "RESULTS.md"
+REFERENCE = data_dir() / "reference" / "gmapping-cpp"
 PY = sys.executable
 
 from coopslam.sim.params import NO_RETURN_FREE  # noqa: E402
@@ -299,6 +303,188 @@ def odometry(args, tmp: Path) -> None:
     write_section("odometry", text)
 
 
+# -- the gmapping preset against the original C++ GMapping ------------------------------------------------
+
+# The reference's figures that need its own map or its own clock, as its README gives them: the hen house's
+# max errors (m) measured on its map, and wall time (s) and peak RSS (MB) of single runs on 2 cores.
+CPP_HENHOUSE_MAX_ERROR = {"house_length": 0.957, "aisle_width": 0.461, "row_length": 0.922}
+CPP_COST = {"intel": ("76-79", "336-344"), "aces": ("34.5", "380"), "mit-csail": ("55.2", "1,014"),
+            "henhouse": ("81.4", "354")}
+HENHOUSE_SHA256 = "ff52d7a6"  # first digits of the simulated house the reference mapped (its README)
+QUANTITY_NAMES = {"house_length": "house length", "aisle_width": "aisle width", "row_length": "cage-row length"}
+# the gmapping preset's GMapping behaviours, each undone in turn by gmapping-ablation: name -> (config
+# changes, the inputs it can change: FLASER beam angles are not in the MIT log's 361 beams nor the hen
+# house's ROBOTLASER1 lines, the written map is not in the trajectory)
+FREIBURG = ("intel", "aces", "mit-csail")
+ALL_INPUTS = FREIBURG + ("henhouse",)
+GMAPPING_ABLATION = {
+    "the gmapping preset": ({}, ALL_INPUTS),
+    "filter maps clear free space (log-odds, occupied above 0)": ({"map": {"filter_free_space": True}}, ALL_INPUTS),
+    "written map by log-odds": ({"map": {"export_model": "logodds"}}, ("henhouse",)),
+    "a candidate cell's neighbour towards the laser must be free": ({"matcher": {"free_cell": "beam"}}, ALL_INPUTS),
+    "FLASER beams pi/(n-1) apart": ({"input": {"flaser_fov_steps": "n-1"}}, ("intel", "aces")),
+}
+
+
+def simulated_house(tmp: Path) -> Path:
+    """The paper house as the reference mapped it (``coopslam simulate henhouse``, seed 0)."""
+    sim = tmp / "henhouse-sim"
+    if not (sim / "henhouse.clf").exists():
+        p = coopslam("simulate", "henhouse", "--out", str(sim), "--quiet")
+        if p.returncode != 0:
+            raise RuntimeError(p.stderr)
+    digest = hashlib.sha256((sim / "henhouse.clf").read_bytes()).hexdigest()
+    if not digest.startswith(HENHOUSE_SHA256):
+        print(f"bench: the simulated house ({digest[:8]}) is not the one the reference mapped ({HENHOUSE_SHA256})",
+              file=sys.stderr)
+    return sim
+
+
+def fidelity_run(name: str, tmp: Path, preset: str, seed: int, changes: dict | None = None,
+                 cached_only: bool = False) -> dict | None:
+    """One run of ``preset`` (plus config ``changes``) on input ``name`` (a Freiburg log or "henhouse"), with
+    its scores: relations, or the hen house's max errors and ATE."""
+    import yaml
+
+    from coopslam.config import preset as preset_config
+
+    log = simulated_house(tmp) / "henhouse.clf" if name == "henhouse" else DATA / f"{name}.clf.gz"
+    # runs are named by the configuration they resolve to: a variant that equals the preset is its run
+    resolved = preset_config(preset).updated(changes or {}).to_yaml()
+    key = hashlib.sha256(resolved.encode()).hexdigest()[:10]
+    out = tmp / f"fid-{name}-{preset}-{seed}-{key}"
+    opts = ["--preset", preset, "--seed", str(seed)]
+    done = out / "result.json"  # one run serves both sections of one invocation
+    if done.exists():
+        return json.loads(done.read_text())
+    if cached_only:
+        return None
+    if changes:
+        cfg = out.parent / f"{out.name}.yaml"
+        cfg.write_text(yaml.safe_dump({"preset": preset, **changes}))
+        opts += ["--config", str(cfg)]
+    r = map_run(log, out, *opts)
+    if name == "henhouse":
+        sim = log.parent
+        e = coopslam("eval", "henhouse", str(sim / "truth.yaml"), str(out / "map.yaml"), str(out / "trajectory.tum"),
+                     "--json")
+        ev = json.loads(e.stdout)
+        r["henhouse"] = {q["name"]: q["max_abs_error"] for q in ev["quantities"]}
+        r["henhouse"]["ate"] = ev["ate"]["rmse"]
+    done.write_text(json.dumps(r))
+    return r
+
+
+def reference_scores(tmp: Path) -> dict:
+    """The reference's relations errors and the hen house's ATE, from its trajectories."""
+    from coopslam.evaluation.henhouse import ate
+    from coopslam.io.tum import read_tum
+
+    out = {}
+    for name in ("intel", "aces", "mit-csail"):
+        e = coopslam("eval", "relations", str(REFERENCE / f"{name}.tum"), str(DATA / f"{name}.relations"), "--json")
+        out[name] = json.loads(e.stdout)
+    sim = simulated_house(tmp)
+    cpp = ate(read_tum(REFERENCE / "henhouse-demo-seed0.tum"), read_tum(sim / "groundtruth.tum"))
+    out["henhouse"] = {**CPP_HENHOUSE_MAX_ERROR, "ate": cpp.rmse}
+    return out
+
+
+def _fidelity_runs(args, tmp: Path, preset: str, seeds, changes: dict | None = None,
+                   inputs=("intel", "aces", "mit-csail", "henhouse"), henhouse_seeds=None) -> dict:
+    simulated_house(tmp)  # once, before the runs that share it
+    jobs = [(name, s) for name in inputs for s in (henhouse_seeds or seeds if name == "henhouse" else seeds)]
+    cached_only = getattr(args, "cached_only", False)
+    runs = pmap(lambda j: fidelity_run(j[0], tmp, preset, j[1], changes, cached_only), jobs, args.jobs)
+    out: dict[str, list] = {}
+    for (name, _), r in zip(jobs, runs):
+        if r is not None:
+            out.setdefault(name, []).append(r)
+    return out
+
+
+def gmapping_fidelity(args, tmp: Path) -> None:
+    """The gmapping preset over ``--seeds`` against the original C++ GMapping (the reference trajectories
+    in ../shared/data/reference/gmapping-cpp) on its four inputs, and both presets' costs beside its."""
+    ref = reference_scores(tmp)
+    ours = _fidelity_runs(args, tmp, "gmapping", args.seeds, henhouse_seeds=args.seeds[:1])
+    seeds = " ".join(map(str, args.seeds))
+    rows = [f"| input | measure | C++ GMapping | gmapping preset, median (seeds {seeds}) | ratio |",
+            "| --- | --- | --- | --- | --- |"]
+    for name in ("intel", "aces", "mit-csail"):
+        rel = [r["relations"] for r in ours[name]]
+        for key, unit in (("trans_mean", "m"), ("rot_mean_deg", "deg")):
+            c, m = ref[name][key], median([x[key] for x in rel])
+            per = ", ".join(f"{x[key]:.4f}" for x in rel)
+            rows.append(f"| {name} | relations, mean {'translation' if unit == 'm' else 'rotation'} ({unit}) "
+                        f"| {c:.4f} | {m:.4f} ({per}) | {m / c:.2f} |")
+    for key in ("house_length", "aisle_width", "row_length", "ate"):
+        c = ref["henhouse"][key]
+        vals = [r["henhouse"][key] for r in ours["henhouse"]]
+        label = f"{QUANTITY_NAMES[key]}, max error (m)" if key != "ate" else "ATE RMSE (m)"
+        rows.append(f"| paper hen house (filter seed {args.seeds[0]}) | {label} | {c:.3f} | {median(vals):.3f} "
+                    f"({', '.join(f'{v:.3f}' for v in vals)}) | {median(vals) / c:.2f} |")
+    improved = _fidelity_runs(args, tmp, "improved", args.seeds[:1])
+    cost = ["| input | C++ GMapping wall (s), peak RSS (MB) | gmapping preset wall (s) (numba compile), peak RSS (MB) "
+            f"| improved preset wall (s) (numba compile), peak RSS (MB), seed {args.seeds[0]} |",
+            "| --- | --- | --- | --- |"]
+
+    def wall(runs):  # median wall time, and the compile time of the run with that wall time
+        r = sorted(runs, key=lambda x: x["wall_seconds"])[(len(runs) - 1) // 2]
+        return f"{r['wall_seconds']:.1f} ({r['compile_seconds']:.1f})"
+
+    for name in ("intel", "aces", "mit-csail", "henhouse"):
+        g = ours[name]
+        cost.append(f"| {name} | {CPP_COST[name][0]}, {CPP_COST[name][1]} "
+                    f"| {wall(g)}, {median([r['peak_rss_mb'] for r in g]):.0f} "
+                    f"| {wall(improved[name])}, {improved[name][0]['peak_rss_mb']:.0f} |")
+    text = "\n".join(rows) + "\n\n" + "\n".join(cost) + stamp(
+        f"python bench/run.py gmapping-fidelity --seeds {seeds}{jobs_flag(args)}")
+    text += ("C++ GMapping: relations errors and the hen house's ATE computed here from its trajectories "
+             "(../shared/data/reference/gmapping-cpp); its hen-house max errors (measured on its own map), wall "
+             "times and peak RSS as its README gives them. Ratio: ours / C++. Our wall time includes reading "
+             "the input and the numba compilation where a kernel was not yet cached (the cost table's brackets); the hen house is "
+             f"`coopslam simulate henhouse` (seed 0) mapped at 0.05 m with the presets' defaults, filter seed "
+             f"{args.seeds[0]}; the Freiburg logs over filter seeds {seeds} (per seed in brackets).\n") + jobs_note(args)
+    write_section("gmapping-fidelity", text)
+
+
+def gmapping_ablation(args, tmp: Path) -> None:
+    """The gmapping preset with each of its GMapping behaviours undone in turn (:data:`GMAPPING_ABLATION`):
+    the Freiburg logs over ``--seeds``, the hen house on the first of them. What each one changes."""
+    seeds = " ".join(map(str, args.seeds))
+    hh = ("house_length", "aisle_width", "row_length", "ate")
+    rows = ["| variant | Intel (m) | ACES (m) | MIT CSAIL (m) | hen house: house length, aisle width, cage-row "
+            "length max error (m) | ATE (m) |", "| --- | --- | --- | --- | --- | --- |"]
+    for label, (changes, inputs) in GMAPPING_ABLATION.items():
+        chosen = [name for name in inputs if name in args.inputs]
+        runs = _fidelity_runs(args, tmp, "gmapping", args.seeds, changes, chosen, args.seeds[:1])
+        cells = []
+        for name in FREIBURG:
+            if len(runs.get(name, [])) < len(args.seeds):  # all seeds or none
+                cells.append("same" if name not in inputs else "not run")
+                continue
+            vals = [r["relations"]["trans_mean"] for r in runs[name]]
+            cells.append(f"{median(vals):.4f} ({', '.join(f'{v:.4f}' for v in vals)})")
+        if "henhouse" in runs:
+            r = runs["henhouse"][0]["henhouse"]
+            cells += [" / ".join(f"{r[k]:.3f}" for k in hh[:3]), f"{r['ate']:.3f}"]
+        else:
+            cells += ["same" if "henhouse" not in inputs else "not run"] * 2
+        rows.append(f"| {label} | " + " | ".join(cells) + " |")
+        print(rows[-1], flush=True)
+    only = "" if set(args.inputs) == set(ALL_INPUTS) else " --inputs " + " ".join(args.inputs)
+    only += " --cached-only" if args.cached_only else ""
+    text = "\n".join(rows) + stamp(f"python bench/run.py gmapping-ablation --seeds {seeds}{only}{jobs_flag(args)}")
+    text += (f"Relations: median over filter seeds {seeds} of the mean translation error (per seed in brackets). "
+             f"The hen house: `coopslam simulate henhouse` (seed 0) mapped at 0.05 m, filter seed {args.seeds[0]}. "
+             "\"same\": the variant cannot change that input (the MIT log's 361 beams are 0.5 degrees apart in "
+             "both conventions, the hen house's ROBOTLASER1 lines give their angles; the written map is not "
+             "in the trajectory); \"not run\": left out by `--inputs`, or with `--cached-only` not among the runs kept.\n"
+             + jobs_note(args))
+    write_section("gmapping-ablation", text)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("sections", nargs="*", default=["accuracy", "cost", "memory", "determinism", "inputs", "odometry"])
@@ -308,14 +494,27 @@ def main() -> int:
     ap.add_argument("--section", help="accuracy: the docs/RESULTS.md section to write (default accuracy)")
     ap.add_argument("--seeds", nargs="+", type=int, default=[0])
     ap.add_argument("--particles", type=int, default=30)
-    ap.add_argument("--jobs", type=int, default=1, help="accuracy, inputs: runs at a time (default 1)")
+    ap.add_argument("--jobs", type=int, default=1,
+                    help="accuracy, inputs, gmapping-fidelity, gmapping-ablation: runs at a time (default 1)")
+    ap.add_argument("--inputs", nargs="+", choices=ALL_INPUTS, default=list(ALL_INPUTS),
+                    help="gmapping-ablation: the inputs its variants run on (default all four)")
+    ap.add_argument("--cached-only", action="store_true",
+                    help="gmapping-ablation: start no run, tabulate the runs found in --work (\"not run\" for the rest)")
+    ap.add_argument("--work", type=Path, default=None,
+                    help="folder for the runs, kept (default: a temporary one); gmapping-fidelity and "
+                         "gmapping-ablation reuse the runs they find there")
     args = ap.parse_args()
     if not DATA.exists():
         print(f"bench: {DATA} not found (the benchmark needs the Freiburg logs: set COOPSLAM_DATA)", file=sys.stderr)
         return 2
+    if args.work is not None:  # kept, and its finished runs reused (gmapping-fidelity, gmapping-ablation)
+        args.work.mkdir(parents=True, exist_ok=True)
+        for section in args.sections:
+            globals()[section.replace("-", "_")](args, args.work)
+        return 0
     with tempfile.TemporaryDirectory(prefix="coopslam-bench-") as d:
         for section in args.sections:
-            globals()[section](args, Path(d))
+            globals()[section.replace("-", "_")](args, Path(d))
     return 0
 
 

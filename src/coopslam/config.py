@@ -6,8 +6,10 @@ and no number may be NaN or infinite.
 ``preset("gmapping")`` is GMapping's own parameter set (the ROS ``slam_gmapping`` defaults: 30
 particles, updates every 1 m / 0.5 rad, srr/srt/str/stt 0.1/0.2/0.1/0.2, sigma 0.05, lsigma 0.075,
 ogain 3, kernel 1, steps 0.05, 5 refinements, resampling below Neff/N = 0.5, poses between processed
-scans by odometry); ``preset("improved")`` is ours: PL-ICP matching, classified resampling, and the
-scans between processed ones scan-matched against the best particle's map.
+scans by odometry) and its code's behaviour (hits-only particle maps, no free-cell test in its
+likelihood, its CARMEN beam angles, hit/visit counting for the written map); ``preset("improved")``
+is ours: PL-ICP matching, classified resampling, and the scans between processed ones scan-matched
+against the best particle's map.
 """
 
 from __future__ import annotations
@@ -83,6 +85,10 @@ class MapConfig(_Section):
         0.0, ge=0.0, le=1.0,
         description="a hit beam's free space ends this far (m) times (1/sin(incidence) - 1) short of its end",
     )
+    # False: the filter's maps hold the hits alone, as GMapping's particle maps do (its ROS node turns the
+    # matcher's generateMap off): a cell once hit stays occupied for matching, and the written map is drawn
+    # again from the trajectory (docs/RESULTS.md, "GMapping fidelity")
+    filter_free_space: bool = Field(True, description="the filter's maps clear free space along every beam")
     occupied_logodds: float = Field(0.0, description="a cell with log-odds above this counts as occupied for matching")
     export_occupied: float = Field(
         0.65, description="a cell of the written map with probability above this is occupied"
@@ -107,6 +113,14 @@ class MapConfig(_Section):
     export_l_free: float | None = Field(
         None, lt=0.0,
         description="log-odds of a crossed cell in the written map (null: l_free); -0.6 to measure a hen house",
+    )
+    # GMapping's counting (its ROS node's published map): every beam counts a visit in each cell it crosses
+    # and a hit in its endpoint's; the free margin and export_l_free do not apply
+    export_model: Literal["logodds", "counts"] = Field(
+        "logodds", description="how the written map is drawn: logodds (the log-odds above) or counts (hits / visits)"
+    )
+    export_hit_ratio: float = Field(
+        0.25, gt=0.0, lt=1.0, description="counts: a cell is occupied where hits / visits exceed this (occ_thresh)"
     )
 
     @property
@@ -153,6 +167,13 @@ class MatcherConfig(_Section):
         1, ge=0, le=5, description="GMapping kernelSize: cells searched around each endpoint when scoring"
     )
     likelihood_skip: int = Field(0, ge=0, description="GMapping lskip: score every (skip + 1)-th beam")
+    # "beam": those whose neighbour about 1.4 cells back towards the laser is not occupied (a wall's near
+    # face, not its back); "none", any, as GMapping's code runs: its neighbour's index is computed as if an
+    # offset were a world point, lands about half the map away in cells never visited, and the test always
+    # passes (docs/RESULTS.md, "GMapping fidelity")
+    free_cell: Literal["beam", "none"] = Field(
+        "beam", description="which occupied cells near an endpoint count for it: beam (a free-cell test) or none"
+    )
     # hillclimb
     linear_step: float = Field(0.05, gt=0, description="hillclimb: first step in x and y, m (GMapping lstep)")
     angular_step: float = Field(0.05, gt=0, description="hillclimb: first step in heading, rad (GMapping astep)")
@@ -364,8 +385,8 @@ class InputConfig(_Section):
     no_return_free: float | None = Field(
         None, gt=0, description="beams with no return clear free space this far, m (null: ignored, as GMapping does)"
     )
-    flaser_fov_steps: Literal["n-1", "n"] = Field(
-        "n-1", description="how a CARMEN FLASER line's 180 degrees spread over its n beams: n-1 or n steps"
+    flaser_fov_steps: Literal["n-1", "n", "gmapping"] = Field(
+        "n-1", description="how a CARMEN FLASER line's 180 degrees spread over its n beams: n-1 or n steps, or as GMapping reads them"
     )
     odometry: Literal["wheel", "laser", "auto"] = Field(
         "auto", description="motion input: wheel, laser (scan-to-map PL-ICP) or auto (wheel when the input has it)"
@@ -404,11 +425,17 @@ class Config(_Section):
 
 
 PRESETS: dict[str, dict] = {
-    # GMapping (OpenSLAM C++ / ROS slam_gmapping defaults): hill-climbing matcher, systematic resampling.
+    # GMapping (OpenSLAM C++ / ROS slam_gmapping defaults): hill-climbing matcher, systematic resampling,
+    # and what its code does beyond its parameters: the particles' maps hold hits only (the ROS node turns
+    # generateMap off), any occupied cell near an endpoint counts (its free-cell test never fails), FLASER
+    # beams at GMapping's CARMEN angles, the written map by hit/visit counting (docs/RESULTS.md,
+    # "GMapping fidelity")
     "gmapping": {
         "preset": "gmapping",
-        "matcher": {"kind": "hillclimb"},
+        "input": {"flaser_fov_steps": "gmapping"},
+        "matcher": {"kind": "hillclimb", "free_cell": "none"},
         "resampler": {"kind": "systematic"},
+        "map": {"filter_free_space": False, "export_model": "counts"},
     },
     # Ours: point-to-line ICP matching and classified resampling. PL-ICP matches a voxel-thinned scan
     # (5 cm) against lines fitted to the 5 nearest cell means, and once close to the hit-weighted line

@@ -151,7 +151,7 @@ class RBPF:
         self.maps.prepare(self.poses, sensor, pts)
         for k in range(self.n):
             self.maps.insert(k, self.poses[k], sensor, pts, hit, mc.l_occ, mc.l_free, mc.l_min, mc.l_max,
-                             mc.free_margin)
+                             mc.free_margin, mc.filter_free_space)
             self.nodes[k] = TrajectoryNode(self.poses[k].copy(), index, self.nodes[k])
         self.anchor = self.poses.copy()
         self._since = np.zeros(3)

@@ -12,13 +12,17 @@ __all__ = ["score_scan", "score_with_params"]
 
 
 @njit(cache=True)
-def score_scan(table, data, geom, pose, sensor, pts, kernel, occ, score_sigma, lik_sigma, null_lik, step):
+def score_scan(table, data, geom, pose, sensor, pts, kernel, occ, score_sigma, lik_sigma, null_lik, step,
+               free_check=True):
     """GMapping's ``likelihoodAndScore`` for one scan at one pose.
 
     For every ``step``-th endpoint (float64 (m, 2), base frame) the cells within ``kernel`` cells of its
     cell are searched for an occupied one (log-odds > occ) whose neighbour back along the beam
-    (about 1.4 cells towards the sensor) is not occupied; d is the distance from the endpoint to the
-    nearest such cell's mean endpoint. Returns (score, loglik, n_matched) with
+    (the beam's direction times 1.4, rounded to whole cells: towards the sensor) is not occupied; d is
+    the distance from the endpoint to the nearest such cell's mean endpoint. ``free_check`` False: any
+    occupied cell counts, as in GMapping's code as it runs (its neighbour's index comes out about half
+    the map away, in cells never visited; docs/RESULTS.md, "GMapping fidelity"). Returns
+    (score, loglik, n_matched) with
     score = sum exp(-d^2 / score_sigma) and loglik = sum(-d^2 / lik_sigma), or null_lik / lik_sigma for an
     endpoint without a match.
     """
@@ -37,14 +41,14 @@ def score_scan(table, data, geom, pose, sensor, pts, kernel, occ, score_sigma, l
         bx = wx - sx
         by = wy - sy
         bn = np.sqrt(bx * bx + by * by)
+        ix = int(np.floor((wx - ox) / res))
+        iy = int(np.floor((wy - oy) / res))
         if bn > 0.0:
             fx = int(np.rint(-1.41421356 * bx / bn))
             fy = int(np.rint(-1.41421356 * by / bn))
         else:
             fx = 0
             fy = 0
-        ix = int(np.floor((wx - ox) / res))
-        iy = int(np.floor((wy - oy) / res))
         best = np.inf
         for yy in range(iy - kernel, iy + kernel + 1):
             for xx in range(ix - kernel, ix + kernel + 1):
@@ -53,7 +57,7 @@ def score_scan(table, data, geom, pose, sensor, pts, kernel, occ, score_sigma, l
                     continue
                 cy = yy & msk
                 cx = xx & msk
-                if occupied_tile(table, data, shift, msk, xx + fx, yy + fy, occ) >= 0:
+                if free_check and occupied_tile(table, data, shift, msk, xx + fx, yy + fy, occ) >= 0:
                     continue
                 mx = ox + (xx + 0.5) * res + data[t, cy, cx, 1] - wx
                 my = oy + (yy + 0.5) * res + data[t, cy, cx, 2] - wy
@@ -75,4 +79,4 @@ def score_with_params(table, data, geom, pose, sensor, pts, prm):
     (score, loglik, n_matched)."""
     return score_scan(table, data, geom, pose, sensor, pts, int(prm[Param.kernel]), prm[Param.occ],
                       prm[Param.score_sigma], prm[Param.likelihood_sigma], prm[Param.null_likelihood],
-                      int(prm[Param.step]))
+                      int(prm[Param.step]), prm[Param.free_check] > 0.0)
