@@ -61,7 +61,7 @@ def with_wrong_loops(edges, chain, n_wrong: int, rng):
 
     n = len(chain)
     a = rng.integers(0, n - 21, n_wrong)
-    b = a + rng.integers(20, max(21, n - a))
+    b = a + rng.integers(20, np.maximum(21, n - a))
     b = np.minimum(b, n - 1)
     off = np.column_stack((rng.uniform(-3, 3, n_wrong), rng.uniform(-3, 3, n_wrong), rng.uniform(-0.5, 0.5, n_wrong)))
     z = compose(relative(chain[a], chain[b]), off)
