@@ -5,7 +5,8 @@ Here each processed scan becomes a node, tied to the one before by the filter's 
 particle's trajectory, read again at every solution, so the steps follow the lineage the filter
 settles on). Every ``submap_nodes`` nodes form a submap (:mod:`.submaps`). Each new node is searched
 in the earlier submaps near its estimate (:mod:`.loops`), and once new loop matches are in, the graph
-is solved every ``optimize_every`` nodes (:mod:`.graph`): later searches start from the corrected
+is solved every ``optimize_every`` nodes, and not before it has grown by ``optimize_growth`` since the
+last solution (:mod:`.graph`): later searches start from the corrected
 estimates, and :meth:`Backend.correct` gives the corrected pose of the current scan. At the end the
 graph is solved once more over the filter's final trajectory, from it, with every loop found.
 """
