@@ -307,7 +307,6 @@ class BackendConfig(_Section):
         (0.01, 0.005, 0.005),
         description="the filter's step between processed scans, its sigmas: along, across (m), heading (rad)",
     )
-    loops: bool = Field(True, description="search for loop closures (false: the graph holds only the filter's steps)")
     loop_radius: float = Field(
         15.0, gt=0, description="submaps searched lie with their centre within this of the node's estimate, m"
     )

@@ -72,14 +72,6 @@ def test_the_second_lap_drift_is_taken_out(scans):
     assert np.hypot(*(live[:2] - true[-1, :2])) < 0.5 * err(chain)[-1]
 
 
-def test_without_loops_the_graph_keeps_the_chain(scans):
-    true = _laps()
-    chain = _drifted(true)
-    _, res = _run(scans, chain, _config().updated({"backend": {"loops": False}}))
-    np.testing.assert_allclose(res.poses, chain, atol=1e-9)
-    assert res.report["loops"] is None
-
-
 def test_the_same_input_gives_the_same_poses(scans):
     chain = _drifted(_laps())
     a = _run(scans, chain, _config())[1].poses

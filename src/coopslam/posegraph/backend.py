@@ -49,7 +49,7 @@ class Backend:
         self.chain = np.zeros((0, 3))  # the best particle's poses of the nodes, as last given
         self.submaps: list[Submap] = []
         self.loops: list[LoopMatch] = []  # confirmed loop matches
-        self.search = LoopSearch(config) if self.bc.loops else None
+        self.search = LoopSearch(config)
         self.solution = np.zeros((0, 3))  # the last solution, of nodes 0 .. len - 1
         self._pending = 0  # confirmed loops not yet in a solution
         self._travel = np.zeros(0)  # cumulative travel along the chain, per node
@@ -67,11 +67,11 @@ class Backend:
         self._set_chain(chain)
         n = self.nodes - 1
         m = self.bc.submap_nodes
-        if self.search is not None and (n + 1) % m == 0:
+        if (n + 1) % m == 0:
             t0 = time.perf_counter()
             self._draw_submap(np.arange(n + 1 - m, n + 1))
             self.seconds["submaps"] += time.perf_counter() - t0
-        if self.search is not None and self.submaps:
+        if self.submaps:
             t0 = time.perf_counter()
             found = self.search.search(n, scan, self.estimate, self.submaps, self._graph_distance(n), self.chain,
                                        self._travel)
@@ -111,9 +111,8 @@ class Backend:
         report = {
             "nodes": self.nodes,
             "submaps": len(self.submaps),
-            "submaps_drawn": 0 if self.search is None else self.search.views.drawn,
-            "loops": None if self.search is None else {**self.search.stats.as_dict(), "in_graph": len(self.loops),
-                                                       "kept": len(kept)},
+            "submaps_drawn": self.search.views.drawn,
+            "loops": {**self.search.stats.as_dict(), "in_graph": len(self.loops), "kept": len(kept)},
             "solves_while_mapping": self.solves - 1,
             "largest_correction_m": float(shift.max()) if shift.size else 0.0,
             "seconds": {**self.seconds, "final_solve": time.perf_counter() - t0},
