@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..io.rows import numeric_rows
 from ..se2 import relative, wrap_angle
 from ..types import Trajectory
 
@@ -89,32 +90,8 @@ class RelationsResult:
 
 def read_relations(path: str | Path) -> Relations:
     """Read a relations file (``t1 t2 x y z roll pitch yaw`` a line; ``#`` comments, blank lines skipped)."""
-    path = Path(path)
     src = str(path)
-    rows: list[list[float]] = []
-    try:
-        f = open(path, "rb")  # noqa: SIM115
-    except OSError as err:
-        raise InputError(src, f"cannot open: {err.strerror or err}") from err
-    with f:
-        for lineno, raw in enumerate(f, start=1):
-            try:
-                text = raw.decode("utf-8-sig" if lineno == 1 else "utf-8").strip()  # a byte-order mark skipped
-            except UnicodeDecodeError:
-                raise InputError(src, "not a text file (undecodable bytes)", line=lineno) from None
-            if not text or text.startswith("#"):
-                continue
-            fields = text.split()
-            if len(fields) != 8:
-                msg = f"expected 8 fields 't1 t2 x y z roll pitch yaw', found {len(fields)}"
-                raise InputError(src, msg, line=lineno)
-            try:
-                values = [float(v) for v in fields]
-            except ValueError:
-                raise InputError(src, "non-numeric value", line=lineno) from None
-            if not all(math.isfinite(v) for v in values):
-                raise InputError(src, "non-finite value", line=lineno)
-            rows.append(values)
+    rows = [values for _, values in numeric_rows(path, 8, "t1 t2 x y z roll pitch yaw")]
     if not rows:
         raise InputError(src, "no relations in file")
     a = np.array(rows, dtype=np.float64)

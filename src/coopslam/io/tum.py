@@ -7,7 +7,6 @@ Stamps are written with microseconds (``%.6f``): Unix stamps near 1e9 s need eve
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +15,7 @@ from ..errors import InputError, OutputError
 from ..rotation import quaternion_to_yaw, yaw_to_quaternion
 from ..se2 import wrap_angle
 from ..types import Trajectory
+from .rows import numeric_rows
 
 __all__ = ["write_tum", "read_tum"]
 
@@ -37,47 +37,16 @@ def write_tum(path: str | Path, traj: Trajectory) -> None:
 
 def read_tum(path: str | Path) -> Trajectory:
     """Read a TUM file (space- or comma-separated; ``#`` comments and blank lines skipped)."""
-    path = Path(path)
     src = str(path)
     stamps: list[float] = []
     rows: list[list[float]] = []
-    try:
-        f = open(path, "rb")  # noqa: SIM115
-    except OSError as err:
-        raise InputError(src, f"cannot open: {err.strerror or err}") from err
-    with f:
-        for lineno, raw in enumerate(f, start=1):
-            try:
-                text = raw.decode("utf-8-sig" if lineno == 1 else "utf-8")  # a byte-order mark skipped
-            except UnicodeDecodeError:
-                raise InputError(src, "not a text file (undecodable bytes)", line=lineno) from None
-            text = text.strip()
-            if not text or text.startswith("#"):
-                continue
-            fields = text.replace(",", " ").split()
-            if len(fields) != 8:
-                raise InputError(src, f"expected 8 fields 'stamp x y z qx qy qz qw', found {len(fields)}", line=lineno)
-            try:
-                values = [float(v) for v in fields]
-            except ValueError:
-                bad = next(v for v in fields if not _is_float(v))
-                raise InputError(src, f"non-numeric value {bad[:40]!r}", line=lineno) from None
-            if not all(math.isfinite(v) for v in values):
-                raise InputError(src, "non-finite value", line=lineno)
-            if not any(values[4:]):
-                raise InputError(src, "zero quaternion", line=lineno)
-            stamps.append(values[0])
-            rows.append(values[1:])
+    for lineno, values in numeric_rows(path, 8, "stamp x y z qx qy qz qw", commas=True):
+        if not any(values[4:]):
+            raise InputError(src, "zero quaternion", line=lineno)
+        stamps.append(values[0])
+        rows.append(values[1:])
     if not stamps:
         raise InputError(src, "no poses in trajectory file")
     a = np.array(rows, dtype=np.float64)
     poses = np.column_stack((a[:, 0], a[:, 1], wrap_angle(quaternion_to_yaw(a[:, 3:7]))))
     return Trajectory(np.array(stamps, dtype=np.float64), poses)
-
-
-def _is_float(v: str) -> bool:
-    try:
-        float(v)
-    except ValueError:
-        return False
-    return True
