@@ -23,7 +23,6 @@ import numpy as np
 
 from .config import Config
 from .errors import InputError
-
 from .filter.laserodom import LaserOdometry
 from .filter.rbpf import RBPF
 from .mapping.image import MapImage
@@ -36,6 +35,7 @@ from .types import ReadStats, Scan, Trajectory
 __all__ = ["Mapper", "MappingResult", "warm_up"]
 
 log = logging.getLogger("coopslam.mapper")
+
 
 @dataclass
 class MappingResult:
@@ -51,6 +51,7 @@ class MappingResult:
     # the loop closures the back end kept: pairs of input-scan indices (a submap's anchor scan, the scan
     # found in it), int64 (k, 2)
     loops: np.ndarray | None = None
+
 
 def warm_up(config: Config) -> float:
     """Compile (or load from numba's cache) every kernel the run will use; returns the seconds spent."""
@@ -69,8 +70,10 @@ def warm_up(config: Config) -> float:
         backend_warm_up(config)
     return time.perf_counter() - t0
 
+
 def _peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
 
 class Mapper:
     """SLAM over a stream of scans (see the module docstring).
@@ -87,11 +90,11 @@ class Mapper:
         self._laser_odometry: LaserOdometry | None = None
         self._scans = ScanPoses()
         self._odoms: list[np.ndarray] = []
-        # the processed scans (float32 endpoints) for drawing the exported map again: they grow with the
-        # processed scans, like the trajectory (the paper hen house: 396 scans of 720 beams, 2.6 MB)
         bc = config.backend
         # a trajectory the back end moved needs its own map
         self._render = renders_export(config.map) or bc.enabled
+        # the processed scans (float32 endpoints) kept for drawing the exported map again: they grow with
+        # the processed scans, like the trajectory (the paper hen house: 396 scans of 720 beams, 2.6 MB)
         self._keep = self._render or keep_scans
         self._backend = None
         if bc.enabled:
