@@ -6,7 +6,8 @@ log (``keep_scans``: the processed scans and the filter's poses), and the back e
 (:class:`coopslam.posegraph.backend.Backend`) is fed those scans with the filter's final trajectory up to
 each. Each edge of its final graph (the filter's steps, and the loop matches the solution kept) is then
 taken at the true poses of its two scans (:func:`coopslam.posegraph.graph.edge_errors`), in the edge's own
-frame: along, across and heading. The table gives per kind the error's standard deviation and mean, what
+frame: along, across and heading; and the filter's steps chained over 10 and 50 steps, which is what a
+loop between two scans that far apart is weighed against. The table gives per kind the error's standard deviation and mean, what
 the edges claim (the median of the square roots of their covariance's diagonal, over the directions they
 hold), and the error whitened by the edge's information (1 where an edge claims what it has, below 1
 where it claims too little).
@@ -33,6 +34,8 @@ sys.path.insert(0, str(ROOT / "bench"))
 from henhouse import SECOND, cli  # noqa: E402  (the second house, and the CLI runner, of the hen-house bench)
 from run import stamp, write_section  # noqa: E402  (the shared RESULTS.md section writer)
 
+SPANS = (10, 50)  # the filter's steps, also chained over these many
+
 
 def edge_table(result, truth_traj, config) -> dict[str, dict]:
     """Per kind of edge: count, error sd and mean (along, across m; heading rad), claimed sd, whitened sd."""
@@ -55,6 +58,13 @@ def edge_table(result, truth_traj, config) -> dict[str, dict]:
     steps = Edges(np.arange(n - 1), np.arange(1, n), relative(chain[:-1], chain[1:]),
                   np.repeat(step_info[None], n - 1, 0), np.zeros(n - 1, bool))
     kinds = {"step": steps}
+    # the filter's steps chained over a span: what a loop between two scans that far apart is weighed
+    # against. Claimed: the chain of that many steps (heading exactly; along and across at least that,
+    # the chain's heading error adds to them)
+    for span in SPANS:
+        if n > span:
+            kinds[f"{span} steps"] = Edges(np.arange(n - span), np.arange(span, n), relative(chain[:-span], chain[span:]),
+                                           np.repeat(step_info[None] / span, n - span, 0), np.zeros(n - span, bool))
     if kept:
         kinds["loop"] = Edges(np.array([lp.a for lp in kept]), np.array([lp.b for lp in kept]),
                               np.array([lp.z for lp in kept]), np.array([lp.info for lp in kept]),

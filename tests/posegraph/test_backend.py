@@ -35,8 +35,10 @@ def _drifted(true: np.ndarray) -> np.ndarray:
 
 
 def _config(**over):
+    # step_sigma: what the drifted chain's steps are off by (far more than the filter's in a hen house)
     return preset("improved").updated({"backend": {"enabled": True, "submap_nodes": 4, "loop_min_gap_nodes": 8,
-                                                   "loop_radius": 3.0, "optimize_every": 4, **over}})
+                                                   "loop_radius": 3.0, "optimize_every": 4,
+                                                   "step_sigma": (0.03, 0.005, float(np.radians(0.8))), **over}})
 
 
 @pytest.fixture(scope="module")
@@ -129,8 +131,8 @@ def _search_once(scans_in, poses_in, node_pose, node_scan, cfg):
     n = len(poses_in) + bc.loop_min_gap_nodes
     poses = {k: p for k, p in enumerate(poses_in)} | {n: node_pose}
     chain = np.array([poses.get(k, node_pose) for k in range(n + 1)])
-    travel = np.r_[0.0, np.cumsum(np.hypot(*np.diff(chain[:, :2], axis=0).T))]
-    found = search.search(n, node_scan, lambda k: poses.get(k, node_pose), [sub], np.full(n + 1, 10.0), chain, travel)
+    travel = np.r_[np.zeros(n), 10.0]  # 10 m travelled from the submap to the node: a window of 1.5 m
+    found = search.search(n, node_scan, lambda k: poses.get(k, node_pose), [sub], chain, travel)
     return found, search.stats
 
 

@@ -17,8 +17,6 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.sparse.csgraph import dijkstra
 
 from ..config import Config
 from ..se2 import compose, relative
@@ -27,9 +25,6 @@ from .loops import LoopMatch, LoopSearch
 from .submaps import Submap, draw_submap
 
 __all__ = ["Backend", "BackendResult"]
-
-LOOP_HOP = 1e-3  # m: the graph distance a loop edge adds (a closed loop makes its two ends near)
-
 
 @dataclass
 class BackendResult:
@@ -73,8 +68,7 @@ class Backend:
             self.seconds["submaps"] += time.perf_counter() - t0
         if self.submaps:
             t0 = time.perf_counter()
-            found = self.search.search(n, scan, self.estimate, self.submaps, self._graph_distance(n), self.chain,
-                                       self._travel)
+            found = self.search.search(n, scan, self.estimate, self.submaps, self.chain, self._travel)
             self.seconds["search"] += time.perf_counter() - t0
             self.loops += found
             self._pending += len(found)
@@ -130,16 +124,6 @@ class Backend:
         self.submaps.append(draw_submap(len(self.submaps), nodes, [self.scans[k] for k in nodes], self.chain[nodes],
                                         self.config.map, bc.search_resolution, bc.search_sigma, bc.search_radius,
                                         bc.search_depth, self.search.views))
-
-    def _graph_distance(self, n: int) -> np.ndarray:
-        """Metres from node n to every node along the graph: the filter's travel, nothing across a loop."""
-        k = self.nodes
-        hop = np.diff(self._travel) + LOOP_HOP
-        a = np.r_[np.arange(k - 1), [lp.a for lp in self.loops]].astype(np.int64)
-        b = np.r_[np.arange(1, k), [lp.b for lp in self.loops]].astype(np.int64)
-        w = np.r_[hop, np.full(len(self.loops), LOOP_HOP)]
-        g = sp.coo_matrix((w, (a, b)), shape=(k, k)).tocsr()
-        return dijkstra(g, directed=False, indices=n)
 
     def _edges(self) -> Edges:
         """The filter's steps (from the chain) and every confirmed loop."""

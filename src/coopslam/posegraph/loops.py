@@ -115,12 +115,12 @@ class LoopSearch:
         near.sort(key=lambda t: t[:2])
         return [s for _, _, s in near[: bc.loop_candidates]]
 
-    def search(self, n: int, scan, estimate, submaps: list[Submap], graph_distance: np.ndarray,
-               chain: np.ndarray, travel: np.ndarray) -> list[LoopMatch]:
+    def search(self, n: int, scan, estimate, submaps: list[Submap], chain: np.ndarray,
+               travel: np.ndarray) -> list[LoopMatch]:
         """Search node ``n`` (its ``scan``: sensor, endpoints, hit) in its candidate submaps; returns the
         matches confirmed by this search (this node's, and earlier ones it agreed with).
-        ``estimate(k)``: node k's current pose; ``graph_distance``: metres along the graph from n to each
-        node; ``chain``: the filter's poses of the nodes (k, 3), ``travel``: its cumulative travel (k,)."""
+        ``estimate(k)``: node k's current pose; ``chain``: the filter's poses of the nodes (k, 3),
+        ``travel``: its cumulative travel (k,)."""
         cands = self.candidates(n, estimate, submaps)
         if not cands:
             return []
@@ -136,7 +136,7 @@ class LoopSearch:
         here = estimate(n)
         for s in cands:
             self.stats.searched += 1
-            d = float(graph_distance[s.anchor])
+            d = float(abs(travel[n] - travel[s.anchor]))
             wxy = float(np.clip(bc.loop_window_xy[0] + bc.loop_window_xy[1] * d, bc.loop_window_xy[0],
                                 bc.loop_window_xy[2]))
             wth = float(np.clip(bc.loop_window_theta[0] + bc.loop_window_theta[1] * d, bc.loop_window_theta[0],
