@@ -102,6 +102,38 @@ def _incidence_sine(pts, hit, sensor, i):
     return max(abs(tx * by - ty * bx) / (tn * bn), 0.1)
 
 
+@njit(cache=True, inline="always")
+def _laser_cell(geom, pose, sensor):
+    """The pose's cos and sin, the laser's world position and its cell: (c, s, sx, sy, x0, y0)."""
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    sx = pose[0] + c * sensor[0] - s * sensor[1]
+    sy = pose[1] + s * sensor[0] + c * sensor[1]
+    return c, s, sx, sy, int(np.floor((sx - geom[0]) / geom[2])), int(np.floor((sy - geom[1]) / geom[2]))
+
+
+@njit(cache=True, inline="always")
+def _bresenham_step(x, y, err, ddx, ddy, stx, sty):
+    """One step of Bresenham's line walk (ddx = |dx|, ddy = -|dy|, st the signs): the next cell and error."""
+    e2 = 2 * err
+    if e2 >= ddy:
+        err += ddy
+        x += stx
+    if e2 <= ddx:
+        err += ddx
+        y += sty
+    return x, y, err
+
+
+@njit(cache=True, inline="always")
+def _add_endpoint(data, t, cy, cx, wx, wy, cell_x, cell_y):
+    """Count an endpoint at (wx, wy) in its cell (channel 3) and move the cell's endpoint mean (1, 2)
+    towards it; (cell_x, cell_y): the cell's centre."""
+    n = data[t, cy, cx, 3] + 1.0
+    data[t, cy, cx, 3] = n
+    data[t, cy, cx, 1] += (wx - cell_x - data[t, cy, cx, 1]) / n
+    data[t, cy, cx, 2] += (wy - cell_y - data[t, cy, cx, 2]) / n
+
+
 @njit(cache=True)
 def insert_scan(table, data, stamp, refcount, free_ids, n_free, geom, pose, sensor, pts, hit, marker,
                 l_occ, l_free, l_min, l_max, margin, free_space=True):
@@ -129,11 +161,7 @@ def insert_scan(table, data, stamp, refcount, free_ids, n_free, geom, pose, sens
     msk = (1 << shift) - 1
     ny = table.shape[0] << shift
     nx = table.shape[1] << shift
-    c, s = np.cos(pose[2]), np.sin(pose[2])
-    sx = pose[0] + c * sensor[0] - s * sensor[1]
-    sy = pose[1] + s * sensor[0] + c * sensor[1]
-    x0 = int(np.floor((sx - ox) / res))
-    y0 = int(np.floor((sy - oy) / res))
+    c, s, sx, sy, x0, y0 = _laser_cell(geom, pose, sensor)
     m = pts.shape[0]
     ex = np.empty(m, np.int64)
     ey = np.empty(m, np.int64)
@@ -157,12 +185,7 @@ def insert_scan(table, data, stamp, refcount, free_ids, n_free, geom, pose, sens
             v = data[t, cy, cx, 0] + l_occ
             data[t, cy, cx, 0] = v if v < l_max else l_max
             written += 1
-        n = data[t, cy, cx, 3] + 1.0
-        data[t, cy, cx, 3] = n
-        dx = wx - (ox + (ix + 0.5) * res)
-        dy = wy - (oy + (iy + 0.5) * res)
-        data[t, cy, cx, 1] += (dx - data[t, cy, cx, 1]) / n
-        data[t, cy, cx, 2] += (dy - data[t, cy, cx, 2]) / n
+        _add_endpoint(data, t, cy, cx, wx, wy, ox + (ix + 0.5) * res, oy + (iy + 0.5) * res)
     if not free_space:
         return written
     for i in range(m):
@@ -218,13 +241,7 @@ def insert_scan(table, data, stamp, refcount, free_ids, n_free, geom, pose, sens
                     written += 1
             if end:
                 break
-            e2 = 2 * err
-            if e2 >= ddy:
-                err += ddy
-                x += stx
-            if e2 <= ddx:
-                err += ddx
-                y += sty
+            x, y, err = _bresenham_step(x, y, err, ddx, ddy, stx, sty)
     return written
 
 
@@ -242,11 +259,7 @@ def count_scan(table, data, stamp, refcount, free_ids, n_free, geom, pose, senso
     msk = (1 << shift) - 1
     ny = table.shape[0] << shift
     nx = table.shape[1] << shift
-    c, s = np.cos(pose[2]), np.sin(pose[2])
-    sx = pose[0] + c * sensor[0] - s * sensor[1]
-    sy = pose[1] + s * sensor[0] + c * sensor[1]
-    x0 = int(np.floor((sx - ox) / res))
-    y0 = int(np.floor((sy - oy) / res))
+    c, s, sx, sy, x0, y0 = _laser_cell(geom, pose, sensor)
     updates = 0
     for i in range(pts.shape[0]):
         wx = pose[0] + c * pts[i, 0] - s * pts[i, 1]
@@ -273,21 +286,10 @@ def count_scan(table, data, stamp, refcount, free_ids, n_free, geom, pose, senso
                 data[t, cy, cx, 0] += 1.0
                 updates += 1
                 if end:
-                    n = data[t, cy, cx, 3] + 1.0
-                    data[t, cy, cx, 3] = n
-                    dx = wx - (ox + (x + 0.5) * res)
-                    dy = wy - (oy + (y + 0.5) * res)
-                    data[t, cy, cx, 1] += (dx - data[t, cy, cx, 1]) / n
-                    data[t, cy, cx, 2] += (dy - data[t, cy, cx, 2]) / n
+                    _add_endpoint(data, t, cy, cx, wx, wy, ox + (x + 0.5) * res, oy + (y + 0.5) * res)
             if end:
                 break
-            e2 = 2 * err
-            if e2 >= ddy:
-                err += ddy
-                x += stx
-            if e2 <= ddx:
-                err += ddx
-                y += sty
+            x, y, err = _bresenham_step(x, y, err, ddx, ddy, stx, sty)
     return updates
 
 
