@@ -243,10 +243,13 @@ def branch_bound_search(stack, origin, res, pts, center, half_x, half_y, thetas,
             top += 1
     if not found:
         return pose, -np.inf, nodes
-    pose[0] = center[0] + b_x * res
-    pose[1] = center[1] + b_y * res
-    pose[2] = center[2] + thetas[b_t]
-    return pose, best, nodes
+    return _window_pose(center, res, thetas, b_x, b_y, b_t), best, nodes
+
+
+@njit(cache=True, inline="always")
+def _window_pose(center, res, thetas, dx, dy, t):
+    """The pose of a window's candidate: ``dx``, ``dy`` cells and heading ``thetas[t]`` from ``center``."""
+    return np.array([center[0] + dx * res, center[1] + dy * res, center[2] + thetas[t]])
 
 
 @njit(cache=True)
@@ -276,10 +279,7 @@ def brute_force_search(grid, origin, res, pts, center, half_x, half_y, thetas, m
     nodes = nt * (2 * half_x + 1) * (2 * half_y + 1)
     if not found:
         return pose, -np.inf, nodes
-    pose[0] = center[0] + b_x * res
-    pose[1] = center[1] + b_y * res
-    pose[2] = center[2] + thetas[b_t]
-    return pose, best, nodes
+    return _window_pose(center, res, thetas, b_x, b_y, b_t), best, nodes
 
 
 @njit(cache=True)

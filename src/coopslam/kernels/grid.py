@@ -112,6 +112,14 @@ def _laser_cell(geom, pose, sensor):
 
 
 @njit(cache=True, inline="always")
+def _bresenham_start(x0, y0, x1, y1):
+    """Bresenham's line walk from cell (x0, y0) to (x1, y1): (ddx = |dx|, ddy = -|dy|, the signs, the error)."""
+    ddx = abs(x1 - x0)
+    ddy = -abs(y1 - y0)
+    return ddx, ddy, 1 if x0 < x1 else -1, 1 if y0 < y1 else -1, ddx + ddy
+
+
+@njit(cache=True, inline="always")
 def _bresenham_step(x, y, err, ddx, ddy, stx, sty):
     """One step of Bresenham's line walk (ddx = |dx|, ddy = -|dy|, st the signs): the next cell and error."""
     e2 = 2 * err
@@ -203,11 +211,7 @@ def insert_scan(table, data, stamp, refcount, free_ids, n_free, geom, pose, sens
             x1 = int(np.floor((sx + f * bx - ox) / res))
             y1 = int(np.floor((sy + f * by - oy) / res))
             last = True
-        ddx = abs(x1 - x0)
-        ddy = -abs(y1 - y0)
-        stx = 1 if x0 < x1 else -1
-        sty = 1 if y0 < y1 else -1
-        err = ddx + ddy
+        ddx, ddy, stx, sty, err = _bresenham_start(x0, y0, x1, y1)
         x = x0
         y = y0
         last_tx = -1
@@ -266,11 +270,7 @@ def count_scan(table, data, stamp, refcount, free_ids, n_free, geom, pose, senso
         wy = pose[1] + s * pts[i, 0] + c * pts[i, 1]
         x1 = int(np.floor((wx - ox) / res))
         y1 = int(np.floor((wy - oy) / res))
-        ddx = abs(x1 - x0)
-        ddy = -abs(y1 - y0)
-        stx = 1 if x0 < x1 else -1
-        sty = 1 if y0 < y1 else -1
-        err = ddx + ddy
+        ddx, ddy, stx, sty, err = _bresenham_start(x0, y0, x1, y1)
         x = x0
         y = y0
         while True:
