@@ -9,9 +9,9 @@ that does not exist is skipped.
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 
+from . import register_modules
 from .arguments import real
 
 __all__ = ["register", "METRICS"]
@@ -27,14 +27,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     metrics = parser.add_subparsers(dest="metric", metavar="METRIC")
     metrics.required = True
     _register_relations(metrics)
-    for name in METRICS:
-        try:
-            mod = importlib.import_module(f".{name}", __package__)
-        except ModuleNotFoundError as err:
-            if err.name == f"{__package__}.{name}":
-                continue
-            raise
-        mod.register(metrics)
+    register_modules(metrics, METRICS)
 
 
 def _register_relations(metrics: argparse._SubParsersAction) -> None:

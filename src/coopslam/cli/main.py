@@ -6,11 +6,11 @@ one line and 130 or 143 (:mod:`coopslam.cli.interrupts`)."""
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 
 from ..errors import CoopslamError
 from ..signals import signals_deferred
+from . import register_modules
 from .arguments import join_negative_values
 from .interrupts import interrupted_by, signals_handled
 
@@ -25,14 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"coopslam {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    for name in COMMANDS:
-        try:
-            mod = importlib.import_module(f".{name}", __package__)
-        except ModuleNotFoundError as err:
-            if err.name == f"{__package__}.{name}":
-                continue
-            raise
-        mod.register(sub)
+    register_modules(sub, COMMANDS)
     return parser
 
 
