@@ -132,7 +132,7 @@ def _search_once(scans_in, poses_in, node_pose, node_scan, cfg):
     poses = {k: p for k, p in enumerate(poses_in)} | {n: node_pose}
     chain = np.array([poses.get(k, node_pose) for k in range(n + 1)])
     travel = np.r_[np.zeros(n), 10.0]  # 10 m travelled from the submap to the node: a window of 1.5 m
-    found = search.search(n, node_scan, lambda k: poses.get(k, node_pose), [sub], chain, travel)
+    found = search.search(n, node_scan, chain, [sub], chain, travel)
     return found, search.stats
 
 

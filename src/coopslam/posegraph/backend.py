@@ -68,7 +68,7 @@ class Backend:
             self.seconds["submaps"] += time.perf_counter() - t0
         if self.submaps:
             t0 = time.perf_counter()
-            found = self.search.search(n, scan, self.estimate, self.submaps, self.chain, self._travel)
+            found = self.search.search(n, scan, self._initial(), self.submaps, self.chain, self._travel)
             self.seconds["search"] += time.perf_counter() - t0
             self.loops += found
             self._pending += len(found)

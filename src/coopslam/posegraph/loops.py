@@ -100,28 +100,30 @@ class LoopSearch:
         self._recent: list[LoopMatch] = []  # found matches that may still confirm or be confirmed
         self._confirmed: set[int] = set()  # ids of the recent matches already handed out
 
-    def candidates(self, n: int, estimate, submaps: list[Submap]) -> list[Submap]:
-        """The submaps node ``n`` is searched in: far enough back, centre near its estimate, nearest first."""
+    def candidates(self, n: int, estimates: np.ndarray, submaps: list[Submap]) -> list[Submap]:
+        """The submaps node ``n`` is searched in: far enough back, centre near its estimate, nearest first.
+        ``estimates``: every node's current pose (n + 1, 3)."""
         bc = self.bc
-        here = estimate(n)[:2]
-        near = []
-        for s in submaps:
-            if not s.searchable or n - s.last < bc.loop_min_gap_nodes:
-                continue
-            centre = compose(estimate(s.anchor), np.r_[relative(s.anchor_pose, np.r_[s.centre, 0.0])[:2], 0.0])
-            d = float(np.hypot(*(centre[:2] - here)))
-            if d <= bc.loop_radius:
-                near.append((d, s.index, s))
-        near.sort(key=lambda t: t[:2])
-        return [s for _, _, s in near[: bc.loop_candidates]]
+        near = [s for s in submaps if s.searchable and n - s.last >= bc.loop_min_gap_nodes]
+        if not near:
+            return []
+        # each submap's centre, in its anchor's frame, carried to where the anchor is now
+        anchor_poses = np.array([s.anchor_pose for s in near])
+        centres = np.column_stack((np.array([s.centre for s in near]), np.zeros(len(near))))
+        local = relative(anchor_poses, centres)
+        local[:, 2] = 0.0
+        now = compose(estimates[np.array([s.anchor for s in near])], local).reshape(-1, 3)
+        d = np.hypot(now[:, 0] - estimates[n, 0], now[:, 1] - estimates[n, 1])
+        order = np.lexsort((np.array([s.index for s in near]), d))  # nearest first, then the older
+        return [near[i] for i in order if d[i] <= bc.loop_radius][: bc.loop_candidates]
 
-    def search(self, n: int, scan, estimate, submaps: list[Submap], chain: np.ndarray,
+    def search(self, n: int, scan, estimates: np.ndarray, submaps: list[Submap], chain: np.ndarray,
                travel: np.ndarray) -> list[LoopMatch]:
         """Search node ``n`` (its ``scan``: sensor, endpoints, hit) in its candidate submaps; returns the
         matches confirmed by this search (this node's, and earlier ones it agreed with).
-        ``estimate(k)``: node k's current pose; ``chain``: the filter's poses of the nodes (k, 3),
+        ``estimates``: every node's current pose (n + 1, 3); ``chain``: the filter's poses of the nodes (k, 3),
         ``travel``: its cumulative travel (k,)."""
-        cands = self.candidates(n, estimate, submaps)
+        cands = self.candidates(n, estimates, submaps)
         if not cands:
             return []
         bc = self.bc
@@ -133,7 +135,7 @@ class LoopSearch:
         if probe.shape[0] < MIN_SEARCH_POINTS:
             return []
         out: list[LoopMatch] = []
-        here = estimate(n)
+        here = estimates[n]
         for s in cands:
             self.stats.searched += 1
             d = float(abs(travel[n] - travel[s.anchor]))
@@ -142,7 +144,7 @@ class LoopSearch:
             wth = float(np.clip(bc.loop_window_theta[0] + bc.loop_window_theta[1] * d, bc.loop_window_theta[0],
                                 bc.loop_window_theta[2]))
             self.stats.window_xy.append(wxy)
-            start = compose(s.anchor_pose, relative(estimate(s.anchor), here))
+            start = compose(s.anchor_pose, relative(estimates[s.anchor], here))
             if s.coverage(start, pts) < bc.loop_min_coverage:
                 self.stats.not_covered += 1
                 continue
