@@ -87,7 +87,8 @@ def table(results: dict[str, list[dict]], with_paper: bool) -> list[str]:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    ap.add_argument("--seeds", nargs="*", type=int, default=[0, 1, 2],
+                    help="the paper house's seeds (default 0 1 2; none: the second house only)")
     ap.add_argument("--filter-seeds", nargs="+", type=int, default=[0],
                     help="the filter's seeds, each mapping every house seed (default 0). One house maps "
                          "differently with each: judge a change over several (docs/RESULTS.md, \"A direction check on PL-ICP's pairs\")")
@@ -124,6 +125,7 @@ def main() -> int:
         mesh = [] if args.mesh_pass is None else ["--mesh-pass", str(args.mesh_pass)]
         odometry += "" if args.mesh_pass is None else f", mesh pass {args.mesh_pass:g}"
         houses = [(f"paper house (98.00 m, cage rows 91.30 m, aisles 0.82 m{odometry})", scale + mesh, args.seeds)]
+        houses = [h for h in houses if h[2]]
         if not args.no_second:
             houses.append(("second house (60 m, 5 rows, 1.0 m aisles, 1.5 % odometry scale error, 0.1°/m drift"
                            + ("" if args.mesh_pass is None else f", mesh pass {args.mesh_pass:g}") + ")",
@@ -154,7 +156,7 @@ def main() -> int:
             fseeds = "" if one_filter_seed else f" × filter seeds {' '.join(map(str, args.filter_seeds))}"
             text.append(f"### {title}, seeds {' '.join(map(str, seeds))}{fseeds}, filter {args.resolution} m cells, "
                         f"map {args.export_resolution} m cells, {placed}\n")
-            text += table(results, with_paper=h == 0)
+            text += table(results, with_paper=title.startswith("paper"))
             text.append("")
     per = "per seed" if one_filter_seed else "per run, house seed by house seed, filter seeds within each"
     text.append(f"Max error: median over the runs ({per} in brackets); MSE: median over the runs. "
