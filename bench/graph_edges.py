@@ -35,6 +35,7 @@ from henhouse import SECOND, cli  # noqa: E402  (the second house, and the CLI r
 from run import stamp, write_section  # noqa: E402  (the shared RESULTS.md section writer)
 
 SPANS = (10, 50)  # the filter's steps, also chained over these many
+WRONG_M = 0.2  # an edge this far off the truth is wrong (a loop one aisle over is 2 m off)
 
 
 def edge_table(result, truth_traj, config) -> dict[str, dict]:
@@ -79,7 +80,7 @@ def edge_table(result, truth_traj, config) -> dict[str, dict]:
         vals, vecs = np.linalg.eigh(info)
         white = np.einsum("nji,nj->ni", vecs * np.sqrt(np.maximum(vals, 0.0))[:, None, :], e)
         out[name] = {"n": len(edges), "sd": e.std(axis=0), "mean": e.mean(axis=0), "claimed": claimed,
-                     "white": white.std(axis=0)}
+                     "white": white.std(axis=0), "wrong": int((np.hypot(e[:, 0], e[:, 1]) > WRONG_M).sum())}
     return out
 
 
@@ -108,9 +109,9 @@ def main(argv: list[str] | None = None) -> int:
 
     def cells(v):
         return f"{100 * v[0]:.2f}, {100 * v[1]:.2f}, {np.degrees(v[2]):.3f}"
-    rows = ["| world | seed | edges | n | error sd: along, across (cm), heading (°) | claimed sd | mean error "
-            "| whitened sd |",
-            "|---|---|---|---|---|---|---|---|"]
+    rows = ["| world | seed | edges | n | over 20 cm off | error sd: along, across (cm), heading (°) | claimed sd "
+            "| mean error | whitened sd |",
+            "|---|---|---|---|---|---|---|---|---|"]
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="bench-graph-edges-") as tmp:
         for h, (title, seed, world, name) in enumerate(worlds):
@@ -121,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
                                         filter_only, keep_scans=True)
             first = len(rows)
             for kind, r in edge_table(result, read_tum(sim / "groundtruth.tum"), config).items():
-                rows.append(f"| {title} | {seed} | {kind} | {r['n']} | {cells(r['sd'])} | {cells(r['claimed'])} | "
+                rows.append(f"| {title} | {seed} | {kind} | {r['n']} | {r['wrong']} | {cells(r['sd'])} | {cells(r['claimed'])} | "
                             f"{cells(r['mean'])} | {r['white'][0]:.2f}, {r['white'][1]:.2f}, {r['white'][2]:.2f} |")
             print("\n".join(rows[first:]), flush=True)
     b = config.backend
@@ -131,6 +132,8 @@ def main(argv: list[str] | None = None) -> int:
             "their errors at the true poses in each edge's frame. Claimed sd: the median over the edges of the "
             "square roots of their covariance's diagonal, over the edges that hold that direction. Whitened sd: of "
             "the error times the square root of the edge's information, 1 where an edge claims what it has. "
+            "Over 20 cm off: edges whose error at the true poses is larger (a loop one aisle over is 2 m off; "
+            "the chained steps, how far the filter drifts over that span). "
             f"Total {time.perf_counter() - t0:.0f} s.\n"
             + stamp(" ".join(["python bench/graph_edges.py", *(argv if argv is not None else sys.argv[1:])])))
     if args.no_write:
