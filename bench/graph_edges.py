@@ -139,7 +139,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.no_write:
         print(text)
     else:  # write_section prints it too
-        write_section("graph-edges", "## The back end's edges against the truth\n\n" + text)
+        write_section("graph-edges", "### The back end's edges against the truth\n\n" + text)
     return 0
 
 
