@@ -303,7 +303,7 @@ class BackendConfig(_Section):
     submap_nodes: int = Field(10, ge=2, description="consecutive processed scans per submap")
     # the filter's step between two processed scans, its standard deviations: along, across, heading (rad),
     # from simulated hen-house truth (bench/graph_edges.py): the heading's is that of the steps chained
-    # over 10-50 steps (errors of single steps partly cancel), with a margin; looser, the chain bends
+    # over 10-100 steps (errors of single steps partly cancel), with a margin; looser, the chain bends
     # to fit two loops that match the next aisle
     step_sigma: tuple[float, float, float] = Field(
         (0.01, 0.005, 0.002),
