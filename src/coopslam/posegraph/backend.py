@@ -26,6 +26,7 @@ from .submaps import Submap, draw_submap
 
 __all__ = ["Backend", "BackendResult"]
 
+
 @dataclass
 class BackendResult:
     poses: np.ndarray  # the nodes' poses, float64 (n, 3)
@@ -66,16 +67,17 @@ class Backend:
             t0 = time.perf_counter()
             self._draw_submap(np.arange(n + 1 - m, n + 1))
             self.seconds["submaps"] += time.perf_counter() - t0
+        estimates = self._initial()  # the search and a solution start from the same estimates
         if self.submaps:
             t0 = time.perf_counter()
-            found = self.search.search(n, scan, self._initial(), self.submaps, self.chain, self._travel)
+            found = self.search.search(n, scan, estimates, self.submaps, self.chain, self._travel)
             self.seconds["search"] += time.perf_counter() - t0
             self.loops += found
             self._pending += len(found)
         since = n + 1 - len(self.solution)
         if self._pending and since >= max(self.bc.optimize_every, self.bc.optimize_growth * len(self.solution)):
             # while mapping, a quicker solution: it only guides the next searches and the live pose
-            self.solution = self._solve(self._initial(), quick=True).poses
+            self.solution = self._solve(estimates, quick=True).poses
             self._pending = 0
 
     def estimate(self, k: int) -> np.ndarray:
