@@ -67,10 +67,7 @@ def draw_scans(scans, poses: np.ndarray, mc: MapConfig, resolution: float | None
     lf = mc.l_free if l_free is None else l_free
     margin = mc.free_margin if free_margin is None else free_margin
     maps = MapSet(1, res, mc.tile_size)
-    for (sensor, pts, hit), pose in zip(scans, np.asarray(poses, dtype=np.float64)):
-        sensor = np.asarray(sensor, dtype=np.float64)
-        pts = np.ascontiguousarray(pts, dtype=np.float64)
-        maps.prepare(pose[None, :], sensor, pts)
+    for pose, sensor, pts, hit in _prepared(maps, scans, poses):
         maps.insert(0, pose, sensor, pts, hit, mc.l_occ, lf, mc.l_min, mc.l_max, margin)
     return maps
 
@@ -79,9 +76,15 @@ def count_scans(scans, poses: np.ndarray, resolution: float, tile_size: int = 16
     """One map of ``scans`` ((sensor, endpoints, hit) in the base frame) counted at ``poses`` (k, 3),
     GMapping's way (:meth:`MapSet.count`)."""
     maps = MapSet(1, resolution, tile_size)
+    for pose, sensor, pts, hit in _prepared(maps, scans, poses):
+        maps.count(0, pose, sensor, pts, hit)
+    return maps
+
+
+def _prepared(maps: MapSet, scans, poses: np.ndarray):
+    """Each scan as (pose, sensor, endpoints, hit), float64, with ``maps`` grown to cover it first."""
     for (sensor, pts, hit), pose in zip(scans, np.asarray(poses, dtype=np.float64)):
         sensor = np.asarray(sensor, dtype=np.float64)
         pts = np.ascontiguousarray(pts, dtype=np.float64)
         maps.prepare(pose[None, :], sensor, pts)
-        maps.count(0, pose, sensor, pts, hit)
-    return maps
+        yield pose, sensor, pts, hit
