@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from coopslam.posegraph.graph import Edges, edge_errors, information_in_pose_frame, optimize
+from coopslam.posegraph.graph import Edges, _Normal, edge_errors, information_in_pose_frame, optimize
 from coopslam.se2 import compose, relative
 
 
@@ -130,3 +130,28 @@ def test_no_edges_leaves_the_poses():
     x = np.array([[0.0, 0.0, 0.0], [1.0, 2.0, 0.3]])
     sol = optimize(x, _edges([], [], np.zeros((0, 3)), np.zeros((0, 3, 3))))
     np.testing.assert_array_equal(sol.poses, x)
+
+
+def test_each_step_solves_the_normal_equations_as_a_dense_solve_does():
+    # the first step finds the ordering, the later ones build the matrix in it: both must be exact
+    rng = np.random.default_rng(1)
+    true, steps, info, start = _drifted_square(rng)
+    n = true.shape[0]
+    e = _edges(np.r_[np.arange(n - 1), 0, 5], np.r_[np.arange(1, n), n - 1, 25],
+               np.vstack((steps, relative(true[0], true[-1])[None], relative(true[5], true[25])[None])),
+               np.vstack((info, np.eye(3)[None] * 1e4, np.eye(3)[None] * 1e4)))
+    normal = _Normal(n, e)
+    x = start.copy()
+    weight = np.ones(len(e))
+    for _ in range(3):
+        err, ja, jb = edge_errors(x, e)
+        h = np.diag(normal.diag)
+        g = np.zeros(3 * n)
+        for k in range(len(e)):
+            idx = np.r_[3 * e.a[k] + np.arange(3), 3 * e.b[k] + np.arange(3)]
+            jac = np.hstack((ja[k], jb[k]))
+            h[np.ix_(idx, idx)] += jac.T @ e.info[k] @ jac
+            g[idx] += jac.T @ e.info[k] @ err[k]
+        dx = normal.step(x, weight)
+        np.testing.assert_allclose(dx.ravel(), np.linalg.solve(h, -g), rtol=1e-8, atol=1e-10)
+        x = x + dx

@@ -127,7 +127,11 @@ def _tls_weights(chi2: np.ndarray, mu: float, bound: float) -> np.ndarray:
 
 
 class _Normal:
-    """The sparse normal equations of a fixed set of edges, their structure built once."""
+    """The sparse normal equations of a fixed set of edges, their structure and its ordering found once."""
+
+    # the normal matrix is symmetric positive definite: LU without pivoting, in symmetric mode, is its
+    # Cholesky factorization in effect
+    LU_OPTIONS = {"diag_pivot_thresh": 0.0, "options": {"SymmetricMode": True}}
 
     def __init__(self, n: int, edges: Edges):
         self.n = n
@@ -139,19 +143,32 @@ class _Normal:
         self.diag = np.r_[np.full(3, 1e12), np.full(3 * n - 3, 1e-9)]
         self.rows = np.r_[rows, np.arange(3 * n)]
         self.cols = np.r_[cols, np.arange(3 * n)]
+        self.perm: np.ndarray | None = None  # the fill-reducing ordering: unknown i goes to place perm[i]
+        self.order: np.ndarray | None = None
 
     def step(self, x: np.ndarray, weight: np.ndarray) -> np.ndarray:
         """One Gauss-Newton step from ``x`` with each edge's information times ``weight``."""
         e, ja, jb = edge_errors(x, self.edges)
         jac = np.concatenate((ja, jb), axis=2)  # (E, 3, 6): the error's Jacobian over both poses
-        om = self.edges.info * weight[:, None, None]
-        h = np.einsum("eki,ekl,elj->eij", jac, om, jac)
-        grad = np.einsum("eki,ekl,el->ei", jac, om, e)
-        g = np.zeros(3 * self.n)
-        np.add.at(g, self.idx.ravel(), grad.ravel())
-        hm = sp.csc_matrix((np.r_[h.ravel(), self.diag], (self.rows, self.cols)), shape=(3 * self.n, 3 * self.n))
-        # the normal matrix is symmetric: a minimum-degree ordering of A^T + A keeps the factor sparse
-        return spla.spsolve(hm, -g, permc_spec="MMD_AT_PLUS_A").reshape(self.n, 3)
+        # J^T info as batched matrix products: several times quicker than one three-operand einsum
+        jt_om = np.swapaxes(jac, 1, 2) @ (self.edges.info * weight[:, None, None])  # (E, 6, 3)
+        h = jt_om @ jac
+        grad = (jt_om @ e[:, :, None])[:, :, 0]
+        g = np.bincount(self.idx.ravel(), weights=grad.ravel(), minlength=3 * self.n)
+        values = np.r_[h.ravel(), self.diag]
+        size = (3 * self.n, 3 * self.n)
+        if self.perm is None:
+            # a minimum-degree ordering of A^T + A keeps the factor sparse; the structure does not change
+            # between steps, so it is found once and the matrix then built in that order
+            lu = spla.splu(sp.csc_matrix((values, (self.rows, self.cols)), shape=size),
+                           permc_spec="MMD_AT_PLUS_A", **self.LU_OPTIONS)
+            self.perm = lu.perm_c
+            self.order = np.argsort(self.perm)  # the unknown at each place
+            self.rows, self.cols = self.perm[self.rows], self.perm[self.cols]
+            return lu.solve(-g).reshape(self.n, 3)
+        lu = spla.splu(sp.csc_matrix((values, (self.rows, self.cols)), shape=size), permc_spec="NATURAL",
+                       **self.LU_OPTIONS)
+        return lu.solve(-g[self.order])[self.perm].reshape(self.n, 3)
 
 
 def optimize(poses: np.ndarray, edges: Edges, iterations: int = 20, robust_chi2: float = 9.0,
