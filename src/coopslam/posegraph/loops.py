@@ -131,7 +131,8 @@ class LoopSearch:
         sensor = np.asarray(sensor, dtype=np.float64)
         pts = select_match_points(pts, hit, self.config.matcher)
         far = np.hypot(pts[:, 0] - sensor[0], pts[:, 1] - sensor[1]) <= bc.search_range
-        probe = np.ascontiguousarray(voxel_subsample(pts[far], bc.search_resolution / 2))
+        # about one endpoint per search cell: the grid it is scored on is no finer
+        probe = np.ascontiguousarray(voxel_subsample(pts[far], bc.search_resolution))
         if probe.shape[0] < MIN_SEARCH_POINTS:
             return []
         out: list[LoopMatch] = []
