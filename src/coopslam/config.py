@@ -346,7 +346,12 @@ class BackendConfig(_Section):
     )
     search_resolution: float = Field(0.1, gt=0, description="cell of the search's likelihood grid, m")
     search_sigma: float = Field(0.15, gt=0, description="blur of that grid, m")
-    search_range: float = Field(10.0, gt=0, description="endpoints within this range are searched with, m")
+    # far enough to reach both side walls from a hen house's cross aisle, where the row ends repeat
+    # every aisle: within 10 m, the next aisle's end looked the same
+    search_range: float = Field(20.0, gt=0, description="endpoints within this range are searched with, m")
+    search_step_range: float = Field(
+        10.0, gt=0, description="the search's heading step moves an endpoint this far out by one of its cells, m"
+    )
     search_radius: float = Field(
         25.0, gt=0, description="a submap's search grid holds its cells within this of its centre, m"
     )

@@ -57,22 +57,27 @@ class FastCorrelativeMatcher:
         grid = likelihood_grid(np.ascontiguousarray(occupied, dtype=np.bool_), int(np.ceil(3.0 * sig)), sig)
         return cls(grid, origin, resolution, depth, dtype)
 
-    def headings(self, points: np.ndarray, angular_window_rad: float) -> np.ndarray:
+    def headings(self, points: np.ndarray, angular_window_rad: float, step_range: float | None = None) -> np.ndarray:
         """The heading offsets searched for these endpoints: over ±``angular_window_rad``, spaced so that
-        the farthest endpoint moves by at most about one cell."""
+        the farthest endpoint moves by at most about one cell; with ``step_range`` (m), an endpoint at
+        most that far out does (farther ones by more: far endpoints add what they see, not finer headings)."""
         r = float(np.hypot(points[:, 0], points[:, 1]).max()) if len(points) else 0.0
+        if step_range is not None:
+            r = min(r, float(step_range))
         return heading_offsets(float(angular_window_rad), angular_step(r, self.resolution))
 
     def match(self, points: np.ndarray, centre_pose, linear_window_m: float, angular_window_rad: float,
-              min_score: float = 0.0, exclude: tuple | None = None) -> CorrelativeMatch | None:
+              min_score: float = 0.0, exclude: tuple | None = None,
+              step_range: float | None = None) -> CorrelativeMatch | None:
         """The best pose within ±``linear_window_m`` (in x and in y, whole cells) and
         ±``angular_window_rad`` of ``centre_pose`` for the endpoints ``points`` (float64 (m, 2), base
         frame), or None when no pose scores at least ``min_score``. ``exclude``: ((x, y), radius m), a
-        disk of positions left out at every heading (to find the second peak beside a first one)."""
+        disk of positions left out at every heading (to find the second peak beside a first one);
+        ``step_range``: see :meth:`headings`."""
         pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
         centre = np.ascontiguousarray(centre_pose, dtype=np.float64).reshape(3)
         half = int(np.ceil(float(linear_window_m) / self.resolution - 1e-9))
-        thetas = self.headings(pts, angular_window_rad)
+        thetas = self.headings(pts, angular_window_rad, step_range)
         ex_x = ex_y = 0
         ex_r2 = -1
         if exclude is not None:

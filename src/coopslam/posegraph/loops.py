@@ -150,11 +150,12 @@ class LoopSearch:
                 self.stats.not_covered += 1
                 continue
             t0 = time.perf_counter()
-            found = s.search.match(probe, start, wxy, wth, bc.loop_min_score)
+            found = s.search.match(probe, start, wxy, wth, bc.loop_min_score, step_range=bc.search_step_range)
             second = None
             if found is not None:
                 second = s.search.match(probe, start, wxy, wth, bc.loop_unique_ratio * found.score,
-                                        exclude=(found.pose[:2], bc.loop_unique_radius))
+                                        exclude=(found.pose[:2], bc.loop_unique_radius),
+                                        step_range=bc.search_step_range)
             self.stats.search_seconds += time.perf_counter() - t0
             if found is None:
                 self.stats.below_score += 1
