@@ -155,19 +155,16 @@ class _Normal:
         h = jt_om @ jac
         grad = (jt_om @ e[:, :, None])[:, :, 0]
         g = np.bincount(self.idx.ravel(), weights=grad.ravel(), minlength=3 * self.n)
-        values = np.r_[h.ravel(), self.diag]
-        size = (3 * self.n, 3 * self.n)
+        matrix = sp.csc_matrix((np.r_[h.ravel(), self.diag], (self.rows, self.cols)), shape=(3 * self.n, 3 * self.n))
         if self.perm is None:
             # a minimum-degree ordering of A^T + A keeps the factor sparse; the structure does not change
             # between steps, so it is found once and the matrix then built in that order
-            lu = spla.splu(sp.csc_matrix((values, (self.rows, self.cols)), shape=size),
-                           permc_spec="MMD_AT_PLUS_A", **self.LU_OPTIONS)
+            lu = spla.splu(matrix, permc_spec="MMD_AT_PLUS_A", **self.LU_OPTIONS)
             self.perm = lu.perm_c
             self.order = np.argsort(self.perm)  # the unknown at each place
             self.rows, self.cols = self.perm[self.rows], self.perm[self.cols]
             return lu.solve(-g).reshape(self.n, 3)
-        lu = spla.splu(sp.csc_matrix((values, (self.rows, self.cols)), shape=size), permc_spec="NATURAL",
-                       **self.LU_OPTIONS)
+        lu = spla.splu(matrix, permc_spec="NATURAL", **self.LU_OPTIONS)
         return lu.solve(-g[self.order])[self.perm].reshape(self.n, 3)
 
 
