@@ -1,0 +1,47 @@
+"""Every scan located again in the final map: in the synthetic room, scans put a few centimetres off
+come back to within millimetres of their true poses, and a match that would move a scan past the
+filter's gates is not taken."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from coopslam.config import preset
+from coopslam.filter.rbpf import select_match_points
+from coopslam.mapping.render import draw_scans
+from coopslam.posegraph.relocate import relocate
+from coopslam.se2 import compose, relative
+from tests.synthetic import SENSOR, scan_at
+
+TRUE = np.array([[-1.8, 1.2, 0.3], [0.2, 0.5, -1.0], [-0.5, -1.4, 2.2], [2.2, -1.2, 1.6], [-2.2, 0.6, -2.6]])
+
+
+def _setup():
+    config = preset("improved")
+    scans, match_points = [], []
+    for pose in TRUE:
+        pts, hit = scan_at(pose, n_beams=360)
+        scans.append((SENSOR, pts.astype(np.float32), hit))
+        match_points.append((SENSOR, select_match_points(pts, hit, config.matcher).astype(np.float32)))
+    return config, draw_scans(scans, TRUE, config.map), match_points
+
+
+def test_scans_a_few_centimetres_off_come_back_to_their_poses():
+    config, maps, match_points = _setup()
+    offsets = np.array([[0.04, -0.03, 0.02], [-0.05, 0.02, -0.015], [0.03, 0.04, 0.01], [-0.02, -0.05, -0.02],
+                        [0.05, 0.0, 0.025]])
+    start = compose(TRUE, offsets)
+    found, stats = relocate(start, match_points, maps, config)
+    err = relative(TRUE, found)
+    assert stats.scans == stats.moved == len(TRUE) and stats.gated == 0
+    assert np.hypot(err[:, 0], err[:, 1]).max() < 0.005
+    assert np.abs(err[:, 2]).max() < 0.003
+
+
+def test_a_match_past_the_filter_gates_is_not_taken():
+    config, maps, match_points = _setup()
+    config = config.updated({"filter": {"track_gate_xy": 0.02}})
+    start = compose(TRUE, np.tile([0.06, -0.04, 0.0], (len(TRUE), 1)))  # 7 cm off: the match moves it farther
+    found, stats = relocate(start, match_points, maps, config)
+    np.testing.assert_array_equal(found, start)
+    assert stats.moved == 0 and stats.gated == len(TRUE)
