@@ -81,27 +81,6 @@ def test_the_same_input_gives_the_same_poses(scans):
     np.testing.assert_array_equal(a, b)
 
 
-def test_a_node_right_after_one_that_matched_is_not_searched(scans, monkeypatch):
-    searched, matched = [], []
-    original = LoopSearch.search
-
-    def recorded(self, n, *args):
-        before = self.stats.found
-        out = original(self, n, *args)
-        searched.append(n)
-        matched.append(self.stats.found > before)
-        return out
-
-    monkeypatch.setattr(LoopSearch, "search", recorded)
-    _run(scans, _drifted(_laps()), _config())
-    after_match = {n + 1 for n, m in zip(searched, matched) if m}
-    assert any(matched)
-    assert after_match and not after_match & set(searched)  # each node after a match is left out
-    # every other node with submaps to search in is searched
-    first = searched[0]
-    assert set(range(first, len(scans))) - after_match == set(searched)
-
-
 def test_a_match_no_other_agrees_with_is_not_used():
     """A wrong match (1 m off) among right ones: the right ones confirm each other, the wrong one never."""
     search = LoopSearch(_config())

@@ -4,10 +4,10 @@ A particle filter closes a loop only where a particle that is already right surv
 Here each processed scan becomes a node, tied to the one before by the filter's step (the best
 particle's trajectory, read again at every solution, so the steps follow the lineage the filter
 settles on). Every ``submap_nodes`` nodes form a submap (:mod:`.submaps`). Each new node is searched
-in the earlier submaps near its estimate (:mod:`.loops`), but for one right after a node whose search
-found a match. Once new loop matches are in, the graph is solved every ``optimize_every`` nodes, and
-not before it has grown by ``optimize_growth`` since the last solution (:mod:`.graph`): later
-searches start from the corrected estimates, and :meth:`Backend.correct` gives the corrected pose of the current scan. At the end the
+in the earlier submaps near its estimate (:mod:`.loops`), and once new loop matches are in, the graph
+is solved every ``optimize_every`` nodes, and not before it has grown by ``optimize_growth`` since the
+last solution (:mod:`.graph`): later searches start from the corrected
+estimates, and :meth:`Backend.correct` gives the corrected pose of the current scan. At the end the
 graph is solved once more over the filter's final trajectory, from it, with every loop found.
 """
 
@@ -49,7 +49,6 @@ class Backend:
         self.solution = np.zeros((0, 3))  # the last solution, of nodes 0 .. len - 1
         self._pending = 0  # confirmed loops not yet in a solution
         self._travel = np.zeros(0)  # cumulative travel along the chain, per node
-        self._matched_last = False  # the last node's search found a match
         self.solves = 0
         self.seconds = {"submaps": 0.0, "search": 0.0, "solve": 0.0}
 
@@ -69,19 +68,12 @@ class Backend:
             self._draw_submap(np.arange(n + 1 - m, n + 1))
             self.seconds["submaps"] += time.perf_counter() - t0
         estimates = self._initial()  # the search and a solution start from the same estimates
-        found: list[LoopMatch] = []
-        # a node right after one that matched sees what that one saw, a few decimetres on: it is left
-        # out. Where matches are rare (a hen house's far cross aisle) every node is still searched
-        if self.submaps and not self._matched_last:
+        if self.submaps:
             t0 = time.perf_counter()
-            before = self.search.stats.found
             found = self.search.search(n, scan, estimates, self.submaps, self.chain, self._travel)
-            self._matched_last = self.search.stats.found > before
             self.seconds["search"] += time.perf_counter() - t0
-        else:
-            self._matched_last = False
-        self.loops += found
-        self._pending += len(found)
+            self.loops += found
+            self._pending += len(found)
         since = n + 1 - len(self.solution)
         if self._pending and since >= max(self.bc.optimize_every, self.bc.optimize_growth * len(self.solution)):
             # while mapping, a quicker solution: it only guides the next searches and the live pose
