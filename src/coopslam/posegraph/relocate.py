@@ -3,8 +3,7 @@
 While mapping, a scan between two processed ones is matched against the best particle's map as it was
 then: half of what it sees may not be mapped yet, and the map may still hold the errors the back end
 later corrects. Once the processed scans' poses are final, they are drawn into one map, and each scan
-is matched against it (the filter's matcher, from the pose the run gave it, with a coarser
-convergence test). A match that moves the
+is matched against it (the filter's matcher, from the pose the run gave it). A match that moves the
 scan farther than the filter's track gates (``filter.track_gate_xy``, ``track_gate_theta``) is not
 taken: the scan keeps its pose.
 """
@@ -23,11 +22,6 @@ from ..se2 import relative
 __all__ = ["relocate", "RelocateStats"]
 
 MIN_POINTS = 20  # a scan with fewer matched endpoints keeps its pose
-# PL-ICP stops once a step moves under 2 mm and turns under 2 mrad (the improved preset's filter: 0.1 mm, 0.1 mrad).
-# A scan starts here within centimetres of its final pose; the filter's finer steps cost a third of
-# the time and left the relations errors as they were (docs/RESULTS.md, "Loop closure")
-EPSILON_XY = 2e-3
-EPSILON_THETA = 2e-3
 
 
 @dataclass
@@ -51,9 +45,7 @@ def relocate(poses: np.ndarray, match_points: list, maps: MapSet, config: Config
     stats = RelocateStats(scans=len(todo))
     if not todo:
         return out, stats
-    mc = config.matcher
-    matcher = make_matcher(mc.model_copy(update={"epsilon_xy": max(mc.epsilon_xy, EPSILON_XY),
-                                                 "epsilon_theta": max(mc.epsilon_theta, EPSILON_THETA)}), config.map)
+    matcher = make_matcher(config.matcher, config.map)
     found, used = matcher.match_scans(maps.tables[0], maps.data, maps.geom, out[todo],
                                       np.array([match_points[i][0] for i in todo]), [match_points[i][1] for i in todo])
     d = relative(out[todo], found)
