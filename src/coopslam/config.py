@@ -365,10 +365,14 @@ class BackendConfig(_Section):
     robust_chi2: float = Field(9.0, gt=0, description="a loop edge above this chi-square at the solution is an outlier")
     iterations: int = Field(15, ge=1, description="Gauss-Newton steps per graduation step")
     # every scan located again (PL-ICP, the filter's matcher) in the map drawn from the processed scans'
-    # final poses, within the filter's track gates
-    relocate: bool = Field(
-        True, description="every scan located again in the final map (PL-ICP, within the filter's track gates)"
+    # final poses
+    relocate: bool = Field(True, description="every scan located again in the final map (PL-ICP)")
+    # wider than the filter's track gates: where tracking against the growing map left a scan off (it
+    # kept the prediction), the whole map corrects it; on the Freiburg logs by up to 0.4 m and 0.4 rad
+    relocate_gate_xy: float = Field(
+        1.0, gt=0, description="a scan's match in the final map that moves it farther is not taken, m"
     )
+    relocate_gate_theta: float = Field(0.5, gt=0, description="... or that turns it more, rad")
 
     @model_validator(mode="after")
     def _check(self) -> "BackendConfig":

@@ -1,6 +1,6 @@
 """Every scan located again in the final map: in the synthetic room, scans put a few centimetres off
-come back to within millimetres of their true poses, and a match that would move a scan past the
-filter's gates is not taken."""
+come back to within millimetres of their true poses, scans turned farther than tracking may correct
+come back too, and a match that would move a scan past the relocation's gates is not taken."""
 
 from __future__ import annotations
 
@@ -38,9 +38,21 @@ def test_scans_a_few_centimetres_off_come_back_to_their_poses():
     assert np.abs(err[:, 2]).max() < 0.003
 
 
-def test_a_match_past_the_filter_gates_is_not_taken():
+def test_scans_turned_past_the_track_gate_come_back():
     config, maps, match_points = _setup()
-    config = config.updated({"filter": {"track_gate_xy": 0.02}})
+    turn = 1.5 * config.filter.track_gate_theta
+    assert turn < config.backend.relocate_gate_theta
+    start = compose(TRUE, np.array([[0.02, -0.02, s * turn] for s in (1, -1, 1, -1, 1)]))
+    found, stats = relocate(start, match_points, maps, config)
+    err = relative(TRUE, found)
+    assert stats.moved == len(TRUE) and stats.gated == 0
+    assert np.hypot(err[:, 0], err[:, 1]).max() < 0.005
+    assert np.abs(err[:, 2]).max() < 0.003
+
+
+def test_a_match_past_the_relocation_gates_is_not_taken():
+    config, maps, match_points = _setup()
+    config = config.updated({"backend": {"relocate_gate_xy": 0.02}})
     start = compose(TRUE, np.tile([0.06, -0.04, 0.0], (len(TRUE), 1)))  # 7 cm off: the match moves it farther
     found, stats = relocate(start, match_points, maps, config)
     np.testing.assert_array_equal(found, start)

@@ -4,8 +4,9 @@ While mapping, a scan between two processed ones is matched against the best par
 then: half of what it sees may not be mapped yet, and the map may still hold the errors the back end
 later corrects. Once the processed scans' poses are final, they are drawn into one map, and each scan
 is matched against it (the filter's matcher, from the pose the run gave it). A match that moves the
-scan farther than the filter's track gates (``filter.track_gate_xy``, ``track_gate_theta``) is not
-taken: the scan keeps its pose.
+scan farther than ``backend.relocate_gate_xy`` or turns it more than ``relocate_gate_theta`` is not
+taken: the scan keeps its pose. The gates are wider than the filter's track gates: a scan that
+tracking could not correct while mapping (it kept the prediction) the whole map can.
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ def relocate(poses: np.ndarray, match_points: list, maps: MapSet, config: Config
     """Each pose of ``poses`` (n, 3) matched again in ``maps`` with the scan's ``match_points[i]``
     ((sensor, endpoints float32 (m, 2)) in the base frame: the points the filter matches); returns the
     new poses and what happened."""
-    fc = config.filter
+    bc = config.backend
     out = np.array(poses, dtype=np.float64)
     todo = [i for i, (_, pts) in enumerate(match_points) if pts.shape[0] >= MIN_POINTS]
     stats = RelocateStats(scans=len(todo))
@@ -50,7 +51,7 @@ def relocate(poses: np.ndarray, match_points: list, maps: MapSet, config: Config
                                       np.array([match_points[i][0] for i in todo]), [match_points[i][1] for i in todo])
     d = relative(out[todo], found)
     step = np.hypot(d[:, 0], d[:, 1])
-    inside = (step <= fc.track_gate_xy) & (np.abs(d[:, 2]) <= fc.track_gate_theta)
+    inside = (step <= bc.relocate_gate_xy) & (np.abs(d[:, 2]) <= bc.relocate_gate_theta)
     take = used & inside
     out[np.asarray(todo)[take]] = found[take]
     stats.moved = int(take.sum())
