@@ -367,8 +367,8 @@ class BackendConfig(_Section):
     # every scan located again (PL-ICP, the filter's matcher) in the map drawn from the processed scans'
     # final poses
     relocate: bool = Field(True, description="every scan located again in the final map (PL-ICP)")
-    # wider than the filter's track gates: where tracking against the growing map left a scan off (it
-    # kept the prediction), the whole map corrects it; on the Freiburg logs by up to 0.4 m and 0.4 rad
+    # wider than the filter's track gates: a scan that tracking against the growing map left off, the
+    # whole map corrects (on the Freiburg logs by up to 0.4 m and 0.4 rad)
     relocate_gate_xy: float = Field(
         1.0, gt=0, description="a scan's match in the final map that moves it farther is not taken, m"
     )

@@ -6,7 +6,7 @@ later corrects. Once the processed scans' poses are final, they are drawn into o
 is matched against it (the filter's matcher, from the pose the run gave it). A match that moves the
 scan farther than ``backend.relocate_gate_xy`` or turns it more than ``relocate_gate_theta`` is not
 taken: the scan keeps its pose. The gates are wider than the filter's track gates: a scan that
-tracking could not correct while mapping (it kept the prediction) the whole map can.
+tracking against the growing map left off, the whole map corrects.
 """
 
 from __future__ import annotations
