@@ -26,16 +26,20 @@ def _setup():
     return config, draw_scans(scans, TRUE, config.map), match_points
 
 
+def _assert_all_back(found, stats):
+    """Every scan moved, none gated, and each within 5 mm and 3 mrad of its true pose."""
+    err = relative(TRUE, found)
+    assert stats.scans == stats.moved == len(TRUE) and stats.gated == 0
+    assert np.hypot(err[:, 0], err[:, 1]).max() < 0.005
+    assert np.abs(err[:, 2]).max() < 0.003
+
+
 def test_scans_a_few_centimetres_off_come_back_to_their_poses():
     config, maps, match_points = _setup()
     offsets = np.array([[0.04, -0.03, 0.02], [-0.05, 0.02, -0.015], [0.03, 0.04, 0.01], [-0.02, -0.05, -0.02],
                         [0.05, 0.0, 0.025]])
     start = compose(TRUE, offsets)
-    found, stats = relocate(start, match_points, maps, config)
-    err = relative(TRUE, found)
-    assert stats.scans == stats.moved == len(TRUE) and stats.gated == 0
-    assert np.hypot(err[:, 0], err[:, 1]).max() < 0.005
-    assert np.abs(err[:, 2]).max() < 0.003
+    _assert_all_back(*relocate(start, match_points, maps, config))
 
 
 def test_scans_turned_past_the_track_gate_come_back():
@@ -43,11 +47,7 @@ def test_scans_turned_past_the_track_gate_come_back():
     turn = 1.5 * config.filter.track_gate_theta
     assert turn < config.backend.relocate_gate_theta
     start = compose(TRUE, np.array([[0.02, -0.02, s * turn] for s in (1, -1, 1, -1, 1)]))
-    found, stats = relocate(start, match_points, maps, config)
-    err = relative(TRUE, found)
-    assert stats.moved == len(TRUE) and stats.gated == 0
-    assert np.hypot(err[:, 0], err[:, 1]).max() < 0.005
-    assert np.abs(err[:, 2]).max() < 0.003
+    _assert_all_back(*relocate(start, match_points, maps, config))
 
 
 def test_a_match_past_the_relocation_gates_is_not_taken():
