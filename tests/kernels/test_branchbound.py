@@ -67,31 +67,54 @@ def test_pooled_grid_cell_is_its_block_max():
     assert set(ys - 3) == {2, 3, 4, 5} and set(xs - 3) == {-1, 0, 1, 2} and lvl.sum() == pytest.approx(16 * 0.7)
 
 
-@pytest.mark.parametrize("seed", range(2))
-def test_the_best_outside_a_left_out_disk_is_the_brute_force_one(seed):
-    """With a disk of translations left out (the second peak's search), branch and bound still returns the
-    exhaustive optimum, its twins agree (node counts too), and nothing inside the disk is returned."""
+def _near_bar(grid, origin, res, pts, center, hx, hy, thetas, bar):
+    """Whether a pose of the window scores within rounding of ``bar``: there the twin's pairwise sums
+    may fall on the other side of it."""
+    h = max(hx, hy)
+    sc = correlative_scores(grid, origin, res, pts, center, h, thetas)[:, h - hy: h + hy + 1, h - hx: h + hx + 1]
+    return bool(np.any(np.abs(sc - bar) < 1e-12))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_rivals_are_the_brute_force_ones(seed):
+    """Asked for a rival (a pose beyond a radius scoring nearly as high), branch and bound still returns
+    the exhaustive optimum, says what the exhaustive check says, and its twin agrees (node counts too);
+    both answers occur."""
     rng = np.random.default_rng(300 + seed)
-    outside = 0
+    answers = set()
     for _ in range(60):
-        grid, origin, res, pts, center, hx, hy, thetas, ms, depth = _case(rng)
-        ex_x, ex_y = (int(v) for v in rng.integers(-4, 5, 2))
-        ex_r2 = int(rng.integers(0, 10))
+        grid, origin, res, pts, center, hx, hy, thetas, ms, depth = _case(rng, ties=rng.random() < 0.3)
+        ratio = float(rng.choice([0.5, 0.8, 0.95, 1.0]))
+        r2 = int(rng.integers(0, 10))
         stack = pooled_grids(grid, depth)
-        bb = branch_bound_search(stack, origin, res, pts, center, hx, hy, thetas, ms, ex_x, ex_y, ex_r2)
-        bf = brute_force_search(grid, origin, res, pts, center, hx, hy, thetas, ms, ex_x, ex_y, ex_r2)
-        assert _same(bb, bf), (bb, bf)
-        tw = branch_bound_search_dense(stack, origin, res, pts, center, hx, hy, thetas, ms, ex_x, ex_y, ex_r2)
-        assert _same(bb, tw) and bb[2] == tw[2]
-        assert _same(bf, brute_force_search_dense(grid, origin, res, pts, center, hx, hy, thetas, ms, ex_x, ex_y,
-                                                  ex_r2)) or abs(bf[1] - brute_force_search_dense(
-            grid, origin, res, pts, center, hx, hy, thetas, ms, ex_x, ex_y, ex_r2)[1]) < 1e-12
+        bb = branch_bound_search(stack, origin, res, pts, center, hx, hy, thetas, ms, ratio, r2)
+        bf = brute_force_search(grid, origin, res, pts, center, hx, hy, thetas, ms, ratio, r2)
+        assert _same(bb, bf) and bb[3] == bf[3], (bb, bf)
+        # the optimum does not depend on the rival asked for
+        assert _same(bb, branch_bound_search(stack, origin, res, pts, center, hx, hy, thetas, ms))
+        tw = branch_bound_search_dense(stack, origin, res, pts, center, hx, hy, thetas, ms, ratio, r2)
+        assert _same(bb, tw) and bb[2] == tw[2] and bb[3] == tw[3]
+        dense = brute_force_search_dense(grid, origin, res, pts, center, hx, hy, thetas, ms, ratio, r2)
+        assert dense[3] == bf[3] or _near_bar(grid, origin, res, pts, center, hx, hy, thetas, bf[1] * ratio)
         if np.isfinite(bb[1]):
-            dx = round((bb[0][0] - center[0]) / res)
-            dy = round((bb[0][1] - center[1]) / res)
-            assert (dx - ex_x) ** 2 + (dy - ex_y) ** 2 > ex_r2
-            outside += 1
-    assert outside > 20
+            answers.add(bool(bb[3]))
+    assert answers == {True, False}
+
+
+def test_a_rival_is_a_second_peak_beyond_the_radius():
+    """Two equal peaks 6 cells apart: each is the other's rival beyond 5 cells, not beyond 6; a peak at
+    80 % of the first is one at ratio 0.8, not at 0.9."""
+    pts = np.zeros((1, 2))
+    center = np.array([2.05, 2.05, 0.0])  # cell (20, 20)
+    for second, ratio, radius2, want in ((1.0, 0.9, 25, True), (1.0, 0.9, 36, False), (0.8, 0.8, 25, True),
+                                         (0.8, 0.9, 25, False)):
+        grid = np.zeros((40, 40))
+        grid[20, 20], grid[20, 26] = 1.0, second
+        for depth in (0, 2, 3):
+            pose, score, _, rival = branch_bound_search(pooled_grids(grid, depth), np.zeros(2), 0.1, pts, center, 8, 8,
+                                                        np.zeros(1), 0.5, ratio, radius2)
+            np.testing.assert_allclose(pose, center, atol=1e-12)
+            assert score == 1.0 and rival == want, (second, ratio, radius2, depth)
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -132,7 +155,7 @@ def test_brute_force_is_the_best_of_the_scores():
     center = np.array([1.5, 1.5, 0.2])
     thetas = np.array([-0.2, 0.0, 0.2])
     sc = correlative_scores(grid, origin, res, pts, center, 4, thetas)
-    pose, score, nodes = brute_force_search(grid, origin, res, pts, center, 4, 4, thetas, 0.0)
+    pose, score, nodes, _ = brute_force_search(grid, origin, res, pts, center, 4, 4, thetas, 0.0)
     assert score == sc.max() and nodes == sc.size
     t, j, i = np.nonzero(sc == sc.max())
     d2 = (i - 4) ** 2 + (j - 4) ** 2
@@ -147,7 +170,7 @@ def test_ties_go_to_the_centre_then_the_first_heading():
     center = np.array([2.0, 2.0, 0.5])
     thetas = np.array([0.1, -0.1, 0.0])
     for depth in (0, 2, 3):
-        pose, score, _ = branch_bound_search(pooled_grids(grid, depth), np.zeros(2), 0.1, pts, center, 5, 5, thetas,
+        pose, score, _, _ = branch_bound_search(pooled_grids(grid, depth), np.zeros(2), 0.1, pts, center, 5, 5, thetas,
                                              0.0)
         np.testing.assert_array_equal(pose, [2.0, 2.0, 0.6])
         assert score == 1.0
@@ -156,7 +179,7 @@ def test_ties_go_to_the_centre_then_the_first_heading():
     pts = np.zeros((1, 2))
     center = np.array([2.05, 2.05, 0.0])  # cell (20, 20)
     grid[20, 23] = grid[18, 20] = 1.0  # 3 cells right, 2 cells down
-    pose, score, _ = branch_bound_search(pooled_grids(grid, 3), np.zeros(2), 0.1, pts, center, 6, 6, np.zeros(1), 0.0)
+    pose, score, _, _ = branch_bound_search(pooled_grids(grid, 3), np.zeros(2), 0.1, pts, center, 6, 6, np.zeros(1), 0.0)
     np.testing.assert_allclose(pose, [2.05, 1.85, 0.0], atol=1e-12)
     # equally near: the lowest dy, then the lowest dx
     for peaks, want in ((((3, 0), (0, 3)), (3, 0)), (((3, 0), (-3, 0)), (-3, 0)), (((0, 3), (3, 0), (-3, 0)), (-3, 0)),
@@ -165,7 +188,7 @@ def test_ties_go_to_the_centre_then_the_first_heading():
         for dx, dy in peaks:
             grid[20 + dy, 20 + dx] = 1.0
         for depth in (0, 1, 2, 3):
-            pose, _, _ = branch_bound_search(pooled_grids(grid, depth), np.zeros(2), 0.1, pts, center, 6, 6,
+            pose, _, _, _ = branch_bound_search(pooled_grids(grid, depth), np.zeros(2), 0.1, pts, center, 6, 6,
                                              np.zeros(1), 0.0)
             np.testing.assert_allclose(pose[:2], center[:2] + 0.1 * np.array(want), atol=1e-12)
 
@@ -201,15 +224,15 @@ def test_min_score_none_reaches_it():
     st = pooled_grids(grid, 2)
     for search, g in ((branch_bound_search, st), (brute_force_search, grid), (branch_bound_search_dense, st),
                       (brute_force_search_dense, grid)):
-        pose, score, _ = search(g, np.zeros(2), 0.1, pts, center, 3, 3, thetas, 0.5)
-        assert np.all(np.isnan(pose)) and score == -np.inf
+        pose, score, _, rival = search(g, np.zeros(2), 0.1, pts, center, 3, 3, thetas, 0.5, 0.5, 0)
+        assert np.all(np.isnan(pose)) and score == -np.inf and not rival
     # reaching min_score is enough: the optimum itself as min_score is still found
-    _, best, _ = brute_force_search(grid, np.zeros(2), 0.1, pts, center, 3, 3, thetas, 0.0)
-    pose, score, _ = branch_bound_search(st, np.zeros(2), 0.1, pts, center, 3, 3, thetas, best)
+    _, best, _, _ = brute_force_search(grid, np.zeros(2), 0.1, pts, center, 3, 3, thetas, 0.0)
+    pose, score, _, _ = branch_bound_search(st, np.zeros(2), 0.1, pts, center, 3, 3, thetas, best)
     assert score == best and np.all(np.isfinite(pose))
     # no endpoints: no result
-    pose, score, nodes = branch_bound_search(st, np.zeros(2), 0.1, pts[:0], center, 3, 3, thetas, 0.0)
-    assert score == -np.inf and nodes == 0
+    pose, score, nodes, rival = branch_bound_search(st, np.zeros(2), 0.1, pts[:0], center, 3, 3, thetas, 0.0, 0.9, 4)
+    assert score == -np.inf and nodes == 0 and not rival
 
 
 def test_heading_helpers():

@@ -81,6 +81,24 @@ def test_the_same_input_gives_the_same_poses(scans):
     np.testing.assert_array_equal(a, b)
 
 
+def test_searching_candidates_on_threads_changes_nothing(scans, monkeypatch):
+    """A node's candidate submaps searched on a pool of threads or one after another: the same loops and poses."""
+    from coopslam.posegraph import loops
+
+    chain = _drifted(_laps())
+    runs = []
+    for threads in (1, 4):
+        monkeypatch.setattr(loops.numba, "get_num_threads", lambda t=threads: t)
+        be = Backend(_config())
+        for k in range(len(chain)):
+            be.add_node(scans[k], chain[: k + 1])
+        assert (be.search._pool is not None) == (threads > 1)  # several candidates at once did come up
+        res = be.finish(chain)
+        runs.append((res.poses, [(lp.a, lp.b) for lp in res.loops], res.report["loops"]["searched"]))
+    np.testing.assert_array_equal(runs[0][0], runs[1][0])
+    assert runs[0][1:] == runs[1][1:] and runs[0][1]
+
+
 def test_a_match_no_other_agrees_with_is_not_used():
     """A wrong match (1 m off) among right ones: the right ones confirm each other, the wrong one never."""
     search = LoopSearch(_config())

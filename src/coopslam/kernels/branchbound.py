@@ -14,9 +14,12 @@ at the rotated pose with the centre's translation and then shifted by whole cell
 count 0. Translation offsets ``(dx, dy)`` are whole cells in ``[-half_x, half_x] x [-half_y, half_y]``,
 headings are ``center[2] + thetas[t]``.
 
-A search can leave out a disk of translations (``ex_x, ex_y``: its centre in cells from the window's
-centre, ``ex_r2``: its radius squared, in cells; negative: none), at every heading: the best pose
-outside it is the second peak that tells a place from a place that merely looks alike.
+A search can also say whether its optimum has a rival (``rival_ratio`` > 0): a pose whose translation
+lies more than ``sqrt(rival_r2)`` cells from the optimum's, at any heading, that scores at least
+``rival_ratio`` times as much. A place that only looks like another has one. The search then keeps
+every block whose bound reaches ``rival_ratio`` times the best score so far, not only those that can
+beat it, and notes each leaf that reaches it: one search finds the optimum and its rival, where a
+second search around the first peak would score its blocks again.
 
 Ties are broken by one total order, the same in every search here, so that they agree exactly: the
 highest score; then the smallest ``dx^2 + dy^2`` (the translation closest to the centre); then the lowest
@@ -108,24 +111,43 @@ def _mean_under(level, p, cells, x0, y0):
 
 
 @njit(cache=True)
+def _quarters_under(level, p, cells, x0, y0, half, out):
+    """:func:`_mean_under` of the four blocks (x0, y0), (x0 + half, y0), (x0, y0 + half),
+    (x0 + half, y0 + half) at once, into ``out`` (4,) in that order: one pass over the endpoints, each
+    sum still in endpoint order, so each is the very float :func:`_mean_under` gives."""
+    hp, wp = level.shape
+    a00 = a10 = a01 = a11 = 0.0
+    for k in range(cells.shape[0]):
+        ya = cells[k, 1] + y0 + p
+        xa = cells[k, 0] + x0 + p
+        yb = ya + half
+        xb = xa + half
+        in_xa = 0 <= xa < wp
+        in_xb = 0 <= xb < wp
+        if 0 <= ya < hp:
+            if in_xa:
+                a00 += level[ya, xa]
+            if in_xb:
+                a10 += level[ya, xb]
+        if 0 <= yb < hp:
+            if in_xa:
+                a01 += level[yb, xa]
+            if in_xb:
+                a11 += level[yb, xb]
+    m = cells.shape[0]
+    out[0] = a00 / m
+    out[1] = a10 / m
+    out[2] = a01 / m
+    out[3] = a11 / m
+
+
+@njit(cache=True)
 def _nearest_sq(lo, hi):
     """The smallest v^2 over the integers v in [lo, hi]."""
     if lo <= 0 <= hi:
         return 0
     v = min(abs(lo), abs(hi))
     return v * v
-
-
-@njit(cache=True)
-def _excluded(x0, y0, size, half_x, half_y, ex_x, ex_y, ex_r2):
-    """Whether every translation of the block (lowest offsets x0, y0) lies inside the left-out disk."""
-    if ex_r2 < 0:
-        return False
-    x1 = min(x0 + size - 1, half_x)
-    y1 = min(y0 + size - 1, half_y)
-    far_x = max((x0 - ex_x) ** 2, (x1 - ex_x) ** 2)
-    far_y = max((y0 - ex_y) ** 2, (y1 - ex_y) ** 2)
-    return far_x + far_y <= ex_r2
 
 
 @njit(cache=True)
@@ -148,30 +170,42 @@ def _may_win(bound, t, x0, y0, size, half_x, half_y, best, found, b_dist, b_t, b
 
 
 @njit(cache=True)
-def branch_bound_search(stack, origin, res, pts, center, half_x, half_y, thetas, min_score, ex_x=0, ex_y=0,
-                        ex_r2=-1):
+def _has_rival(rx, ry, rs, n, best, b_x, b_y, rival_ratio, rival_r2):
+    """Whether one of the ``n`` noted leaves (offsets rx, ry; scores rs) scores at least ``rival_ratio``
+    times ``best`` with its translation more than sqrt(``rival_r2``) cells from (b_x, b_y)."""
+    bar = rival_ratio * best
+    for k in range(n):
+        if rs[k] >= bar and (rx[k] - b_x) ** 2 + (ry[k] - b_y) ** 2 > rival_r2:
+            return True
+    return False
+
+
+@njit(cache=True, nogil=True)  # nogil: a loop search runs its candidates on threads
+def branch_bound_search(stack, origin, res, pts, center, half_x, half_y, thetas, min_score, rival_ratio=0.0,
+                        rival_r2=0):
     """The best pose of the window by depth-first branch and bound on the pyramid ``stack`` of
     :func:`pooled_grids` (its depth D = ``stack.shape[0] - 1``).
 
     stack: float64 (D + 1, H + P, W + P); origin: float64 (2,), the world (x, y) of the base grid's cell
     (0, 0) lower-left corner; res: metres per cell; pts: float64 (m, 2) endpoints in the base frame;
     center: float64 (3,); half_x, half_y: half widths of the window in whole cells; thetas: float64 (t,)
-    heading offsets; min_score: a candidate must score at least this; ex_x, ex_y, ex_r2: the disk left out
-    (module docstring).
+    heading offsets; min_score: a candidate must score at least this; rival_ratio, rival_r2: the rival
+    looked for (module docstring; ``rival_ratio`` 0: none).
 
     Root blocks of 2^D x 2^D translations tile the window for every heading; each is scored on level D,
     all are sorted by bound (highest first, stable) and searched in that order. A block whose bound
-    cannot beat the best so far (lower; or equal and unable to win the tie, see the module docstring) is
-    dropped; otherwise its four sub-blocks (those starting inside the window) are scored one level down
-    and searched best first.
+    cannot beat the best so far (lower; or equal and unable to win the tie, see the module docstring),
+    nor reach ``rival_ratio`` times its score, is dropped; otherwise its four sub-blocks (those starting
+    inside the window) are scored one level down and searched best first.
 
-    Returns (pose float64 (3,), score, nodes): the exhaustive search's optimum (see
-    :func:`brute_force_search`) and its score, and how many blocks and leaves were scored. No candidate
-    reaches ``min_score`` (or no endpoints, no headings): pose all NaN, score -inf."""
+    Returns (pose float64 (3,), score, nodes, rival): the exhaustive search's optimum (see
+    :func:`brute_force_search`) and its score, how many blocks and leaves were scored, and whether the
+    optimum has a rival. No candidate reaches ``min_score`` (or no endpoints, no headings): pose all
+    NaN, score -inf, no rival."""
     pose = np.full(3, np.nan)
     m, nt = pts.shape[0], thetas.shape[0]
     if m == 0 or nt == 0 or half_x < 0 or half_y < 0:
-        return pose, -np.inf, 0
+        return pose, -np.inf, 0, False
     depth = stack.shape[0] - 1
     p = (1 << depth) - 1
     cells = _endpoint_cells(origin, res, pts, center, thetas)
@@ -208,28 +242,42 @@ def branch_bound_search(stack, origin, res, pts, center, half_x, half_y, thetas,
         top += 1
     best, found = min_score, False
     b_dist, b_t, b_x, b_y = 0, 0, 0, 0
+    rivals = rival_ratio > 0.0
+    n_noted = 0  # the leaves that reached rival_ratio times the best when scored: offsets and scores
+    rx = np.empty(64 if rivals else 0, dtype=np.int64)
+    ry = np.empty_like(rx)
+    rs = np.empty(rx.shape[0])
     ch_b = np.empty(4)
     ch_x = np.empty(4, dtype=np.int64)
     ch_y = np.empty(4, dtype=np.int64)
+    quarter = np.empty(4)
     while top > 0:
         top -= 1
         t, x0, y0, d, bound = st_t[top], st_x[top], st_y[top], st_d[top], st_b[top]
-        if _excluded(x0, y0, 1 << d, half_x, half_y, ex_x, ex_y, ex_r2):
-            continue
-        if not _may_win(bound, t, x0, y0, 1 << d, half_x, half_y, best, found, b_dist, b_t, b_x, b_y):
+        wins = _may_win(bound, t, x0, y0, 1 << d, half_x, half_y, best, found, b_dist, b_t, b_x, b_y)
+        if not wins and not (rivals and bound >= rival_ratio * best):
             continue
         if d == 0:
-            best, found = bound, True
-            b_dist, b_t, b_x, b_y = x0 * x0 + y0 * y0, t, x0, y0
+            if wins:
+                best, found = bound, True
+                b_dist, b_t, b_x, b_y = x0 * x0 + y0 * y0, t, x0, y0
+            if rivals and bound >= rival_ratio * best:
+                if n_noted == rx.shape[0]:
+                    rx = np.concatenate((rx, np.empty_like(rx)))
+                    ry = np.concatenate((ry, np.empty_like(ry)))
+                    rs = np.concatenate((rs, np.empty_like(rs)))
+                rx[n_noted], ry[n_noted], rs[n_noted] = x0, y0, bound
+                n_noted += 1
             continue
         cs = 1 << (d - 1)
         n = 0
+        _quarters_under(stack[d - 1], p, cells[t], x0, y0, cs, quarter)
         for a in range(2):
             for b in range(2):
                 cx0, cy0 = x0 + b * cs, y0 + a * cs
                 if cx0 > half_x or cy0 > half_y:
                     continue
-                v = _mean_under(stack[d - 1], p, cells[t], cx0, cy0)
+                v = quarter[2 * a + b]
                 # insertion sort, highest bound first, stable
                 k = n
                 while k > 0 and ch_b[k - 1] < v:
@@ -242,8 +290,9 @@ def branch_bound_search(stack, origin, res, pts, center, half_x, half_y, thetas,
             st_t[top], st_x[top], st_y[top], st_d[top], st_b[top] = t, ch_x[k], ch_y[k], d - 1, ch_b[k]
             top += 1
     if not found:
-        return pose, -np.inf, nodes
-    return _window_pose(center, res, thetas, b_x, b_y, b_t), best, nodes
+        return pose, -np.inf, nodes, False
+    rival = rivals and _has_rival(rx, ry, rs, n_noted, best, b_x, b_y, rival_ratio, rival_r2)
+    return _window_pose(center, res, thetas, b_x, b_y, b_t), best, nodes, rival
 
 
 @njit(cache=True, inline="always")
@@ -253,15 +302,17 @@ def _window_pose(center, res, thetas, dx, dy, t):
 
 
 @njit(cache=True)
-def brute_force_search(grid, origin, res, pts, center, half_x, half_y, thetas, min_score, ex_x=0, ex_y=0, ex_r2=-1):
+def brute_force_search(grid, origin, res, pts, center, half_x, half_y, thetas, min_score, rival_ratio=0.0,
+                       rival_r2=0):
     """The reference for :func:`branch_bound_search`: every candidate of the window scored by
     :func:`correlative_scores` on the grid float64 (H, W), the best taken in the tie order of the module
-    docstring. Same arguments (the grid instead of its pyramid) and returns (pose float64 (3,), score,
-    nodes = the number of candidates); none reaching ``min_score``: pose all NaN, score -inf."""
+    docstring, then every candidate checked for a rival. Same arguments (the grid instead of its
+    pyramid) and returns (pose float64 (3,), score, nodes = the number of candidates, rival); none
+    reaching ``min_score``: pose all NaN, score -inf, no rival."""
     pose = np.full(3, np.nan)
     m, nt = pts.shape[0], thetas.shape[0]
     if m == 0 or nt == 0 or half_x < 0 or half_y < 0:
-        return pose, -np.inf, 0
+        return pose, -np.inf, 0, False
     half = max(half_x, half_y)
     sc = correlative_scores(grid, origin, res, pts, center, half, thetas)
     best, found = min_score, False
@@ -269,8 +320,6 @@ def brute_force_search(grid, origin, res, pts, center, half_x, half_y, thetas, m
     for t in range(nt):  # t, dy, dx ascending: on a tie the first one kept is the earliest of the order
         for dy in range(-half_y, half_y + 1):
             for dx in range(-half_x, half_x + 1):
-                if ex_r2 >= 0 and (dx - ex_x) ** 2 + (dy - ex_y) ** 2 <= ex_r2:
-                    continue
                 v = sc[t, dy + half, dx + half]
                 dist = dx * dx + dy * dy
                 if v > best or (v == best and (not found or dist < b_dist)):
@@ -278,8 +327,15 @@ def brute_force_search(grid, origin, res, pts, center, half_x, half_y, thetas, m
                     b_dist, b_t, b_x, b_y = dist, t, dx, dy
     nodes = nt * (2 * half_x + 1) * (2 * half_y + 1)
     if not found:
-        return pose, -np.inf, nodes
-    return _window_pose(center, res, thetas, b_x, b_y, b_t), best, nodes
+        return pose, -np.inf, nodes, False
+    rival = False
+    if rival_ratio > 0.0:
+        for t in range(nt):
+            for dy in range(-half_y, half_y + 1):
+                for dx in range(-half_x, half_x + 1):
+                    if sc[t, dy + half, dx + half] >= rival_ratio * best and (dx - b_x) ** 2 + (dy - b_y) ** 2 > rival_r2:
+                        rival = True
+    return _window_pose(center, res, thetas, b_x, b_y, b_t), best, nodes, rival
 
 
 @njit(cache=True)

@@ -453,37 +453,38 @@ def _tie_key(score, t, dx, dy):
 
 
 def brute_force_search_dense(grid: np.ndarray, origin, res: float, pts: np.ndarray, center, half_x: int,
-                             half_y: int, thetas: np.ndarray, min_score: float, ex_x: int = 0, ex_y: int = 0,
-                             ex_r2: int = -1):
+                             half_y: int, thetas: np.ndarray, min_score: float, rival_ratio: float = 0.0,
+                             rival_r2: int = 0):
     """Twin of :func:`coopslam.kernels.branchbound.brute_force_search`, on the scores of
     :func:`correlative_scores_dense`."""
     nan = np.full(3, np.nan)
     if len(pts) == 0 or len(thetas) == 0 or half_x < 0 or half_y < 0:
-        return nan, -np.inf, 0
+        return nan, -np.inf, 0, False
     half = max(half_x, half_y)
     sc = correlative_scores_dense(grid, origin, res, pts, center, half, thetas)
     keys = [_tie_key(sc[t, dy + half, dx + half], t, dx, dy) for t in range(len(thetas))
             for dy in range(-half_y, half_y + 1) for dx in range(-half_x, half_x + 1)]
     nodes = len(keys)
-    if ex_r2 >= 0:  # the left-out disk
-        keys = [k for k in keys if (k[4] - ex_x) ** 2 + (k[3] - ex_y) ** 2 > ex_r2]
-    keys = [k for k in keys if -k[0] >= min_score]
-    if not keys:
-        return nan, -np.inf, nodes
-    key = min(keys)
+    reach = [k for k in keys if -k[0] >= min_score]
+    if not reach:
+        return nan, -np.inf, nodes, False
+    key = min(reach)
     _, _, t, dy, dx = key
-    return np.array([center[0] + dx * res, center[1] + dy * res, center[2] + thetas[t]]), -key[0], nodes
+    # a rival need not reach min_score itself
+    rival = rival_ratio > 0 and any(-k[0] >= rival_ratio * -key[0] and (k[4] - dx) ** 2 + (k[3] - dy) ** 2 > rival_r2
+                                    for k in keys)
+    return np.array([center[0] + dx * res, center[1] + dy * res, center[2] + thetas[t]]), -key[0], nodes, rival
 
 
 def branch_bound_search_dense(stack: np.ndarray, origin, res: float, pts: np.ndarray, center, half_x: int,
-                              half_y: int, thetas: np.ndarray, min_score: float, ex_x: int = 0, ex_y: int = 0,
-                              ex_r2: int = -1):
+                              half_y: int, thetas: np.ndarray, min_score: float, rival_ratio: float = 0.0,
+                              rival_r2: int = 0):
     """Twin of :func:`coopslam.kernels.branchbound.branch_bound_search`: the same blocks in the same
     order, written as a recursion, each block's bound one vectorized lookup."""
     nan = np.full(3, np.nan)
     m = len(pts)
     if m == 0 or len(thetas) == 0 or half_x < 0 or half_y < 0:
-        return nan, -np.inf, 0
+        return nan, -np.inf, 0, False
     depth = stack.shape[0] - 1
     p = (1 << depth) - 1
     hp, wp = stack.shape[1:]
@@ -503,7 +504,12 @@ def branch_bound_search_dense(stack: np.ndarray, origin, res: float, pts: np.nda
             acc += v  # in endpoint order, as the kernel sums
         return acc / m
 
-    state = {"best": None, "nodes": 0}  # best: the tie key of the best leaf so far
+    # best: the tie key of the best leaf so far; noted: (dx, dy, score) of the leaves that reached
+    # rival_ratio times the best score when they were scored
+    state = {"best": None, "nodes": 0, "noted": []}
+
+    def best_score():
+        return min_score if state["best"] is None else -state["best"][0]
 
     def may_win(b, t, d, x0, y0):
         best = state["best"]
@@ -518,17 +524,15 @@ def branch_bound_search_dense(stack: np.ndarray, origin, res: float, pts: np.nda
             return _tie_key(b, t, x0, y0) < best
         return (dist, t) <= best[1:3]
 
-    def left_out(d, x0, y0):
-        if ex_r2 < 0:
-            return False
-        x1, y1 = min(x0 + (1 << d) - 1, half_x), min(y0 + (1 << d) - 1, half_y)
-        return max((x0 - ex_x) ** 2, (x1 - ex_x) ** 2) + max((y0 - ex_y) ** 2, (y1 - ex_y) ** 2) <= ex_r2
-
     def visit(t, d, x0, y0, b):
-        if left_out(d, x0, y0) or not may_win(b, t, d, x0, y0):
+        wins = may_win(b, t, d, x0, y0)
+        if not wins and not (rival_ratio > 0 and b >= rival_ratio * best_score()):
             return
         if d == 0:
-            state["best"] = _tie_key(b, t, x0, y0)
+            if wins:
+                state["best"] = _tie_key(b, t, x0, y0)
+            if rival_ratio > 0 and b >= rival_ratio * best_score():
+                state["noted"].append((x0, y0, b))
             return
         cs = 1 << (d - 1)
         kids = [(x0 + j * cs, y0 + i * cs) for i in range(2) for j in range(2)
@@ -548,10 +552,12 @@ def branch_bound_search_dense(stack: np.ndarray, origin, res: float, pts: np.nda
         visit(t, depth, x0, y0, bounds[r])
     best = state["best"]
     if best is None:
-        return nan, -np.inf, state["nodes"]
+        return nan, -np.inf, state["nodes"], False
     _, _, t, dy, dx = best
+    rival = rival_ratio > 0 and any(s >= rival_ratio * -best[0] and (x - dx) ** 2 + (y - dy) ** 2 > rival_r2
+                                    for x, y, s in state["noted"])
     return (np.array([center[0] + dx * res, center[1] + dy * res, center[2] + thetas[t]]), -best[0],
-            state["nodes"])
+            state["nodes"], rival)
 
 
 def angular_step_value(max_range: float, res: float) -> float:

@@ -25,6 +25,7 @@ class CorrelativeMatch:
     pose: np.ndarray  # float64 (3,), heading in (-pi, pi]
     score: float  # mean likelihood under the endpoints at the pose, in [0, 1]
     nodes: int  # blocks and poses scored by the branch and bound
+    rival: bool = False  # a pose as far as asked from it scores nearly as high (see match's ``unique``)
 
 
 class FastCorrelativeMatcher:
@@ -67,27 +68,25 @@ class FastCorrelativeMatcher:
         return heading_offsets(float(angular_window_rad), angular_step(r, self.resolution))
 
     def match(self, points: np.ndarray, centre_pose, linear_window_m: float, angular_window_rad: float,
-              min_score: float = 0.0, exclude: tuple | None = None,
+              min_score: float = 0.0, unique: tuple[float, float] | None = None,
               step_range: float | None = None) -> CorrelativeMatch | None:
         """The best pose within ±``linear_window_m`` (in x and in y, whole cells) and
         ±``angular_window_rad`` of ``centre_pose`` for the endpoints ``points`` (float64 (m, 2), base
-        frame), or None when no pose scores at least ``min_score``. ``exclude``: ((x, y), radius m), a
-        disk of positions left out at every heading (to find the second peak beside a first one);
+        frame), or None when no pose scores at least ``min_score``. ``unique``: (ratio, radius m): the
+        match says whether a rival pose, at any heading and farther than radius from it (in whole
+        cells), scores at least ratio times its score (a second peak: a place that merely looks alike);
         ``step_range``: see :meth:`headings`."""
         pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
         centre = np.ascontiguousarray(centre_pose, dtype=np.float64).reshape(3)
         half = int(np.ceil(float(linear_window_m) / self.resolution - 1e-9))
         thetas = self.headings(pts, angular_window_rad, step_range)
-        ex_x = ex_y = 0
-        ex_r2 = -1
-        if exclude is not None:
-            (x, y), radius = exclude
-            ex_x = int(round((x - centre[0]) / self.resolution))
-            ex_y = int(round((y - centre[1]) / self.resolution))
-            ex_r2 = int(np.floor((radius / self.resolution) ** 2))
-        pose, score, nodes = branch_bound_search(self.pyramid, self.origin, self.resolution, pts, centre, half, half,
-                                                 thetas, float(min_score), ex_x, ex_y, ex_r2)
+        ratio, r2 = 0.0, 0
+        if unique is not None:
+            ratio, radius = float(unique[0]), float(unique[1])
+            r2 = int(np.floor((radius / self.resolution) ** 2))
+        pose, score, nodes, rival = branch_bound_search(self.pyramid, self.origin, self.resolution, pts, centre, half,
+                                                        half, thetas, float(min_score), ratio, r2)
         if not np.isfinite(score):
             return None
         pose[2] = np.pi - (np.pi - pose[2]) % (2.0 * np.pi)
-        return CorrelativeMatch(pose=pose, score=float(score), nodes=int(nodes))
+        return CorrelativeMatch(pose=pose, score=float(score), nodes=int(nodes), rival=bool(rival))

@@ -28,8 +28,10 @@ a hen house fits perfectly). Each is searched in three steps:
 from __future__ import annotations
 
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from ..config import Config
@@ -97,6 +99,8 @@ class LoopSearch:
         self.stats = LoopStats()
         bc = self.bc
         self.views = SubmapViews(config.map, bc.search_resolution, bc.search_sigma, bc.search_radius, bc.search_depth)
+        self._threads = numba.get_num_threads()
+        self._pool: ThreadPoolExecutor | None = None  # started at the first node with two candidates
         self._recent: list[LoopMatch] = []  # found matches that may still confirm or be confirmed
         self._confirmed: set[int] = set()  # ids of the recent matches already handed out
 
@@ -135,8 +139,8 @@ class LoopSearch:
         probe = np.ascontiguousarray(voxel_subsample(pts[far], bc.search_resolution))
         if probe.shape[0] < MIN_SEARCH_POINTS:
             return []
-        out: list[LoopMatch] = []
         here = estimates[n]
+        covered = []  # (submap, start pose, window xy, window theta) of the candidates that cover the node
         for s in cands:
             self.stats.searched += 1
             d = float(abs(travel[n] - travel[s.anchor]))
@@ -149,18 +153,16 @@ class LoopSearch:
             if s.coverage(start, pts) < bc.loop_min_coverage:
                 self.stats.not_covered += 1
                 continue
-            t0 = time.perf_counter()
-            found = s.search.match(probe, start, wxy, wth, bc.loop_min_score, step_range=bc.search_step_range)
-            second = None
-            if found is not None:
-                second = s.search.match(probe, start, wxy, wth, bc.loop_unique_ratio * found.score,
-                                        exclude=(found.pose[:2], bc.loop_unique_radius),
-                                        step_range=bc.search_step_range)
-            self.stats.search_seconds += time.perf_counter() - t0
+            covered.append((s, start, wxy, wth))
+        t0 = time.perf_counter()
+        results = self._correlative(probe, covered)
+        self.stats.search_seconds += time.perf_counter() - t0
+        out: list[LoopMatch] = []
+        for (s, _, _, _), found in zip(covered, results):
             if found is None:
                 self.stats.below_score += 1
                 continue
-            if second is not None:
+            if found.rival:
                 self.stats.ambiguous += 1
                 continue
             match = self._verify(s, n, found.pose, sensor, pts, found.score)
@@ -170,6 +172,25 @@ class LoopSearch:
             self.stats.found += 1
             out += self._confirm(match, chain, travel)
         return out
+
+    def _correlative(self, probe: np.ndarray, covered: list) -> list:
+        """The branch-and-bound search of each covered candidate (``covered``: submap, start pose, window
+        half widths), in their order; on a pool of threads when there are several, as each search only
+        reads its own submap's grid."""
+        bc = self.bc
+        jobs = [(s.search, start, wxy, wth) for s, start, wxy, wth in covered]  # drawn here, in this thread
+
+        def one(job):
+            matcher, start, wxy, wth = job
+            return matcher.match(probe, start, wxy, wth, bc.loop_min_score,
+                                 unique=(bc.loop_unique_ratio, bc.loop_unique_radius),
+                                 step_range=bc.search_step_range)
+
+        if len(jobs) < 2 or self._threads < 2:
+            return [one(job) for job in jobs]
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(max_workers=self._threads, thread_name_prefix="coopslam-loops")
+        return list(self._pool.map(one, jobs))
 
     def _verify(self, s: Submap, n: int, pose: np.ndarray, sensor: np.ndarray, pts: np.ndarray,
                 score: float) -> LoopMatch | None:
