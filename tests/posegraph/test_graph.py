@@ -155,3 +155,32 @@ def test_each_step_solves_the_normal_equations_as_a_dense_solve_does():
         dx = normal.step(x, weight)
         np.testing.assert_allclose(dx.ravel(), np.linalg.solve(h, -g), rtol=1e-8, atol=1e-10)
         x = x + dx
+
+
+def test_normal_equations_kernel_matches_twin():
+    """The numba kernel that sums each edge's J^T W J and J^T W e agrees with its NumPy twin, and with
+    the Jacobians of edge_errors."""
+    from coopslam.kernels.posegraph import normal_equations
+    from coopslam.kernels.reference import normal_equations_dense
+
+    rng = np.random.default_rng(5)
+    n, m = 7, 12
+    x = rng.normal(size=(n, 3)) * [3.0, 3.0, 2.0]
+    a = rng.integers(0, n, m)
+    b = (a + rng.integers(1, n, m)) % n
+    info = np.array([q @ q.T + np.eye(3) for q in rng.normal(size=(m, 3, 3))])
+    e = _edges(a, b, rng.normal(size=(m, 3)), info)
+    weight = rng.uniform(0.0, 1.0, m)
+    normal = _Normal(n, e)
+    k = 36 * m
+    got = normal_equations(x, e.a, e.b, e.z, e.info, weight, normal.slot[:k], len(normal.indices))
+    want = normal_equations_dense(x, e.a, e.b, e.z, e.info, weight, normal.slot[:k], len(normal.indices))
+    np.testing.assert_allclose(got[0], want[0], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(got[1], want[1], rtol=1e-12, atol=1e-12)
+    # the same Jacobians as edge_errors gives
+    err, ja, jb = edge_errors(x, e)
+    g = np.zeros(3 * n)
+    for j in range(m):
+        jac = np.hstack((ja[j], jb[j]))
+        g[np.r_[3 * a[j] + np.arange(3), 3 * b[j] + np.arange(3)]] += weight[j] * jac.T @ info[j] @ err[j]
+    np.testing.assert_allclose(got[1], g, rtol=1e-12, atol=1e-12)

@@ -5,7 +5,9 @@
 - One module per scan matcher: :mod:`.plicp` (point-to-line ICP), :mod:`.icp` (point-to-point),
   :mod:`.hillclimb` (GMapping's); :mod:`.match` runs the one a matcher's code names, for one map or
   for every particle at once; :mod:`.params` names the entries of their parameter vector.
-- :mod:`.correlative`: the correlative window search of the laser odometry.
+- :mod:`.correlative`: the correlative window search of the laser odometry; :mod:`.branchbound`: the
+  loop search's branch and bound over a max-pooled pyramid; :mod:`.posegraph`: the pose graph's normal
+  equations.
 
 Tiled grid layout shared by all kernels (see :mod:`coopslam.mapping.grid`):
 

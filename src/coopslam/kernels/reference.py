@@ -577,3 +577,35 @@ def heading_offsets_dense(window: float, step: float) -> np.ndarray:
 
 __all__ += ["pooled_grids_dense", "brute_force_search_dense", "branch_bound_search_dense", "angular_step_value",
             "heading_offsets_dense"]
+
+
+# -- the pose graph (coopslam.kernels.posegraph) ----------------------------------------------------
+
+def normal_equations_dense(poses: np.ndarray, a: np.ndarray, b: np.ndarray, z: np.ndarray, info: np.ndarray,
+                           weight: np.ndarray, slot: np.ndarray, n_slots: int):
+    """Twin of :func:`coopslam.kernels.posegraph.normal_equations`: each edge's error and Jacobian
+    written as matrices, J^T W J and J^T W e summed edge by edge."""
+    rot_t = lambda t: np.array([[np.cos(t), np.sin(t)], [-np.sin(t), np.cos(t)]])  # noqa: E731
+    data = np.zeros(n_slots)
+    g = np.zeros(3 * len(poses))
+    for k in range(len(a)):
+        pa, pb = poses[a[k]], poses[b[k]]
+        rz, ra = rot_t(z[k, 2]), rot_t(pa[2])
+        d = pb[:2] - pa[:2]
+        dra = np.array([[-np.sin(pa[2]), np.cos(pa[2])], [-np.cos(pa[2]), -np.sin(pa[2])]])
+        e = np.r_[rz @ (ra @ d - z[k, :2]), (pb[2] - pa[2] - z[k, 2] + np.pi) % (2 * np.pi) - np.pi]
+        jac = np.zeros((3, 6))
+        jac[:2, :2] = -rz @ ra
+        jac[:2, 2] = rz @ dra @ d
+        jac[2, 2] = -1.0
+        jac[:2, 3:5] = rz @ ra
+        jac[2, 5] = 1.0
+        w = weight[k] * info[k]
+        h = jac.T @ w @ jac
+        idx = np.r_[3 * a[k] + np.arange(3), 3 * b[k] + np.arange(3)]
+        g[idx] += jac.T @ w @ e
+        np.add.at(data, slot[36 * k: 36 * (k + 1)], h.ravel())
+    return data, g
+
+
+__all__ += ["normal_equations_dense"]

@@ -172,5 +172,6 @@ def warm_up(config: Config) -> None:
     s = draw_submap(0, np.arange(2), [scan, scan], poses, config.map, bc.search_resolution, bc.search_sigma,
                     bc.search_radius, bc.search_depth)
     if s.search is not None:
-        s.search.match(pts[::4], poses[1], 0.3, 0.05, 0.0)
+        s.search.match(pts[::4], poses[1], 0.3, 0.05, 0.0, unique=(bc.loop_unique_ratio, bc.loop_unique_radius))
+    optimize(poses, Edges(np.zeros(1, np.int64), np.ones(1, np.int64), poses[1:], np.eye(3)[None], np.ones(1, bool)))
     relocate(poses, [(np.zeros(2), pts.astype(np.float32))] * 2, draw_scans([scan], poses[:1], config.map), config)

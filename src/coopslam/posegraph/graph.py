@@ -21,6 +21,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from ..kernels.posegraph import normal_equations
 from ..se2 import wrap_angle
 
 __all__ = ["Edges", "edge_errors", "optimize", "Solution", "information_in_pose_frame"]
@@ -73,12 +74,10 @@ def information_in_pose_frame(info: np.ndarray, theta: float) -> np.ndarray:
     return t.T @ np.asarray(info, dtype=np.float64) @ t
 
 
-def edge_errors(poses: np.ndarray, edges: Edges, rz_t: np.ndarray | None = None
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Each edge's error e (E, 3) and its Jacobians with respect to pose a and pose b (E, 3, 3);
-    ``rz_t``: the edges' R(theta_z)^T (E, 2, 2), if already at hand."""
+def edge_errors(poses: np.ndarray, edges: Edges) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each edge's error e (E, 3) and its Jacobians with respect to pose a and pose b (E, 3, 3)."""
     pa, pb = poses[edges.a], poses[edges.b]
-    rz_t = _rot_t(edges.z[:, 2]) if rz_t is None else rz_t
+    rz_t = _rot_t(edges.z[:, 2])
     ra_t = _rot_t(pa[:, 2])
     d = pb[:, :2] - pa[:, :2]
     local = np.einsum("eij,ej->ei", ra_t, d)
@@ -138,7 +137,6 @@ class _Normal:
     def __init__(self, n: int, edges: Edges):
         self.n = n
         self.edges = edges
-        self.rz_t = _rot_t(edges.z[:, 2])
         self.idx = np.hstack((3 * edges.a[:, None] + np.arange(3), 3 * edges.b[:, None] + np.arange(3)))  # (E, 6)
         rows = np.repeat(self.idx[:, :, None], 6, axis=2).ravel()
         cols = np.repeat(self.idx[:, None, :], 6, axis=1).ravel()
@@ -157,22 +155,17 @@ class _Normal:
         keys, self.slot = np.unique(self.cols * size + self.rows, return_inverse=True)  # column-major order
         self.indices = (keys % size).astype(np.int32)
         self.indptr = np.searchsorted(keys // size, np.arange(size + 1)).astype(np.int32)
-
-    def _matrix(self, values: np.ndarray) -> sp.csc_matrix:
-        data = np.bincount(self.slot, weights=values, minlength=len(self.indices))
-        size = 3 * self.n
-        return sp.csc_matrix((data, self.indices, self.indptr), shape=(size, size))
+        k = 36 * len(self.edges)
+        self.diag_data = np.bincount(self.slot[k:], weights=self.diag, minlength=len(self.indices))
 
     def step(self, x: np.ndarray, weight: np.ndarray) -> np.ndarray:
         """One Gauss-Newton step from ``x`` with each edge's information times ``weight``."""
-        e, ja, jb = edge_errors(x, self.edges, self.rz_t)
-        jac = np.concatenate((ja, jb), axis=2)  # (E, 3, 6): the error's Jacobian over both poses
-        # J^T info as batched matrix products: several times quicker than one three-operand einsum
-        jt_om = np.swapaxes(jac, 1, 2) @ (self.edges.info * weight[:, None, None])  # (E, 6, 3)
-        h = jt_om @ jac
-        grad = (jt_om @ e[:, :, None])[:, :, 0]
-        g = np.bincount(self.idx.ravel(), weights=grad.ravel(), minlength=3 * self.n)
-        matrix = self._matrix(np.r_[h.ravel(), self.diag])
+        ed = self.edges
+        k = 36 * len(ed)
+        data, g = normal_equations(x, ed.a, ed.b, ed.z, ed.info, weight, self.slot[:k], len(self.indices))
+        data += self.diag_data
+        size = 3 * self.n
+        matrix = sp.csc_matrix((data, self.indices, self.indptr), shape=(size, size))
         if self.perm is None:
             # a minimum-degree ordering of A^T + A keeps the factor sparse; the structure does not change
             # between steps, so it is found once and the matrix then built in that order
