@@ -327,6 +327,8 @@ def test_hillclimb_match_matches_dense_twin(random_map, kernel, refinements):
                 grid, maps.geom[:2], maps.resolution, pose0, SENSOR, pts, int(prm[Param.kernel]), prm[Param.occ],
                 prm[Param.score_sigma], prm[Param.likelihood_sigma], prm[Param.null_likelihood], int(prm[Param.step]),
                 prm[Param.linear_step], prm[Param.angular_step], int(prm[Param.refinements]))
-            assert evals == evals_t and evals > 6 * (refinements + 1)  # every halving tried its six moves
-            np.testing.assert_array_equal(got, want)  # the same moves: the same sums, to the bit
+            # the twin tries all six moves every round, the kernel not the move back to where it came from:
+            # fewer scores, the same moves taken, so the same sums, to the bit
+            assert evals < evals_t and evals > 6 * (refinements + 1)
+            np.testing.assert_array_equal(got, want)
             assert best == pytest.approx(best_t, rel=1e-12)

@@ -28,7 +28,8 @@ def hillclimb_match(table, data, geom, pose0, sensor, pts, prm, refinements=-1):
     """GMapping's ``ScanMatcher::optimize``: from the pose, try the six moves (+-x, +-y, +-theta) of the
     current step, go to the best if it scores higher, else halve the steps; stop after ``refinements``
     halvings without gain (``refinements`` < 0: the parameter vector's). Returns (pose, evaluations,
-    converged, 0, best score)."""
+    converged, 0, best score). After a round that moved, the move straight back is not scored: it
+    returns to the pose just left, which scored less (GMapping scores it again; the moves are the same)."""
     cur = pose0.copy()
     cur_score = _score(table, data, geom, cur, sensor, pts, prm)
     ldelta = prm[Param.linear_step]
@@ -37,14 +38,19 @@ def hillclimb_match(table, data, geom, pose0, sensor, pts, prm, refinements=-1):
     best_score = -1.0
     evals = 1
     trial = np.empty(3)
+    last = -1  # the move the last round took, at this step size (-1: none)
     while True:
         if best_score >= cur_score:
             refinement += 1
             ldelta *= 0.5
             adelta *= 0.5
+            last = -1
         best_score = cur_score
         best_local = cur.copy()
+        taken = -1
         for move in range(6):
+            if last >= 0 and move == last ^ 1:
+                continue  # back where the last round came from: it scored less than here
             trial[0] = cur[0]
             trial[1] = cur[1]
             trial[2] = cur[2]
@@ -65,7 +71,9 @@ def hillclimb_match(table, data, geom, pose0, sensor, pts, prm, refinements=-1):
             if sc > cur_score:
                 cur_score = sc
                 best_local[:] = trial
+                taken = move
         cur[:] = best_local
+        last = taken
         if not (cur_score > best_score or refinement < (prm[Param.refinements] if refinements < 0 else refinements)):
             break
     cur[2] = wrap_angle(cur[2])

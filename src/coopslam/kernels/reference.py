@@ -360,7 +360,9 @@ def hillclimb_match_dense(grid, origin, res, pose0, sensor, pts, kernel, occ, sc
                           step, linear_step, angular_step, refinements):
     """Twin of :func:`coopslam.kernels.hillclimb.hillclimb_match` on :func:`score_scan_dense`: the six
     moves of the current steps, the best taken if it scores higher, else the steps halved; returns
-    (pose, evaluations, best score)."""
+    (pose, evaluations, best score). It tries all six moves every round, as GMapping does; the kernel
+    skips the move back to where the last round came from, so it takes the same moves with fewer
+    evaluations."""
 
     def score(pose):
         return score_scan_dense(grid, origin, res, pose, sensor, pts, kernel, occ, score_sigma, lik_sigma,
