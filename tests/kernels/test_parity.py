@@ -213,6 +213,32 @@ def test_plicp_match_matches_dense_twin(random_map, trim, prior, extension, poin
     assert cases >= 6  # real multi-iteration runs, not early exits
 
 
+def test_plicp_flipping_between_two_poses_ends_where_its_last_iteration_would(random_map):
+    # trimming can flip the kept pairs back and forth, so that the iterations alternate between two poses
+    # and never converge; the kernel stops at the first repeat, and must still return what the last
+    # iteration returns: the twin, which runs every iteration, ends on one pose for an even limit and on
+    # the other for an odd one
+    maps = random_map
+    grid = full_dense(maps, 0)
+    rng = np.random.default_rng(3)
+    flipping = 0
+    for pose in free_poses(rng, 40):
+        pts, _ = scan_at(pose, n_beams=180, max_range=4.0, sigma=0.02, rng=rng)
+        pose0 = compose(pose, rng.normal(0.0, [0.05, 0.05, 0.03]))
+        ends = []
+        for limit in (29, 30):
+            cfg = MatcherConfig(kind="plicp", trim_fraction=0.1, prior_weight_xy=3.0, prior_weight_theta=1.0,
+                                line_extension=1.0, max_iterations=limit)
+            prm = ScanMatcher(cfg, MAP).params
+            got, it, conv, n_used, _ = plicp_match(maps.tables[0], maps.data, maps.geom, pose0, pts, prm)
+            want, it_t, conv_t, n_t = _plicp_twin(maps, grid, pose0, pts, prm)
+            assert (it, conv, n_used) == (it_t, conv_t, n_t)
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+            ends.append(want)
+        flipping += np.abs(ends[0] - ends[1]).max() > 1e-6
+    assert flipping >= 3
+
+
 def test_plicp_parity_in_a_featureless_corridor():
     # two parallel walls, ends out of range: nothing constrains x; with no prior the system is near-singular
     corridor = np.array([(-8.0, -1.0, 8.0, -1.0), (-8.0, 1.0, 8.0, 1.0)])

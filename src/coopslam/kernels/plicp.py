@@ -134,7 +134,16 @@ def plicp_match_from(table, data, geom, start, pose0, pts, prm):
     n_used = 0
     rms = np.nan
     r_final = int(prm[Param.final_radius_cells])
-    for it in range(1, int(prm[Param.max_iterations]) + 1):
+    max_it = int(prm[Param.max_iterations])
+    # the poses one and two iterations back, and the first iteration at the final radius: to see a cycle
+    back1 = np.full(3, np.nan)
+    back2 = np.full(3, np.nan)
+    n_back1 = 0
+    rms_back1 = np.nan
+    first_final = max_it + 1
+    for it in range(1, max_it + 1):
+        if radius == r_final and first_final > max_it:
+            first_final = it
         k = _plicp_pairs(table, data, geom, pose, pts, prm, radius, e, ae, jac)
         if k < prm[Param.min_correspondences]:
             n_used = k
@@ -162,4 +171,18 @@ def plicp_match_from(table, data, geom, start, pose0, pts, prm):
                 break
         if step < 0.5 * geom[2]:
             radius = r_final
+        if it - 1 >= first_final and pose[0] == back2[0] and pose[1] == back2[1] and pose[2] == back2[2]:
+            # Back where it was two iterations ago, at the final radius: the pairs, and so every later
+            # step, repeat with period two (the trimmed set flips between two poses) and it would never
+            # converge. What the last iteration would have returned is known: stop there.
+            if (max_it - it) % 2 == 1:
+                pose[:] = back1
+                n_used = n_back1
+                rms = rms_back1
+            it = max_it
+            break
+        back2[:] = back1
+        back1[:] = pose
+        n_back1 = n_used
+        rms_back1 = rms
     return pose, it, conv, n_used, rms
