@@ -120,7 +120,9 @@ def plicp_match_from(table, data, geom, start, pose0, pts, prm):
     featureless corridor) at the predicted pose. The search radius shrinks from
     search_radius_cells to final_radius_cells once a step moves less than half a cell. A point must
     project onto the segment a-b or at most line_extension cells beyond its ends.
-    Iterations start at ``start``; the prior holds ``pose0``.
+    Iterations start at ``start``; the prior holds ``pose0``. Where trimming flips the kept pairs, so
+    that the iterations alternate between two poses, they stop at the first repeat and return what the
+    last of max_iterations would (the same result, fewer iterations).
     Returns (pose, iterations, converged, n_used, rms residual).
     """
     m = pts.shape[0]
