@@ -22,7 +22,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
-from run import write_section  # noqa: E402  (the shared RESULTS.md section writer)
+from run import publish  # noqa: E402  (the shared RESULTS.md section writer)
 
 # (label, matcher changes, free-space margin of the map)
 CENSI = {"line_points": 2, "voxel": None}  # two nearest means, every endpoint
@@ -90,10 +90,7 @@ def main() -> int:
         f"seed {args.seed}; map from ground truth every {args.step} scans; PL-ICP alone: no coarse search, no prior). "
         f"Took {time.perf_counter() - t0:.0f} s.\n"
         f"\nMeasured {time.strftime('%Y-%m-%d')} with `python bench/alongaisle.py`.\n")
-    if args.no_write:
-        print(text)
-    else:
-        write_section("alongaisle", text)
+    publish("alongaisle", text, no_write=args.no_write)
     return 0
 
 

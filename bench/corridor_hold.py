@@ -28,7 +28,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
-from run import stamp, write_section  # noqa: E402
+from run import stamp, publish  # noqa: E402
 
 DEFAULT_VARIANTS = ["", "trim_fraction=0", "prior_weight_xy=0"]
 
@@ -133,10 +133,7 @@ def main() -> int:
         f"behind its true pose on a map drawn from the true poses; the information includes the prior "
         f"(`matcher.prior_weight_xy`, 3 in the preset). Took {time.perf_counter() - t0:.0f} s.\n"
         + stamp("python bench/corridor_hold.py" + (f" --seed {args.seed}" if args.seed else "")))
-    if args.no_write:
-        print(text)
-    else:
-        write_section(args.section, text)
+    publish(args.section, text, no_write=args.no_write)
     return 0
 
 

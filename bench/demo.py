@@ -22,7 +22,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
-from run import stamp, write_section  # noqa: E402
+from run import stamp, publish  # noqa: E402
 
 PY = sys.executable
 
@@ -65,10 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     text = (f"`coopslam demo --size {args.size}`: three maps of the simulated house (gmapping, improved, "
             "improved --no-loops), measured, with their figures and report.html.\n\n"
             + "\n".join(rows) + "\n" + stamp(cmd))
-    if args.no_write:
-        print(text)
-    else:
-        write_section(args.section, text)
+    publish(args.section, text, no_write=args.no_write)
     return 0
 
 

@@ -32,7 +32,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
 from henhouse import SECOND, cli  # noqa: E402  (the second house, and the CLI runner, of the hen-house bench)
-from run import stamp, write_section  # noqa: E402  (the shared RESULTS.md section writer)
+from run import stamp, publish  # noqa: E402  (the shared RESULTS.md section writer)
 
 SPANS = (10, 50)  # the filter's steps, also chained over these many
 WRONG_M = 0.2  # an edge this far off the truth is wrong (a loop one aisle over is 2 m off)
@@ -136,10 +136,7 @@ def main(argv: list[str] | None = None) -> int:
             "the chained steps, how far the filter drifts over that span). "
             f"Total {time.perf_counter() - t0:.0f} s.\n"
             + stamp(" ".join(["python bench/graph_edges.py", *(argv if argv is not None else sys.argv[1:])])))
-    if args.no_write:
-        print(text)
-    else:  # write_section prints it too
-        write_section("graph-edges", "### The back end's edges against the truth\n\n" + text)
+    publish("graph-edges", "### The back end's edges against the truth\n\n" + text, no_write=args.no_write)
     return 0
 
 

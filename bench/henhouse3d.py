@@ -33,7 +33,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 QUANTITIES = ("house_length", "aisle_width", "row_length")
 sys.path.insert(0, str(ROOT / "bench"))
-from run import write_section  # noqa: E402  (the shared RESULTS.md section writer)
+from run import publish  # noqa: E402  (the shared RESULTS.md section writer)
 
 
 @contextmanager
@@ -169,10 +169,7 @@ def main(argv: list[str] | None = None) -> int:
     cmd = "python bench/henhouse3d.py" + (" " + " ".join(argv if argv is not None else sys.argv[1:])).rstrip()
     lines += ["", f"Measured {time.strftime('%Y-%m-%d')} with `{cmd.strip()}` on {os.cpu_count()} cores."]
     text = "\n".join(lines)
-    if args.no_write:
-        print(text)
-    else:
-        write_section("henhouse3d", "## 3D hen house (Mid-360 bag) against 2D\n\n" + text)
+    publish("henhouse3d", "## 3D hen house (Mid-360 bag) against 2D\n\n" + text, no_write=args.no_write)
     return 0
 
 

@@ -104,6 +104,14 @@ def write_section(name: str, text: str) -> None:
     print(text)
 
 
+def publish(name: str, text: str, no_write: bool = False) -> None:
+    """Print ``text`` (``no_write``), or write it as section ``name`` of docs/RESULTS.md (which prints it too)."""
+    if no_write:
+        print(text)
+    else:
+        write_section(name, text)
+
+
 def stamp(cmd: str) -> str:
     return f"\nMeasured {time.strftime('%Y-%m-%d')} with `{cmd}` on {os.cpu_count()} cores.\n"
 

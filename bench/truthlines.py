@@ -25,7 +25,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
 from gtposes import as_written, gt_map  # noqa: E402
-from run import stamp, write_section  # noqa: E402
+from run import stamp, publish  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -69,14 +69,11 @@ def main(argv: list[str] | None = None) -> int:
     text = (f"House `{args.size}`, a map drawn from the ground-truth poses (2.5 cm cells, export_l_free -0.6, "
             "no_return_free 10) measured as written, along every checked line and along the lines the truth "
             "file keeps (`coopslam.sim.run.measurable_lines`).\n\n" + "\n".join(rows) + stamp(cmd))
-    if args.no_write:
-        print(text)
-    else:
-        write_section(f"truthlines-{args.size}", f"## Measuring lines a run can measure (house `{args.size}`)\n\n"
+    publish(f"truthlines-{args.size}", f"## Measuring lines a run can measure (house `{args.size}`)\n\n"
                       "A face the route only glimpses (the first row's near end, when an odd count of aisles brings "
                       "the route back along the far cross aisle) is left out of the truth file unless at least two "
                       "processed scans see it with beams at most one measuring cell apart "
-                      "(`coopslam.sim.run.measurable_lines`).\n\n" + text)
+                      "(`coopslam.sim.run.measurable_lines`).\n\n" + text, no_write=args.no_write)
     return 0
 
 
