@@ -18,7 +18,6 @@ at the offset.
 from __future__ import annotations
 
 import argparse
-import subprocess
 import sys
 import tempfile
 import time
@@ -28,7 +27,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
-from run import stamp, publish  # noqa: E402
+from building import cli  # noqa: E402
+from run import publish, stamp  # noqa: E402
 
 DEFAULT_VARIANTS = ["", "trim_fraction=0", "prior_weight_xy=0"]
 
@@ -93,8 +93,7 @@ def main() -> int:
     base = preset("improved")
     with tempfile.TemporaryDirectory() as tmp:
         sim = Path(tmp) / "sim"
-        subprocess.run([sys.executable, "-m", "coopslam", "simulate", "building", "--out", str(sim), "--seed",
-                        str(args.seed), "--layout", args.layout, "--quiet"], check=True, capture_output=True)
+        cli("simulate", "building", "--out", str(sim), "--seed", str(args.seed), "--layout", args.layout, "--quiet")
         every, drawn, drawn_poses = truth_scans(sim, base)
     maps = draw_scans(drawn, drawn_poses, base.map)
     route = np.r_[0.0, np.cumsum(np.hypot(*np.diff(np.array([p[:2] for p, _, _ in every]), axis=0).T))]

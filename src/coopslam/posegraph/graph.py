@@ -137,9 +137,9 @@ class _Normal:
     def __init__(self, n: int, edges: Edges):
         self.n = n
         self.edges = edges
-        self.idx = np.hstack((3 * edges.a[:, None] + np.arange(3), 3 * edges.b[:, None] + np.arange(3)))  # (E, 6)
-        rows = np.repeat(self.idx[:, :, None], 6, axis=2).ravel()
-        cols = np.repeat(self.idx[:, None, :], 6, axis=1).ravel()
+        idx = np.hstack((3 * edges.a[:, None] + np.arange(3), 3 * edges.b[:, None] + np.arange(3)))  # (E, 6)
+        rows = np.repeat(idx[:, :, None], 6, axis=2).ravel()
+        cols = np.repeat(idx[:, None, :], 6, axis=1).ravel()
         # node 0 held where it is; a tiny diagonal keeps a node no edge reaches solvable
         self.diag = np.r_[np.full(3, 1e12), np.full(3 * n - 3, 1e-9)]
         self.rows = np.r_[rows, np.arange(3 * n)]
@@ -156,13 +156,13 @@ class _Normal:
         self.indices = (keys % size).astype(np.int32)
         self.indptr = np.searchsorted(keys // size, np.arange(size + 1)).astype(np.int32)
         k = 36 * len(self.edges)
+        self.edge_slot = self.slot[:k]  # the edges' 6 x 6 blocks, edge by edge; the diagonal's after
         self.diag_data = np.bincount(self.slot[k:], weights=self.diag, minlength=len(self.indices))
 
     def step(self, x: np.ndarray, weight: np.ndarray) -> np.ndarray:
         """One Gauss-Newton step from ``x`` with each edge's information times ``weight``."""
         ed = self.edges
-        k = 36 * len(ed)
-        data, g = normal_equations(x, ed.a, ed.b, ed.z, ed.info, weight, self.slot[:k], len(self.indices))
+        data, g = normal_equations(x, ed.a, ed.b, ed.z, ed.info, weight, self.edge_slot, len(self.indices))
         data += self.diag_data
         size = 3 * self.n
         matrix = sp.csc_matrix((data, self.indices, self.indptr), shape=(size, size))
