@@ -237,6 +237,21 @@ def test_unreferenced_tiles_are_freed_and_reused():
     assert maps.live_tiles <= n * np.count_nonzero(maps.tables[0] >= 0)
 
 
+def test_the_tile_pool_grows_to_the_scans_box_not_to_its_rays():
+    # the reserve before a scan must bound the tiles it can touch; bounding each of 360 rays apart would
+    # ask for thousands of tiles, the scan's bounding box holds a few dozen
+    maps = MapSet(1, 0.05, tile_size=16)
+    pose = np.array([0.3, -0.2, 0.4])
+    pts, hit = scan_at(pose, n_beams=360, usable_range=4.0)
+    maps.prepare(pose[None, :], SENSOR, pts)
+    maps.insert(0, pose, SENSOR, pts, hit, *LOGODDS)
+    box = np.count_nonzero(maps.tables[0] >= 0)
+    assert 0 < maps.live_tiles == box
+    lengths = np.hypot(*(pts - SENSOR).T)
+    rays = int(np.sum(2.0 * lengths / (16 * 0.05) + 3.0))
+    assert maps.capacity < 4 * box + 64 < rays  # the pool: the box's tiles, and at most one doubling
+
+
 def test_growth_to_negative_coordinates_keeps_world_positions():
     pose = np.array([0.5, 0.3, 0.4])
     maps = MapSet(2, 0.05, 16, margin_tiles=1)

@@ -173,12 +173,17 @@ class MapSet:
         self.free_ids = free
         self.n_free[0] = nf + new_cap - old
 
-    def _tiles_bound(self, pts: np.ndarray, sensor: np.ndarray) -> int:
+    def _tiles_bound(self, pose: np.ndarray, sensor: np.ndarray, pts: np.ndarray) -> int:
         """An upper bound on the tiles one scan can touch: each ray crosses at most
-        2 * length / tile_length + 2 tiles."""
+        2 * length / tile_length + 2 tiles, and every ray lies in the tiles of the scan's bounding box
+        (the tighter of the two for a scan of many beams)."""
         lengths = np.hypot(pts[:, 0] - sensor[0], pts[:, 1] - sensor[1])
         tile_len = self.tile_size * self.resolution
-        return int(np.sum(2.0 * lengths / tile_len + 3.0)) + 4
+        rays = int(np.sum(2.0 * lengths / tile_len + 3.0)) + 4
+        lo_x, lo_y, hi_x, hi_y = scan_tiles_bbox(self.geom, np.asarray(pose, dtype=np.float64).reshape(1, 3), sensor, pts)
+        s = self.shift
+        box = ((hi_x >> s) - (lo_x >> s) + 1) * ((hi_y >> s) - (lo_y >> s) + 1)
+        return min(rays, box)
 
     def prepare(self, poses: np.ndarray, sensor: np.ndarray, pts: np.ndarray) -> None:
         """Make the tables cover one scan seen from each pose (float64 (N, 3))."""
@@ -191,7 +196,7 @@ class MapSet:
         """Insert a scan (endpoints in the base frame) into map k at ``pose``; call :meth:`prepare` first.
         ``margin``: hit beams clear free space only up to this many metres short of their endpoints;
         ``free_space`` False: only the hits are written, no free space."""
-        self._reserve(self._tiles_bound(pts, sensor))
+        self._reserve(self._tiles_bound(pose, sensor, pts))
         self.marker += 1
         n = insert_scan(self.tables[k], self.data, self.stamp, self.refcount, self.free_ids, self.n_free, self.geom,
                         np.asarray(pose, dtype=np.float64), sensor, pts, hit, np.int32(self.marker),
@@ -205,7 +210,7 @@ class MapSet:
         """Count a scan into map k at ``pose``, GMapping's way (:func:`~coopslam.kernels.grid.count_scan`:
         channel 0 visits, channel 3 hits); call :meth:`prepare` first. A map is either counted or
         inserted into, never both."""
-        self._reserve(self._tiles_bound(pts, sensor))
+        self._reserve(self._tiles_bound(pose, sensor, pts))
         n = count_scan(self.tables[k], self.data, self.stamp, self.refcount, self.free_ids, self.n_free, self.geom,
                        np.asarray(pose, dtype=np.float64), sensor, pts, hit)
         if n < 0:  # cannot happen: the reserve bounds the tiles a scan touches
