@@ -41,12 +41,9 @@ def coarse_start(table, data, geom, pose0, sensor, pts, prm):
 
 
 @njit(cache=True)
-def match_one(kind, table, data, geom, pose0, sensor, pts, prm, prior=None):
-    """Match one scan with the matcher ``kind`` (KIND_CODES), then score it at the result.
-    Falls back to pose0 when the matcher found too little to hold on to. PL-ICP starts from
-    :func:`coarse_start`, and its prior holds ``prior`` (default pose0: e.g. the noise-free odometry
-    prediction of a sampled pose0).
-    Returns (pose, iterations, converged, used_match, score, loglik, n_matched)."""
+def _matched_pose(kind, table, data, geom, pose0, sensor, pts, prm, prior):
+    """The pose the matcher ``kind`` finds from pose0 (see :func:`match_one`); returns (pose,
+    iterations, converged, used_match)."""
     if kind == 0:
         pose, it, conv, _, sc = hillclimb_match(table, data, geom, pose0, sensor, pts, prm)
         ok = sc > prm[Param.minimum_score]
@@ -60,6 +57,17 @@ def match_one(kind, table, data, geom, pose0, sensor, pts, prm, prior=None):
         ok = n >= prm[Param.min_correspondences]
     if not ok:
         pose = pose0.copy()
+    return pose, it, conv, ok
+
+
+@njit(cache=True)
+def match_one(kind, table, data, geom, pose0, sensor, pts, prm, prior=None):
+    """Match one scan with the matcher ``kind`` (KIND_CODES), then score it at the result.
+    Falls back to pose0 when the matcher found too little to hold on to. PL-ICP starts from
+    :func:`coarse_start`, and its prior holds ``prior`` (default pose0: e.g. the noise-free odometry
+    prediction of a sampled pose0).
+    Returns (pose, iterations, converged, used_match, score, loglik, n_matched)."""
+    pose, it, conv, ok = _matched_pose(kind, table, data, geom, pose0, sensor, pts, prm, prior)
     sc, ll, nm = score_with_params(table, data, geom, pose, sensor, pts, prm)
     return pose, it, conv, ok, sc, ll, nm
 
@@ -94,16 +102,16 @@ def match_all(kind, tables, data, geom, poses, sensor, pts, prm, priors):
 
 @njit(cache=True, parallel=True)
 def match_scans(kind, table, data, geom, poses, sensors, pts, starts, prm):
-    """``match_one`` for many scans in one map (parallel over the scans): scan i has the endpoints
-    ``pts[starts[i]:starts[i + 1]]`` (float64 (total, 2); ``starts`` int64 (n + 1,)), its laser at
+    """``match_one``'s pose for many scans in one map (parallel over the scans; not scored): scan i has
+    the endpoints ``pts[starts[i]:starts[i + 1]]`` (float64 (total, 2); ``starts`` int64 (n + 1,)), its laser at
     ``sensors[i]`` (float64 (n, 2)) and starts from ``poses[i]`` (float64 (n, 3)), the prior there.
     Returns poses float64 (n, 3) and used_match bool (n,)."""
     n = poses.shape[0]
     out = np.empty((n, 3))
     used = np.zeros(n, np.bool_)
     for i in prange(n):
-        p, _, _, ok, _, _, _ = match_one(kind, table, data, geom, poses[i], sensors[i], pts[starts[i]:starts[i + 1]],
-                                         prm, poses[i])
+        p, _, _, ok = _matched_pose(kind, table, data, geom, poses[i], sensors[i], pts[starts[i]:starts[i + 1]],
+                                    prm, poses[i])
         out[i, 0] = p[0]
         out[i, 1] = p[1]
         out[i, 2] = p[2]
