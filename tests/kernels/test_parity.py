@@ -239,6 +239,32 @@ def test_plicp_flipping_between_two_poses_ends_where_its_last_iteration_would(ra
     assert flipping >= 3
 
 
+def test_plicp_cycling_through_three_or_four_poses_ends_where_its_last_iteration_would(random_map):
+    # the kept pairs can cycle with a longer period too. The kernel, which stops at the first repeat,
+    # picks out the scans whose ends differ over four successive limits (the twin is too slow to run on
+    # all); on each of those it must return, at every limit, what the twin's last iteration returns
+    maps = random_map
+    grid = full_dense(maps, 0)
+    rng = np.random.default_rng(5)
+    limits = (28, 29, 30, 31)
+    prms = [ScanMatcher(MatcherConfig(kind="plicp", trim_fraction=0.1, prior_weight_xy=3.0, prior_weight_theta=1.0,
+                                      line_extension=1.0, max_iterations=limit), MAP).params for limit in limits]
+    cycling = []
+    for pose in free_poses(rng, 200):
+        pts, _ = scan_at(pose, n_beams=180, max_range=4.0, sigma=0.02, rng=rng)
+        pose0 = compose(pose, rng.normal(0.0, [0.05, 0.05, 0.03]))
+        ends = [plicp_match(maps.tables[0], maps.data, maps.geom, pose0, pts, prm)[0] for prm in prms]
+        if len({tuple(e) for e in ends}) >= 3:
+            cycling.append((pose0, pts))
+    assert len(cycling) >= 2  # period 3 or 4: three or four ends over four limits
+    for pose0, pts in cycling:
+        for prm in prms:
+            got, it, conv, n_used, _ = plicp_match(maps.tables[0], maps.data, maps.geom, pose0, pts, prm)
+            want, it_t, conv_t, n_t = _plicp_twin(maps, grid, pose0, pts, prm)
+            assert (it, conv, n_used) == (it_t, conv_t, n_t)
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+
+
 def test_plicp_parity_in_a_featureless_corridor():
     # two parallel walls, ends out of range: nothing constrains x; with no prior the system is near-singular
     corridor = np.array([(-8.0, -1.0, 8.0, -1.0), (-8.0, 1.0, 8.0, 1.0)])

@@ -106,6 +106,20 @@ def plicp_information(table, data, geom, pose, pts, prm):
     return h
 
 
+CYCLE_MAX = 4  # the longest cycle of poses PL-ICP's iterations are checked for
+
+
+@njit(cache=True)
+def _period(back, pose, at_final):
+    """The shortest period p (2 .. CYCLE_MAX) with ``pose`` equal, bit for bit, to ``back[p - 1]`` (the
+    pose p iterations ago), where the last p iterations all ran at the final radius (``at_final``
+    of them did); 0 if none."""
+    for p in range(2, CYCLE_MAX + 1):
+        if p <= at_final and pose[0] == back[p - 1, 0] and pose[1] == back[p - 1, 1] and pose[2] == back[p - 1, 2]:
+            return p
+    return 0
+
+
 @njit(cache=True)
 def plicp_match_from(table, data, geom, start, pose0, pts, prm):
     """Point-to-line ICP (Censi's PL-ICP metric on the map's cell means), Gauss-Newton on SE(2).
@@ -121,8 +135,8 @@ def plicp_match_from(table, data, geom, start, pose0, pts, prm):
     search_radius_cells to final_radius_cells once a step moves less than half a cell. A point must
     project onto the segment a-b or at most line_extension cells beyond its ends.
     Iterations start at ``start``; the prior holds ``pose0``. Where trimming flips the kept pairs, so
-    that the iterations alternate between two poses, they stop at the first repeat and return what the
-    last of max_iterations would (the same result, fewer iterations).
+    that the iterations cycle through two to four poses, they stop at the first repeat and return what
+    the last of max_iterations would (the same result, fewer iterations).
     Returns (pose, iterations, converged, n_used, rms residual).
     """
     m = pts.shape[0]
@@ -137,11 +151,11 @@ def plicp_match_from(table, data, geom, start, pose0, pts, prm):
     rms = np.nan
     r_final = int(prm[Param.final_radius_cells])
     max_it = int(prm[Param.max_iterations])
-    # the poses one and two iterations back, and the first iteration at the final radius: to see a cycle
-    back1 = np.full(3, np.nan)
-    back2 = np.full(3, np.nan)
-    n_back1 = 0
-    rms_back1 = np.nan
+    # the poses (and their n_used, rms) of the last CYCLE_MAX iterations, newest first, and the first
+    # iteration at the final radius: to see a cycle
+    back = np.full((CYCLE_MAX, 3), np.nan)
+    n_back = np.zeros(CYCLE_MAX, np.int64)
+    rms_back = np.full(CYCLE_MAX, np.nan)
     first_final = max_it + 1
     for it in range(1, max_it + 1):
         if radius == r_final and first_final > max_it:
@@ -173,18 +187,23 @@ def plicp_match_from(table, data, geom, start, pose0, pts, prm):
                 break
         if step < 0.5 * geom[2]:
             radius = r_final
-        if it - 1 >= first_final and pose[0] == back2[0] and pose[1] == back2[1] and pose[2] == back2[2]:
-            # Back where it was two iterations ago, at the final radius: the pairs, and so every later
-            # step, repeat with period two (the trimmed set flips between two poses) and it would never
-            # converge. What the last iteration would have returned is known: stop there.
-            if (max_it - it) % 2 == 1:
-                pose[:] = back1
-                n_used = n_back1
-                rms = rms_back1
+        period = _period(back, pose, it - first_final + 1)
+        if period > 0:
+            # Back where it was ``period`` iterations ago, every step between at the final radius: the
+            # pairs, and so every later step, repeat with that period (the trimmed set cycles) and it
+            # would never converge. What the last iteration would have returned is known: stop there.
+            r = (max_it - it) % period
+            if r > 0:
+                pose[:] = back[period - r - 1]
+                n_used = n_back[period - r - 1]
+                rms = rms_back[period - r - 1]
             it = max_it
             break
-        back2[:] = back1
-        back1[:] = pose
-        n_back1 = n_used
-        rms_back1 = rms
+        for j in range(CYCLE_MAX - 1, 0, -1):
+            back[j] = back[j - 1]
+            n_back[j] = n_back[j - 1]
+            rms_back[j] = rms_back[j - 1]
+        back[0] = pose
+        n_back[0] = n_used
+        rms_back[0] = rms
     return pose, it, conv, n_used, rms
