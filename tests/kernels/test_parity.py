@@ -190,6 +190,30 @@ def _plicp_twin(maps, grid, pose0, pts, prm):
         int(prm[Param.line_window]))
 
 
+def _plicp_against_twin(maps, grid, pose0, pts, prm):
+    """The kernel's PL-ICP from pose0, held to its twin's (iterations, convergence, pairs and pose);
+    returns (pose, iterations)."""
+    got, it, conv, n_used, _ = plicp_match(maps.tables[0], maps.data, maps.geom, pose0, pts, prm)
+    want, it_t, conv_t, n_t = _plicp_twin(maps, grid, pose0, pts, prm)
+    assert (it, conv, n_used) == (it_t, conv_t, n_t)
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+    return got, it
+
+
+def _cycling_params(limit):
+    """The preset's trimming and prior, which can make PL-ICP's iterations cycle, at ``limit`` iterations."""
+    cfg = MatcherConfig(kind="plicp", trim_fraction=0.1, prior_weight_xy=3.0, prior_weight_theta=1.0,
+                        line_extension=1.0, max_iterations=limit)
+    return ScanMatcher(cfg, MAP).params
+
+
+def _started_off(rng, n):
+    """(pose0, endpoints) of n scans at free poses of the random map, each started a few cm and degrees off."""
+    for pose in free_poses(rng, n):
+        pts, _ = scan_at(pose, n_beams=180, max_range=4.0, sigma=0.02, rng=rng)
+        yield compose(pose, rng.normal(0.0, [0.05, 0.05, 0.03])), pts
+
+
 @pytest.mark.parametrize("trim,prior,extension,points,window", [
     (0.1, 1.0, 1000.0, 2, 0), (0.0, 0.0, 1000.0, 2, 0), (0.3, 50.0, 1000.0, 2, 0), (0.0, 1.0, 1.0, 2, 0),
     (0.1, 1.0, 1000.0, 5, 0), (0.0, 1.0, 1.0, 4, 0), (0.1, 1.0, 1000.0, 5, 2), (0.0, 1.0, 1.0, 5, 1)])
@@ -204,11 +228,7 @@ def test_plicp_match_matches_dense_twin(random_map, trim, prior, extension, poin
     for pose in free_poses(rng, 3):
         pts, _ = scan_at(pose, n_beams=180, max_range=4.0, sigma=0.01, rng=rng)
         for dp in ([0.1, -0.05, 0.03], [-0.12, 0.08, -0.05], [0.0, 0.15, 0.0]):
-            pose0 = compose(pose, dp)
-            got, it, conv, n_used, _ = plicp_match(maps.tables[0], maps.data, maps.geom, pose0, pts, prm)
-            want, it_t, conv_t, n_t = _plicp_twin(maps, grid, pose0, pts, prm)
-            assert (it, conv, n_used) == (it_t, conv_t, n_t)
-            np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+            _, it = _plicp_against_twin(maps, grid, compose(pose, dp), pts, prm)
             cases += it > 2
     assert cases >= 6  # real multi-iteration runs, not early exits
 
@@ -220,21 +240,10 @@ def test_plicp_flipping_between_two_poses_ends_where_its_last_iteration_would(ra
     # the other for an odd one
     maps = random_map
     grid = full_dense(maps, 0)
-    rng = np.random.default_rng(3)
+    prms = [_cycling_params(limit) for limit in (29, 30)]
     flipping = 0
-    for pose in free_poses(rng, 40):
-        pts, _ = scan_at(pose, n_beams=180, max_range=4.0, sigma=0.02, rng=rng)
-        pose0 = compose(pose, rng.normal(0.0, [0.05, 0.05, 0.03]))
-        ends = []
-        for limit in (29, 30):
-            cfg = MatcherConfig(kind="plicp", trim_fraction=0.1, prior_weight_xy=3.0, prior_weight_theta=1.0,
-                                line_extension=1.0, max_iterations=limit)
-            prm = ScanMatcher(cfg, MAP).params
-            got, it, conv, n_used, _ = plicp_match(maps.tables[0], maps.data, maps.geom, pose0, pts, prm)
-            want, it_t, conv_t, n_t = _plicp_twin(maps, grid, pose0, pts, prm)
-            assert (it, conv, n_used) == (it_t, conv_t, n_t)
-            np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
-            ends.append(want)
+    for pose0, pts in _started_off(np.random.default_rng(3), 40):
+        ends = [_plicp_against_twin(maps, grid, pose0, pts, prm)[0] for prm in prms]
         flipping += np.abs(ends[0] - ends[1]).max() > 1e-6
     assert flipping >= 3
 
@@ -245,24 +254,16 @@ def test_plicp_cycling_through_three_or_four_poses_ends_where_its_last_iteration
     # all); on each of those it must return, at every limit, what the twin's last iteration returns
     maps = random_map
     grid = full_dense(maps, 0)
-    rng = np.random.default_rng(5)
-    limits = (28, 29, 30, 31)
-    prms = [ScanMatcher(MatcherConfig(kind="plicp", trim_fraction=0.1, prior_weight_xy=3.0, prior_weight_theta=1.0,
-                                      line_extension=1.0, max_iterations=limit), MAP).params for limit in limits]
+    prms = [_cycling_params(limit) for limit in (28, 29, 30, 31)]
     cycling = []
-    for pose in free_poses(rng, 200):
-        pts, _ = scan_at(pose, n_beams=180, max_range=4.0, sigma=0.02, rng=rng)
-        pose0 = compose(pose, rng.normal(0.0, [0.05, 0.05, 0.03]))
+    for pose0, pts in _started_off(np.random.default_rng(5), 200):
         ends = [plicp_match(maps.tables[0], maps.data, maps.geom, pose0, pts, prm)[0] for prm in prms]
         if len({tuple(e) for e in ends}) >= 3:
             cycling.append((pose0, pts))
     assert len(cycling) >= 2  # period 3 or 4: three or four ends over four limits
     for pose0, pts in cycling:
         for prm in prms:
-            got, it, conv, n_used, _ = plicp_match(maps.tables[0], maps.data, maps.geom, pose0, pts, prm)
-            want, it_t, conv_t, n_t = _plicp_twin(maps, grid, pose0, pts, prm)
-            assert (it, conv, n_used) == (it_t, conv_t, n_t)
-            np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+            _plicp_against_twin(maps, grid, pose0, pts, prm)
 
 
 def test_plicp_parity_in_a_featureless_corridor():
@@ -281,10 +282,7 @@ def test_plicp_parity_in_a_featureless_corridor():
     pts = np.ascontiguousarray(scan_at(truth, n_beams=360, max_range=3.0, segments=corridor)[0])
     for dp in ([0.1, -0.05, 0.03], [0.0, 0.1, 0.0]):
         pose0 = compose(truth, dp)
-        got, it, conv, n_used, _ = plicp_match(maps.tables[0], maps.data, maps.geom, pose0, pts, prm)
-        want, it_t, conv_t, n_t = _plicp_twin(maps, grid, pose0, pts, prm)
-        assert (it, conv, n_used) == (it_t, conv_t, n_t)
-        np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+        got, _ = _plicp_against_twin(maps, grid, pose0, pts, prm)
         assert np.all(np.isfinite(got))
         assert abs(got[1] - truth[1]) < 0.005 and abs(got[2] - truth[2]) < 0.002  # y and heading found
         assert abs(got[0] - pose0[0]) < 0.01  # x is not observable: it stays where it started
