@@ -373,6 +373,12 @@ class BackendConfig(_Section):
         1.0, gt=0, description="a scan's match in the final map that moves it farther is not taken, m"
     )
     relocate_gate_theta: float = Field(0.5, gt=0, description="... or that turns it more, rad")
+    # a scan starts relocation where the run put it, most within a centimetre of its match: it needs a
+    # narrower coarse start than the filter's sampled particles
+    relocate_coarse_refinements: int | None = Field(
+        None, ge=0, le=10,
+        description="relocation: hill-climbing halvings before PL-ICP (none: the matcher's coarse_refinements)",
+    )
 
     @model_validator(mode="after")
     def _check(self) -> "BackendConfig":
@@ -461,7 +467,7 @@ PRESETS: dict[str, dict] = {
         "filter": {"fill": "matched", "fill_smoothing": True},
         # and the loop-closing back end (off: --no-loops, the paper's method alone; docs/RESULTS.md,
         # "Loop closure")
-        "backend": {"enabled": True},
+        "backend": {"enabled": True, "relocate_coarse_refinements": 1},
     },
 }
 

@@ -3,7 +3,9 @@
 While mapping, a scan between two processed ones is matched against the best particle's map as it was
 then: half of what it sees may not be mapped yet, and the map may still hold the errors the back end
 later corrects. Once the processed scans' poses are final, they are drawn into one map, and each scan
-is matched against it (the filter's matcher, from the pose the run gave it). A match that moves the
+is matched against it (the filter's matcher, from the pose the run gave it; its coarse start only
+``backend.relocate_coarse_refinements`` halvings deep where that is set: the scan starts close to its
+match, where the filter's particles are spread by the motion noise). A match that moves the
 scan farther than ``backend.relocate_gate_xy`` or turns it more than ``relocate_gate_theta`` is not
 taken: the scan keeps its pose. The gates are wider than the filter's track gates: a scan that
 tracking against the growing map left off, the whole map corrects.
@@ -46,7 +48,10 @@ def relocate(poses: np.ndarray, match_points: list, maps: MapSet, config: Config
     stats = RelocateStats(scans=len(todo))
     if not todo:
         return out, stats
-    matcher = make_matcher(config.matcher, config.map)
+    mc = config.matcher
+    if bc.relocate_coarse_refinements is not None:
+        mc = mc.model_copy(update={"coarse_refinements": bc.relocate_coarse_refinements})
+    matcher = make_matcher(mc, config.map)
     found, used = matcher.match_scans(maps.tables[0], maps.data, maps.geom, out[todo],
                                       np.array([match_points[i][0] for i in todo]), [match_points[i][1] for i in todo])
     d = relative(out[todo], found)
