@@ -57,3 +57,18 @@ def test_a_match_past_the_relocation_gates_is_not_taken():
     found, stats = relocate(start, match_points, maps, config)
     np.testing.assert_array_equal(found, start)
     assert stats.moved == 0 and stats.gated == len(TRUE)
+
+
+def test_relocation_climbs_as_deep_as_the_back_end_says_and_as_the_matcher_when_unset():
+    config, maps, match_points = _setup()
+    start = compose(TRUE, np.tile([0.04, -0.03, 0.02], (len(TRUE), 1)))
+
+    def located(matcher_depth, relocate_depth):
+        c = config.updated({"matcher": {"coarse_refinements": matcher_depth},
+                            "backend": {"relocate_coarse_refinements": relocate_depth}})
+        return relocate(start, match_points, maps, c)[0]
+
+    shallow = located(0, None)
+    assert not np.array_equal(shallow, located(3, None))  # the depth changes where a scan ends
+    np.testing.assert_array_equal(located(3, 0), shallow)
+    np.testing.assert_array_equal(located(0, 3), located(3, None))
