@@ -3,9 +3,9 @@
 While mapping, a scan between two processed ones is matched against the best particle's map as it was
 then: half of what it sees may not be mapped yet, and the map may still hold the errors the back end
 later corrects. Once the processed scans' poses are final, they are drawn into one map, and each scan
-is matched against it (the filter's matcher, from the pose the run gave it; its coarse start only
-``backend.relocate_coarse_refinements`` halvings deep where that is set: the scan starts close to its
-match, where the filter's particles are spread by the motion noise). A match that moves the
+is matched against it (the filter's matcher, from the pose the run gave it). Its coarse start goes
+only ``backend.relocate_coarse_refinements`` halvings deep where that is set: a scan starts close to its
+match, where the filter's particles start spread by the motion noise. A match that moves the
 scan farther than ``backend.relocate_gate_xy`` or turns it more than ``relocate_gate_theta`` is not
 taken: the scan keeps its pose. The gates are wider than the filter's track gates: a scan that
 tracking against the growing map left off, the whole map corrects.
