@@ -9,10 +9,8 @@ a hen house fits perfectly). Each is searched in three steps:
 
 1. **Search.** A branch-and-bound correlative search (:class:`~coopslam.matching.correlative.FastCorrelativeMatcher`)
    over a window around where the node's estimate puts the scan in the submap. The window grows with
-   how far the two are apart along the graph: the travel along the filter's steps between them, or,
-   where shorter, from the node to a loop of the last solution and from the loop's other end to the
-   submap (a loop the estimates already use carries no travel across it). ``loop_window_xy`` and
-   ``loop_window_theta`` are (at least, per metre, at most).
+   how far the two are apart along the graph (travel along the filter's steps, none across a loop
+   already closed): ``loop_window_xy`` and ``loop_window_theta`` are (at least, per metre, at most).
    The best pose must score ``loop_min_score`` (the mean likelihood under the scan's endpoints), and be
    unique: the best pose ``loop_unique_radius`` or farther from it must score under
    ``loop_unique_ratio`` times as much. A place that only looks like another (the next aisle of a hen
@@ -88,18 +86,6 @@ class LoopStats:
                                                          "max": float(w.max())}}
 
 
-def graph_travel(travel: np.ndarray, n: int, m: int, loops: np.ndarray | None) -> float:
-    """How far nodes ``n`` and ``m`` are apart along the graph: the travel between them along the
-    chain (``travel``: cumulative, per node), or through one of ``loops`` (their (a, b) nodes, (k, 2))
-    at no travel across it, whichever is shorter."""
-    d = abs(travel[n] - travel[m])
-    if loops is None or len(loops) == 0:
-        return float(d)
-    ta, tb = travel[loops[:, 0]], travel[loops[:, 1]]
-    via = np.minimum(np.abs(travel[n] - tb) + np.abs(ta - travel[m]), np.abs(travel[n] - ta) + np.abs(tb - travel[m]))
-    return float(min(d, via.min()))
-
-
 class LoopSearch:
     """The search, verification and confirmation of loop matches (module docstring)."""
 
@@ -136,12 +122,11 @@ class LoopSearch:
         return [near[i] for i in order if d[i] <= bc.loop_radius][: bc.loop_candidates]
 
     def search(self, n: int, scan, estimates: np.ndarray, submaps: list[Submap], chain: np.ndarray,
-               travel: np.ndarray, solved: np.ndarray | None = None) -> list[LoopMatch]:
+               travel: np.ndarray) -> list[LoopMatch]:
         """Search node ``n`` (its ``scan``: sensor, endpoints, hit) in its candidate submaps; returns the
         matches confirmed by this search (this node's, and earlier ones it agreed with).
         ``estimates``: every node's current pose (n + 1, 3); ``chain``: the filter's poses of the nodes (k, 3),
-        ``travel``: its cumulative travel (k,); ``solved``: the (a, b) nodes of the loops the last solution
-        used (m, 2), the graph's shortcuts."""
+        ``travel``: its cumulative travel (k,)."""
         cands = self.candidates(n, estimates, submaps)
         if not cands:
             return []
@@ -158,7 +143,7 @@ class LoopSearch:
         covered = []  # (submap, start pose, window xy, window theta) of the candidates that cover the node
         for s in cands:
             self.stats.searched += 1
-            d = graph_travel(travel, n, s.anchor, solved)
+            d = float(abs(travel[n] - travel[s.anchor]))
             wxy = float(np.clip(bc.loop_window_xy[0] + bc.loop_window_xy[1] * d, bc.loop_window_xy[0],
                                 bc.loop_window_xy[2]))
             wth = float(np.clip(bc.loop_window_theta[0] + bc.loop_window_theta[1] * d, bc.loop_window_theta[0],
