@@ -9,8 +9,9 @@ a hen house fits perfectly). Each is searched in three steps:
 
 1. **Search.** A branch-and-bound correlative search (:class:`~coopslam.matching.correlative.FastCorrelativeMatcher`)
    over a window around where the node's estimate puts the scan in the submap. The window grows with
-   how far the two are apart along the graph (travel along the filter's steps, none across a loop
-   already closed): ``loop_window_xy`` and ``loop_window_theta`` are (at least, per metre, at most).
+   the filter's travel between the two, never shortened through a loop already closed: a wrong loop
+   would narrow the searches after it round its wrong estimate. ``loop_window_xy`` and
+   ``loop_window_theta`` are (at least, per metre, at most).
    The best pose must score ``loop_min_score`` (the mean likelihood under the scan's endpoints), and be
    unique: the best pose ``loop_unique_radius`` or farther from it must score under
    ``loop_unique_ratio`` times as much. A place that only looks like another (the next aisle of a hen
