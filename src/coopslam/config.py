@@ -314,9 +314,6 @@ class BackendConfig(_Section):
     )
     loop_min_gap_nodes: int = Field(20, ge=1, description="... and their scans at least this many nodes back")
     loop_candidates: int = Field(3, ge=1, description="submaps searched per node at most, nearest first")
-    loop_skip_after: int = Field(
-        0, ge=0, description="a submap the last this many nodes each matched in is not searched for the next (0: always searched)"
-    )
     loop_min_coverage: float = Field(
         0.3, ge=0, le=1, description="... that have observed where at least this share of the node's endpoints lie"
     )
@@ -381,11 +378,6 @@ class BackendConfig(_Section):
     relocate_coarse_refinements: int | None = Field(
         None, ge=0, le=10,
         description="relocation: hill-climbing halvings before PL-ICP (none: the matcher's coarse_refinements)",
-    )
-    # ... and its PL-ICP may stop at a coarser step: a scan there moves millimetres, and a heading test left
-    # as the filter's (a heading off by 2 mrad moves an endpoint 10 m down an aisle by 2 cm)
-    relocate_epsilon_xy: float | None = Field(
-        None, gt=0, description="relocation: PL-ICP converged when a step moves the pose less, m (none: the matcher's epsilon_xy)",
     )
 
     @model_validator(mode="after")
@@ -475,7 +467,7 @@ PRESETS: dict[str, dict] = {
         "filter": {"fill": "matched", "fill_smoothing": True},
         # and the loop-closing back end (off: --no-loops, the paper's method alone; docs/RESULTS.md,
         # "Loop closure")
-        "backend": {"enabled": True, "loop_skip_after": 1, "relocate_coarse_refinements": 1, "relocate_epsilon_xy": 0.001},
+        "backend": {"enabled": True, "relocate_coarse_refinements": 1},
     },
 }
 

@@ -99,40 +99,6 @@ def test_searching_candidates_on_threads_changes_nothing(scans, monkeypatch):
     assert runs[0][1:] == runs[1][1:] and runs[0][1]
 
 
-def test_a_submap_the_node_before_matched_in_is_not_searched_again(scans, monkeypatch):
-    """``loop_skip_after`` 1: no node is searched in a submap the node just before it matched in, the
-    next one is, and the drift is still taken out."""
-    from coopslam.posegraph import loops
-
-    searched, matched = [], set()
-    correlative, verify = loops.LoopSearch._correlative, loops.LoopSearch._verify
-
-    def record_search(self, probe, covered):
-        searched.extend((self._node, s.index) for s, *_ in covered)
-        return correlative(self, probe, covered)
-
-    def record_match(self, s, n, pose, sensor, pts, score):
-        m = verify(self, s, n, pose, sensor, pts, score)
-        if m is not None:
-            matched.add((n, s.index))
-        return m
-
-    def search(self, n, *args, **kwargs):
-        self._node = n
-        return original_search(self, n, *args, **kwargs)
-
-    original_search = loops.LoopSearch.search
-    monkeypatch.setattr(loops.LoopSearch, "_correlative", record_search)
-    monkeypatch.setattr(loops.LoopSearch, "_verify", record_match)
-    monkeypatch.setattr(loops.LoopSearch, "search", search)
-    true = _laps()
-    _, res = _run(scans, _drifted(true), _config(loop_skip_after=1))
-    assert res.report["loops"]["skipped"] > 0 and matched
-    assert not [(n, s) for n, s in searched if (n - 1, s) in matched]
-    assert [(n, s) for n, s in matched if (n - 2, s) in matched]  # searched again the node after the skip
-    assert np.hypot(*(res.poses[:, :2] - true[:, :2]).T).max() < 0.05
-
-
 def test_a_match_no_other_agrees_with_is_not_used():
     """A wrong match (1 m off) among right ones: the right ones confirm each other, the wrong one never."""
     search = LoopSearch(_config())

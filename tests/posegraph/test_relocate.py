@@ -72,17 +72,3 @@ def test_relocation_climbs_as_deep_as_the_back_end_says_and_as_the_matcher_when_
     assert not np.array_equal(shallow, located(3, None))  # the depth changes where a scan ends
     np.testing.assert_array_equal(located(3, 0), shallow)
     np.testing.assert_array_equal(located(0, 3), located(3, None))
-
-
-def test_relocation_stops_at_the_back_ends_step_and_at_the_matchers_when_unset():
-    config, maps, match_points = _setup()
-    start = compose(TRUE, np.tile([0.04, -0.03, 0.02], (len(TRUE), 1)))
-
-    def located(matcher_eps, relocate_eps):
-        c = config.updated({"matcher": {"epsilon_xy": matcher_eps}, "backend": {"relocate_epsilon_xy": relocate_eps}})
-        return relocate(start, match_points, maps, c)[0]
-
-    coarse = located(0.02, None)
-    assert not np.array_equal(coarse, located(1e-4, None))  # the step test changes where a scan ends
-    np.testing.assert_array_equal(located(1e-4, 0.02), coarse)
-    np.testing.assert_array_equal(located(0.02, 1e-4), located(1e-4, None))

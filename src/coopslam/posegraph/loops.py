@@ -69,7 +69,6 @@ class LoopMatch:
 @dataclass
 class LoopStats:
     searched: int = 0  # node-submap pairs searched
-    skipped: int = 0  # ... and left out: the nodes just before all matched there
     not_covered: int = 0  # the submap did not cover the node's estimate
     below_score: int = 0  # the search's best pose scored under loop_min_score
     ambiguous: int = 0  # ... or a second peak scored nearly as high
@@ -81,7 +80,7 @@ class LoopStats:
 
     def as_dict(self) -> dict:
         w = np.asarray(self.window_xy)
-        return {"searched": self.searched, "skipped": self.skipped, "not_covered": self.not_covered, "below_score": self.below_score, "ambiguous": self.ambiguous,
+        return {"searched": self.searched, "not_covered": self.not_covered, "below_score": self.below_score, "ambiguous": self.ambiguous,
                 "not_verified": self.not_verified,
                 "found": self.found, "confirmed": self.confirmed, "search_seconds": self.search_seconds,
                 "window_xy_m": None if w.size == 0 else {"min": float(w.min()), "median": float(np.median(w)),
@@ -105,7 +104,6 @@ class LoopSearch:
         self._pool: ThreadPoolExecutor | None = None  # started at the first node with two candidates
         self._recent: list[LoopMatch] = []  # found matches that may still confirm or be confirmed
         self._confirmed: set[int] = set()  # ids of the recent matches already handed out
-        self._streak: dict[int, int] = {}  # submap -> the nodes up to the last one that each matched in it
 
     def candidates(self, n: int, estimates: np.ndarray, submaps: list[Submap]) -> list[Submap]:
         """The submaps node ``n`` is searched in: far enough back, centre near its estimate, nearest first.
@@ -131,13 +129,9 @@ class LoopSearch:
         ``estimates``: every node's current pose (n + 1, 3); ``chain``: the filter's poses of the nodes (k, 3),
         ``travel``: its cumulative travel (k,)."""
         cands = self.candidates(n, estimates, submaps)
-        bc = self.bc
-        streak, self._streak = self._streak, {s.index: 0 for s in cands}
-        if bc.loop_skip_after:
-            self.stats.skipped += sum(streak.get(s.index, 0) >= bc.loop_skip_after for s in cands)
-            cands = [s for s in cands if streak.get(s.index, 0) < bc.loop_skip_after]
         if not cands:
             return []
+        bc = self.bc
         sensor, pts, hit = scan
         sensor = np.asarray(sensor, dtype=np.float64)
         pts = select_match_points(pts, hit, self.config.matcher)
@@ -177,7 +171,6 @@ class LoopSearch:
                 self.stats.not_verified += 1
                 continue
             self.stats.found += 1
-            self._streak[s.index] = streak.get(s.index, 0) + 1
             out += self._confirm(match, chain, travel)
         return out
 

@@ -4,9 +4,8 @@ While mapping, a scan between two processed ones is matched against the best par
 then: half of what it sees may not be mapped yet, and the map may still hold the errors the back end
 later corrects. Once the processed scans' poses are final, they are drawn into one map, and each scan
 is matched against it (the filter's matcher, from the pose the run gave it). Its coarse start goes
-only ``backend.relocate_coarse_refinements`` halvings deep where that is set, and its PL-ICP stops at
-``backend.relocate_epsilon_xy``: a scan starts close to its match, where the filter's particles start
-spread by the motion noise. A match that moves the
+only ``backend.relocate_coarse_refinements`` halvings deep where that is set: a scan starts close to its
+match, where the filter's particles start spread by the motion noise. A match that moves the
 scan farther than ``backend.relocate_gate_xy`` or turns it more than ``relocate_gate_theta`` is not
 taken: the scan keeps its pose. The gates are wider than the filter's track gates: a scan that
 tracking against the growing map left off, the whole map corrects.
@@ -49,8 +48,9 @@ def relocate(poses: np.ndarray, match_points: list, maps: MapSet, config: Config
     stats = RelocateStats(scans=len(todo))
     if not todo:
         return out, stats
-    own = {"coarse_refinements": bc.relocate_coarse_refinements, "epsilon_xy": bc.relocate_epsilon_xy}
-    mc = config.matcher.model_copy(update={k: v for k, v in own.items() if v is not None})
+    mc = config.matcher
+    if bc.relocate_coarse_refinements is not None:
+        mc = mc.model_copy(update={"coarse_refinements": bc.relocate_coarse_refinements})
     matcher = make_matcher(mc, config.map)
     found, used = matcher.match_scans(maps.tables[0], maps.data, maps.geom, out[todo],
                                       np.array([match_points[i][0] for i in todo]), [match_points[i][1] for i in todo])
