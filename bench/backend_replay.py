@@ -5,8 +5,8 @@ The back end only reads what the filter gives it, so a run's back end can be run
 end was given: each processed scan, with the best particle's trajectory *as it stood at that scan* (the
 lineage the filter had then, not the final one), and the final trajectory. ``replay`` feeds those to a
 fresh back end as recorded, then once per ``--set`` (the recorded configuration with one field changed,
-YAML values). As recorded, it gives the run's node poses to the last bit, and the table's last
-column shows it. It reports the back end's seconds, the loops searched, not covered, found and kept, and
+YAML values). With the code and configuration of the recording, it gives the run's node poses to the
+last bit, and the table's last column shows it. It reports the back end's seconds, the loops searched, not covered, found and kept, and
 with ``--groundtruth`` (a TUM file) the nodes' ATE after a rigid alignment. Relocation and the map are
 not replayed: judge a change's map with the full benches.
 
@@ -50,7 +50,9 @@ class _RecordingBackend(backend_module.Backend):
 
     def finish(self, chain):
         result = super().finish(chain)
-        self.record.update(final=np.array(chain, dtype=np.float64), poses=result.poses, config=self.config)
+        # the configuration as plain values: a replay reads it into the code of then, new fields at their defaults
+        self.record.update(final=np.array(chain, dtype=np.float64), poses=result.poses,
+                           config=self.config.model_dump(mode="json"))
         return result
 
 
@@ -79,7 +81,7 @@ def record(out: Path, map_args: list[str]) -> None:
 def replay(path: Path, settings: list[str], groundtruth: Path | None) -> None:
     with open(path, "rb") as f:
         rec = pickle.load(f)
-    base: Config = rec["config"]
+    base = Config.model_validate(rec["config"])
     gt = None
     if groundtruth is not None:
         from coopslam.io.tum import read_tum

@@ -117,6 +117,26 @@ def test_a_match_no_other_agrees_with_is_not_used():
     assert wrong not in search._confirm(match(4, 33), chain, travel)
 
 
+def test_a_match_is_not_confirmed_by_the_very_next_scan():
+    """Two wrong matches of consecutive scans agree with each other (the next scan sees the same place
+    one aisle over alike): they do not confirm each other. A third, two scans on, does."""
+    search = LoopSearch(_config())
+    assert search.bc.loop_confirm_min_gap == 2
+    true = _laps()
+    chain, travel = true, np.r_[0.0, np.cumsum(np.hypot(*np.diff(true[:, :2], axis=0).T))]
+    off = np.array([0.0, 2.3, 0.0])  # the submap taken one aisle over, by both alike
+
+    def match(b):
+        return LoopMatch(0, 2, b, compose(off, relative(true[2], true[b])), np.eye(3) * 1e4, 0.9)
+
+    first, twin = match(30), match(31)
+    assert search._confirm(first, chain, travel) == []
+    assert search._confirm(twin, chain, travel) == []  # agrees, but from the next scan
+    third = match(32)
+    got = search._confirm(third, chain, travel)
+    assert first in got and third in got and twin not in got
+
+
 def test_a_corridor_match_holds_only_across_it():
     """Two long parallel walls: a match there says nothing along them, so its information has no
     component along the corridor (the search's position along it is a guess)."""
