@@ -317,14 +317,14 @@ class BackendConfig(_Section):
     loop_min_coverage: float = Field(
         0.3, ge=0, le=1, description="... that have observed where at least this share of the node's endpoints lie"
     )
-    # the search window's half width: (at least, per metre apart along the graph, at most)
+    # the search window's half width: (at least, per metre of the filter's travel between the two, at most)
     loop_window_xy: tuple[float, float, float] = Field(
         (1.0, 0.05, 5.0),
-        description="the search window's half width in x, y: at least, per metre apart along the graph, at most (m)",
+        description="the search window's half width in x, y: at least, per metre travelled between, at most (m)",
     )
     loop_window_theta: tuple[float, float, float] = Field(
         (0.1745, 0.005236, 0.5236),
-        description="its half width in heading: at least, per metre apart along the graph, at most (rad)",
+        description="its half width in heading: at least, per metre travelled between, at most (rad)",
     )
     loop_min_score: float = Field(
         0.6, gt=0, le=1, description="the search's best pose must score this (mean likelihood, 0 to 1)"
@@ -337,8 +337,6 @@ class BackendConfig(_Section):
     loop_confirm_nodes: int = Field(
         40, ge=1, description="a match is confirmed by another agreeing one of a scan at most this many nodes away"
     )
-    # the next scan sees the same place from nearly the same pose: a wrong match finds its twin there
-    loop_confirm_min_gap: int = Field(2, ge=1, description="... and at least this many")
     loop_degenerate_ratio: float = Field(
         0.25, ge=0, lt=1, description="directions of a match weaker than this share of its strongest are left free"
     )

@@ -9,7 +9,7 @@ import pytest
 
 from coopslam.config import preset
 from coopslam.posegraph.backend import Backend
-from coopslam.posegraph.loops import LoopMatch, LoopSearch, graph_travel
+from coopslam.posegraph.loops import LoopMatch, LoopSearch
 from coopslam.posegraph.submaps import draw_submap
 from coopslam.se2 import compose, relative, wrap_angle
 from tests.synthetic import SENSOR, scan_at
@@ -117,26 +117,6 @@ def test_a_match_no_other_agrees_with_is_not_used():
     assert wrong not in search._confirm(match(4, 33), chain, travel)
 
 
-def test_a_match_is_not_confirmed_by_the_very_next_scan():
-    """Two wrong matches of consecutive scans agree with each other (the next scan sees the same place
-    one aisle over alike): they do not confirm each other. A third, two scans on, does."""
-    search = LoopSearch(_config())
-    assert search.bc.loop_confirm_min_gap == 2
-    true = _laps()
-    chain, travel = true, np.r_[0.0, np.cumsum(np.hypot(*np.diff(true[:, :2], axis=0).T))]
-    off = np.array([0.0, 2.3, 0.0])  # the submap taken one aisle over, by both alike
-
-    def match(b):
-        return LoopMatch(0, 2, b, compose(off, relative(true[2], true[b])), np.eye(3) * 1e4, 0.9)
-
-    first, twin = match(30), match(31)
-    assert search._confirm(first, chain, travel) == []
-    assert search._confirm(twin, chain, travel) == []  # agrees, but from the next scan
-    third = match(32)
-    got = search._confirm(third, chain, travel)
-    assert first in got and third in got and twin not in got
-
-
 def test_a_corridor_match_holds_only_across_it():
     """Two long parallel walls: a match there says nothing along them, so its information has no
     component along the corridor (the search's position along it is a guess)."""
@@ -160,9 +140,8 @@ def test_a_corridor_match_holds_only_across_it():
     assert m.info[1, 1] > 100.0 and m.info[2, 2] > 100.0  # across and in heading it holds
 
 
-def _search_once(scans_in, poses_in, node_pose, node_scan, cfg, solved=None):
-    """One node searched in the one submap drawn from ``scans_in`` at ``poses_in``, 10 m of travel after
-    it (``solved``: loops of the last solution, (a, b) nodes); returns (matches, stats)."""
+def _search_once(scans_in, poses_in, node_pose, node_scan, cfg):
+    """One node searched in the one submap drawn from ``scans_in`` at ``poses_in``; returns (matches, stats)."""
     bc = cfg.backend
     sub = draw_submap(0, np.arange(len(poses_in)), scans_in, poses_in, cfg.map, bc.search_resolution,
                       bc.search_sigma, bc.search_radius, bc.search_depth)
@@ -170,8 +149,8 @@ def _search_once(scans_in, poses_in, node_pose, node_scan, cfg, solved=None):
     n = len(poses_in) + bc.loop_min_gap_nodes
     poses = {k: p for k, p in enumerate(poses_in)} | {n: node_pose}
     chain = np.array([poses.get(k, node_pose) for k in range(n + 1)])
-    travel = np.r_[np.zeros(n - 5), np.full(6, 10.0)]  # 10 m from the submap to the node: a window of 1.5 m
-    found = search.search(n, node_scan, chain, [sub], chain, travel, solved)
+    travel = np.r_[np.zeros(n), 10.0]  # 10 m travelled from the submap to the node: a window of 1.5 m
+    found = search.search(n, node_scan, chain, [sub], chain, travel)
     return found, search.stats
 
 
@@ -197,35 +176,6 @@ def test_a_place_that_repeats_is_not_a_loop():
     pts, hit = scan_at(node, 720, 6.0, segments=world)
     found, stats = _search_once(scans_in, poses, node, (SENSOR, pts.astype(np.float32), hit), cfg)
     assert stats.searched == 1 and stats.ambiguous == 1 and stats.found == 0 and not found
-
-
-def test_a_loop_already_solved_narrows_the_window():
-    """The posts of the test before, the node 10 m of travel after the submap: over its window of 1.5 m
-    the next post spacing is a rival. Once the last solution holds a loop from a node just before it to
-    the submap, the two are as far apart along the graph as that loop's ends: the window is the least,
-    1.0 m, the next spacing outside it, and the node is matched where its estimate puts it."""
-    cfg = _config()
-    world = _posts(1.2)
-    poses = np.column_stack((np.linspace(-0.6, 0.6, 4), np.zeros(4), np.zeros(4)))
-    scans_in = [(SENSOR, *(lambda ph: (ph[0].astype(np.float32), ph[1]))(scan_at(p, 720, 6.0, segments=world)))
-                for p in poses]
-    node = np.array([0.2, 0.02, 0.01])
-    pts, hit = scan_at(node, 720, 6.0, segments=world)
-    scan = (SENSOR, pts.astype(np.float32), hit)
-    n = len(poses) + cfg.backend.loop_min_gap_nodes
-    _, wide = _search_once(scans_in, poses, node, scan, cfg)
-    _, narrow = _search_once(scans_in, poses, node, scan, cfg, solved=np.array([[0, n - 2]]))
-    assert wide.window_xy == pytest.approx([1.5]) and wide.ambiguous == 1
-    assert narrow.window_xy == pytest.approx([1.0]) and narrow.ambiguous == 0 and narrow.found == 1
-
-
-def test_the_travel_between_two_nodes_runs_through_a_solved_loop_where_that_is_shorter():
-    travel = np.arange(101, dtype=float)  # 1 m a node
-    loops = np.array([[10, 90]])
-    assert graph_travel(travel, 95, 12, None) == 83.0
-    assert graph_travel(travel, 95, 12, loops) == 7.0  # 95 -> 90, the loop, 10 -> 12
-    assert graph_travel(travel, 8, 93, loops) == 5.0  # the loop walked the other way
-    assert graph_travel(travel, 50, 52, loops) == 2.0  # the chain is shorter
 
 
 def test_a_scan_where_the_submap_saw_nothing_is_not_searched():

@@ -48,7 +48,6 @@ class Backend:
         self.search = LoopSearch(config)
         self.solution = np.zeros((0, 3))  # the last solution, of nodes 0 .. len - 1
         self._pending = 0  # confirmed loops not yet in a solution
-        self._solved = np.zeros((0, 2), np.int64)  # the (a, b) nodes of the loops the last solution kept
         self._travel = np.zeros(0)  # cumulative travel along the chain, per node
         self.solves = 0
         self.seconds = {"submaps": 0.0, "search": 0.0, "solve": 0.0}
@@ -71,18 +70,14 @@ class Backend:
         estimates = self._initial()  # the search and a solution start from the same estimates
         if self.submaps:
             t0 = time.perf_counter()
-            found = self.search.search(n, scan, estimates, self.submaps, self.chain, self._travel, self._solved)
+            found = self.search.search(n, scan, estimates, self.submaps, self.chain, self._travel)
             self.seconds["search"] += time.perf_counter() - t0
             self.loops += found
             self._pending += len(found)
         since = n + 1 - len(self.solution)
         if self._pending and since >= max(self.bc.optimize_every, self.bc.optimize_growth * len(self.solution)):
             # while mapping, a quicker solution: it only guides the next searches and the live pose
-            sol = self._solve(estimates, quick=True)
-            self.solution = sol.poses
-            # the loops it kept: a false one it rejected must not narrow later searches
-            kept = sol.inliers[len(estimates) - 1:]
-            self._solved = np.array([(lp.a, lp.b) for lp, ok in zip(self.loops, kept) if ok], np.int64).reshape(-1, 2)
+            self.solution = self._solve(estimates, quick=True).poses
             self._pending = 0
 
     def estimate(self, k: int) -> np.ndarray:

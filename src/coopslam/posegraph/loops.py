@@ -9,9 +9,8 @@ a hen house fits perfectly). Each is searched in three steps:
 
 1. **Search.** A branch-and-bound correlative search (:class:`~coopslam.matching.correlative.FastCorrelativeMatcher`)
    over a window around where the node's estimate puts the scan in the submap. The window grows with
-   how far the two are apart along the graph: the travel along the filter's steps between them, or,
-   where shorter, from the node to a loop the last solution kept and from the loop's other end to the
-   submap (the estimates already use that loop, so it carries no travel). ``loop_window_xy`` and
+   the filter's travel between the two, never shortened through a loop already closed: a wrong loop
+   would narrow the searches after it round its wrong estimate. ``loop_window_xy`` and
    ``loop_window_theta`` are (at least, per metre, at most).
    The best pose must score ``loop_min_score`` (the mean likelihood under the scan's endpoints), and be
    unique: the best pose ``loop_unique_radius`` or farther from it must score under
@@ -24,9 +23,7 @@ a hen house fits perfectly). Each is searched in three steps:
    one) taken out, since there the search's pose is a guess; and it claims at most ``loop_sigma``.
 3. **Confirmation.** A match counts only once another match of a scan at most
    ``loop_confirm_nodes`` away agrees with it: the cycle through both matches and the filter's steps
-   between their scans must close within a tolerance that grows with the steps' length. The other scan
-   must lie ``loop_confirm_min_gap`` nodes or more away: the very next scan sees the same place from
-   nearly the same pose, and a wrong match (one aisle over) finds its twin there.
+   between their scans must close within a tolerance that grows with the steps' length.
 """
 
 from __future__ import annotations
@@ -90,18 +87,6 @@ class LoopStats:
                                                          "max": float(w.max())}}
 
 
-def graph_travel(travel: np.ndarray, n: int, m: int, loops: np.ndarray | None) -> float:
-    """How far nodes ``n`` and ``m`` are apart along the graph: the travel between them along the
-    chain (``travel``: cumulative, per node), or through one of ``loops`` (their (a, b) nodes, (k, 2))
-    at no travel across it, whichever is shorter."""
-    d = abs(travel[n] - travel[m])
-    if loops is None or len(loops) == 0:
-        return float(d)
-    ta, tb = travel[loops[:, 0]], travel[loops[:, 1]]
-    via = np.minimum(np.abs(travel[n] - tb) + np.abs(ta - travel[m]), np.abs(travel[n] - ta) + np.abs(tb - travel[m]))
-    return float(min(d, via.min()))
-
-
 class LoopSearch:
     """The search, verification and confirmation of loop matches (module docstring)."""
 
@@ -138,12 +123,11 @@ class LoopSearch:
         return [near[i] for i in order if d[i] <= bc.loop_radius][: bc.loop_candidates]
 
     def search(self, n: int, scan, estimates: np.ndarray, submaps: list[Submap], chain: np.ndarray,
-               travel: np.ndarray, solved: np.ndarray | None = None) -> list[LoopMatch]:
+               travel: np.ndarray) -> list[LoopMatch]:
         """Search node ``n`` (its ``scan``: sensor, endpoints, hit) in its candidate submaps; returns the
         matches confirmed by this search (this node's, and earlier ones it agreed with).
         ``estimates``: every node's current pose (n + 1, 3); ``chain``: the filter's poses of the nodes (k, 3),
-        ``travel``: its cumulative travel (k,); ``solved``: the (a, b) nodes of the loops the last solution
-        used (m, 2), the graph's shortcuts."""
+        ``travel``: its cumulative travel (k,)."""
         cands = self.candidates(n, estimates, submaps)
         if not cands:
             return []
@@ -160,7 +144,7 @@ class LoopSearch:
         covered = []  # (submap, start pose, window xy, window theta) of the candidates that cover the node
         for s in cands:
             self.stats.searched += 1
-            d = graph_travel(travel, n, s.anchor, solved)
+            d = float(abs(travel[n] - travel[s.anchor]))
             wxy = float(np.clip(bc.loop_window_xy[0] + bc.loop_window_xy[1] * d, bc.loop_window_xy[0],
                                 bc.loop_window_xy[2]))
             wth = float(np.clip(bc.loop_window_theta[0] + bc.loop_window_theta[1] * d, bc.loop_window_theta[0],
@@ -237,8 +221,7 @@ class LoopSearch:
         self._recent = [m for m in self._recent if match.b - m.b <= self.bc.loop_confirm_nodes]
         out = []
         if self._recent:
-            apart = match.b - np.array([m.b for m in self._recent]) >= self.bc.loop_confirm_min_gap
-            agree = apart & self._agree(match, self._recent, chain, travel)
+            agree = self._agree(match, self._recent, chain, travel)
             for other in (m for m, ok in zip(self._recent, agree) if ok):
                 if id(other) not in self._confirmed:
                     self._confirmed.add(id(other))
