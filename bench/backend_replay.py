@@ -89,7 +89,7 @@ def replay(path: Path, settings: list[str], groundtruth: Path | None) -> None:
         gt = read_tum(groundtruth)
     rows = ["| setting | seconds | search (s) | solutions (s) | searched | not covered | found | kept | node ATE (m) | "
             "largest node change from the run (mm) |", "|" + " --- |" * 10]
-    for setting in ["", *settings]:  # as recorded first: its last column must read 0.00
+    for setting in ["", *settings]:  # as recorded first (with the recording's code its last column reads 0.00)
         config = base
         if setting:
             key, value = setting.split("=", 1)
