@@ -36,6 +36,9 @@ import coopslam.mapper as mapper_module  # noqa: E402
 import coopslam.posegraph.backend as backend_module  # noqa: E402
 from coopslam.cli.main import main as coopslam_main  # noqa: E402
 from coopslam.config import Config  # noqa: E402
+from coopslam.evaluation.henhouse import ate  # noqa: E402
+from coopslam.io.tum import read_tum  # noqa: E402
+from coopslam.types import Trajectory  # noqa: E402
 
 
 class _RecordingBackend(backend_module.Backend):
@@ -82,11 +85,7 @@ def replay(path: Path, settings: list[str], groundtruth: Path | None) -> None:
     with open(path, "rb") as f:
         rec = pickle.load(f)
     base = Config.model_validate(rec["config"])
-    gt = None
-    if groundtruth is not None:
-        from coopslam.io.tum import read_tum
-
-        gt = read_tum(groundtruth)
+    gt = None if groundtruth is None else read_tum(groundtruth)
     rows = ["| setting | seconds | search (s) | solutions (s) | searched | not covered | found | kept | node ATE (m) | "
             "largest node change from the run (mm) |", "|" + " --- |" * 10]
     for setting in ["", *settings]:  # as recorded first (with the recording's code its last column reads 0.00)
@@ -106,9 +105,6 @@ def replay(path: Path, settings: list[str], groundtruth: Path | None) -> None:
         change = 1000 * float(np.hypot(*(result.poses[:, :2] - rec["poses"][:, :2]).T).max())
         node_ate = "-"
         if gt is not None:
-            from coopslam.evaluation.henhouse import ate
-            from coopslam.types import Trajectory
-
             a = ate(Trajectory(rec["node_stamps"], result.poses), gt)
             node_ate = "-" if a is None else f"{a.rmse:.4f}"
         s = rep["seconds"]
