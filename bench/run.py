@@ -126,8 +126,8 @@ MARKS = {"intel": (0.0229, 0.0547), "aces": (0.0375, 0.0495), "mit-csail": (0.03
 
 def accuracy(args, tmp: Path) -> None:
     rows = ["| dataset | variant | trans. error (m) | worst seed | rot. error (deg) | matched | wall (s) | filter (s) "
-            "| back end (s) | back end / filter | loops kept | data / wall | processed | peak RSS (MB) | compile (s) |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+            "| back end (s) | back end busy (s) | back end / filter | loops kept | data / wall | processed | peak RSS (MB) | compile (s) |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for ds in args.datasets:
         log = DATA / f"{ds}.clf.gz"
         for variant in args.variants:
@@ -142,16 +142,17 @@ def accuracy(args, tmp: Path) -> None:
             per_seed = ", ".join(f"{r['trans_mean']:.4f}" for r in rel)
             backs = [r["backend"] for r in reps]
             front = [r["filter_seconds"] + r["tracking_seconds"] for r in reps]
-            back = share = "-"
+            back = busy = share = "-"
             if backs[0] is not None:
                 back = f"{median([b['seconds_total'] for b in backs]):.1f}"
+                busy = f"{median([b.get('seconds_busy', b['seconds_total']) for b in backs]):.1f}"
                 share = f"{100 * median([b['seconds_total'] / f for b, f in zip(backs, front)]):.0f} %"
             kept = "-" if backs[0] is None or backs[0]["loops"] is None else \
                 f"{median([b['loops']['kept'] for b in backs]):.0f}"
             rows.append(
                 f"| {ds} | {variant} | {t:.4f} ± {ts:.4f} ({per_seed}) | {max(r['trans_mean'] for r in rel):.4f} "
                 f"| {ro:.2f} ± {ros:.2f} | {rel[0]['matched']}/{rel[0]['total']} "
-                f"| {median([r['wall_seconds'] for r in reps]):.1f} | {median(front):.1f} | {back} | {share} | {kept} "
+                f"| {median([r['wall_seconds'] for r in reps]):.1f} | {median(front):.1f} | {back} | {busy} | {share} | {kept} "
                 f"| {median([r['real_time_factor'] for r in reps]):.1f} | {reps[0]['scans_processed']} "
                 f"| {median([r['peak_rss_mb'] for r in reps]):.0f} | {median([r['compile_seconds'] for r in reps]):.1f} |")
             print(rows[-1], flush=True)
@@ -164,7 +165,9 @@ def accuracy(args, tmp: Path) -> None:
              "± the median of the standard deviations; worst seed: the largest per-seed mean. Wall time includes "
              "reading the log; numba compile/cache load is reported apart (compile) and not included. Filter: the "
              "particle filter's seconds within it, tracking the scans between processed ones included; back end: "
-             "its seconds (graph, loop search, relocating every scan), and their ratio per run (median). Marks, Cartographer / "
+             "the seconds the run waited on it (its loop search and graph run on a thread beside the filter; relocating every "
+             "scan comes at the end), busy: its own seconds on either thread, and the ratio of the waited seconds to the "
+             "filter's per run (median). Marks, Cartographer / "
              f"the C++ GMapping: {marks}.\n") + jobs_note(args)
     write_section(args.section or "accuracy", text)
 

@@ -7,7 +7,8 @@ the particle filter (:class:`~coopslam.filter.rbpf.RBPF`) once the robot moved `
 or turned ``filter.angular_update`` since the last one (GMapping's rule), and every other scan only moves
 the particles by its odometry (and, with ``filter.fill: matched``, is located against the best map).
 With the back end on (``backend.enabled``, :mod:`coopslam.posegraph`), every processed scan also
-becomes a node of a pose graph that closes the loops the filter missed, while mapping and at the end.
+becomes a node of a pose graph that closes the loops the filter missed, while mapping (on a thread beside
+the filter) and at the end.
 At the end every scan gets its pose (:mod:`.scanposes`), is located again in the final map
 (``backend.relocate``), and the exported map is drawn (:mod:`coopslam.mapping.render`).
 """
@@ -98,9 +99,9 @@ class Mapper:
         self._keep = self._render or keep_scans
         self._backend = None
         if bc.enabled:
-            from .posegraph.backend import Backend  # scipy.sparse: only for a run that uses it
+            from .posegraph.background import BackgroundBackend  # scipy.sparse: only for a run that uses it
 
-            self._backend = Backend(config)
+            self._backend = BackgroundBackend(config)
         # every scan's matched endpoints (float32), to locate it again in the final map
         self._relocate = bc.enabled and bc.relocate
         self._match_points: list[tuple] = []
@@ -123,8 +124,9 @@ class Mapper:
         return len(self._scans)
 
     def add_scan(self, scan: Scan) -> np.ndarray:
-        """Take the next scan (stamps in order); returns its pose estimate now (x, y, theta), map frame.
-        Raises InputError where the scan cannot be used (no odometry where wheel odometry is required)."""
+        """Take the next scan (stamps in order); returns its pose estimate now (x, y, theta), map frame,
+        with the back end on corrected as the back end stood two processed scans back (it adds its nodes on
+        a thread of its own: :mod:`coopslam.posegraph.background`). Raises InputError where the scan cannot be used (no odometry where wheel odometry is required)."""
         if self._finished:
             raise RuntimeError("Mapper.add_scan after finish()")
         f, fc = self.filter, self.config.filter
@@ -258,7 +260,10 @@ class Mapper:
             best = poses[idx]
             backend["relocate"] = moved.as_dict()
         if backend is not None:
-            backend["seconds_total"] = self._t["backend"] + time.perf_counter() - t0
+            t_end = time.perf_counter() - t0
+            # what the run spent waiting on the back end, and the back end's own work (on its thread too)
+            backend["seconds_total"] = self._t["backend"] + t_end
+            backend["seconds_busy"] = self._backend.busy_seconds + t_end
         best_tiles = int((f.maps.tables[f.best] >= 0).sum())
         tiles_peak, tile_bytes = f.maps.peak_tiles, f.maps.tile_bytes
         t0 = time.perf_counter()

@@ -9,6 +9,9 @@
   loop search's branch and bound over a max-pooled pyramid; :mod:`.posegraph`: the pose graph's normal
   equations.
 
+Every kernel releases the GIL (``nogil``): the back end adds its nodes on a thread of its own while the
+filter runs (:mod:`coopslam.posegraph.background`), and a loop search runs its candidates on threads.
+
 Tiled grid layout shared by all kernels (see :mod:`coopslam.mapping.grid`):
 
 - ``table``: int32 (ny_tiles, nx_tiles), tile id per tile of one particle's map, -1 = never written.

@@ -43,7 +43,7 @@ from .correlative import correlative_scores
 __all__ = ["pooled_grids", "branch_bound_search", "brute_force_search", "angular_step", "heading_offsets"]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def pooled_grids(grid, depth):
     """The max-pooled pyramid (see the module docstring) of a likelihood grid (H, W), values in [0, 1],
     for depths 0..``depth``: (depth + 1, H + P, W + P) of the grid's dtype (float64, or float32 for half
@@ -78,7 +78,7 @@ def pooled_grids(grid, depth):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _endpoint_cells(origin, res, pts, center, thetas):
     """int64 (t, m, 2): the (x, y) cell of each endpoint at each heading, at the centre's translation
     (the same arithmetic as :func:`correlative_scores`, so the cells are the same)."""
@@ -95,7 +95,7 @@ def _endpoint_cells(origin, res, pts, center, thetas):
     return cells
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _mean_under(level, p, cells, x0, y0):
     """Mean of ``level`` (one pyramid level) under the endpoint cells int64 (m, 2) shifted by (x0, y0);
     summed in endpoint order like :func:`correlative_scores` (off the array: 0), so on level 0 it is the
@@ -110,7 +110,7 @@ def _mean_under(level, p, cells, x0, y0):
     return acc / cells.shape[0]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _quarters_under(level, p, cells, x0, y0, half, out):
     """:func:`_mean_under` of the four blocks (x0, y0), (x0 + half, y0), (x0, y0 + half),
     (x0 + half, y0 + half) at once, into ``out`` (4,) in that order: one pass over the endpoints, each
@@ -141,7 +141,7 @@ def _quarters_under(level, p, cells, x0, y0, half, out):
     out[3] = a11 / m
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _nearest_sq(lo, hi):
     """The smallest v^2 over the integers v in [lo, hi]."""
     if lo <= 0 <= hi:
@@ -150,7 +150,7 @@ def _nearest_sq(lo, hi):
     return v * v
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _may_win(bound, t, x0, y0, size, half_x, half_y, best, found, b_dist, b_t, b_x, b_y):
     """Whether a block of size x size translations (lowest offsets x0, y0; heading t) whose bound is
     ``bound`` can hold a candidate that beats the best so far in the tie order; for size 1 (a leaf,
@@ -169,7 +169,7 @@ def _may_win(bound, t, x0, y0, size, half_x, half_y, best, found, b_dist, b_t, b
     return y0 < b_y or (y0 == b_y and x0 < b_x)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _has_rival(rx, ry, rs, n, best, b_x, b_y, rival_ratio, rival_r2):
     """Whether one of the ``n`` noted leaves (offsets rx, ry; scores rs) scores at least ``rival_ratio``
     times ``best`` with its translation more than sqrt(``rival_r2``) cells from (b_x, b_y)."""
@@ -180,7 +180,7 @@ def _has_rival(rx, ry, rs, n, best, b_x, b_y, rival_ratio, rival_r2):
     return False
 
 
-@njit(cache=True, nogil=True)  # nogil: a loop search runs its candidates on threads
+@njit(cache=True, nogil=True)
 def branch_bound_search(stack, origin, res, pts, center, half_x, half_y, thetas, min_score, rival_ratio=0.0,
                         rival_r2=0):
     """The best pose of the window by depth-first branch and bound on the pyramid ``stack`` of
@@ -295,13 +295,13 @@ def branch_bound_search(stack, origin, res, pts, center, half_x, half_y, thetas,
     return _window_pose(center, res, thetas, b_x, b_y, b_t), best, nodes, rival
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _window_pose(center, res, thetas, dx, dy, t):
     """The pose of a window's candidate: ``dx``, ``dy`` cells and heading ``thetas[t]`` from ``center``."""
     return np.array([center[0] + dx * res, center[1] + dy * res, center[2] + thetas[t]])
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def brute_force_search(grid, origin, res, pts, center, half_x, half_y, thetas, min_score, rival_ratio=0.0,
                        rival_r2=0):
     """The reference for :func:`branch_bound_search`: every candidate of the window scored by
@@ -338,7 +338,7 @@ def brute_force_search(grid, origin, res, pts, center, half_x, half_y, thetas, m
     return _window_pose(center, res, thetas, b_x, b_y, b_t), best, nodes, rival
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def angular_step(max_range, res):
     """The heading step (rad) that moves an endpoint ``max_range`` metres from the base by one cell of
     ``res`` metres (the chord): acos(1 - res^2 / (2 r^2)); pi for r at most res / 2."""
@@ -347,7 +347,7 @@ def angular_step(max_range, res):
     return np.arccos(1.0 - res * res / (2.0 * max_range * max_range))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def heading_offsets(window, step):
     """Heading offsets float64 (2 n + 1,) evenly over [-window, window], n = ceil(window / step): the
     ends are the window's and the spacing is at most ``step``; window 0: the single offset 0."""

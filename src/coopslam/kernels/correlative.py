@@ -21,7 +21,7 @@ from numba import njit
 __all__ = ["likelihood_grid", "correlative_scores", "correlative_search"]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def likelihood_grid(occupied, radius, sigma):
     """Likelihood grid of a boolean (H, W) occupancy mask: per cell the largest exp(-d^2 / (2 sigma^2))
     over the occupied cells at most ``radius`` cells away in x and in y (d in cells), 0 where none is."""
@@ -50,7 +50,7 @@ def likelihood_grid(occupied, radius, sigma):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def correlative_scores(grid, origin, res, pts, center, half_xy, thetas):
     """Scores of the window around ``center`` (x, y, theta): ``out[t, j, i]`` is the mean grid value under
     the endpoints ``pts`` (float64 (m, 2), base frame) at the pose (center x + (i - half_xy) res,
@@ -86,7 +86,7 @@ def correlative_scores(grid, origin, res, pts, center, half_xy, thetas):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def correlative_search(grid, origin, res, pts, center, half_xy, thetas, penalty_xy, penalty_theta):
     """The best pose of the window (see :func:`correlative_scores`): the highest score minus
     ``penalty_xy * (dx^2 + dy^2) + penalty_theta * dtheta^2`` (offsets from ``center``, m and rad), a

@@ -14,7 +14,7 @@ __all__ = ["nearest_two", "nearest_line", "correspondences", "trim_threshold", "
 ELONGATION = 0.25
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _window_centre(geom, wx, wy):
     """Map geometry unpacked (ox, oy, res, shift, tile mask) and the cell (ix, iy) of world point (wx, wy):
     the centre of the search window of :func:`nearest_two` and :func:`nearest_line`."""
@@ -22,7 +22,7 @@ def _window_centre(geom, wx, wy):
     return ox, oy, res, shift, (1 << shift) - 1, int(np.floor((wx - ox) / res)), int(np.floor((wy - oy) / res))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _occupied_mean(table, data, ox, oy, res, shift, msk, xx, yy, occ, wx, wy):
     """(tile id, mean x, mean y, squared distance to (wx, wy)) of cell (xx, yy) if its log-odds exceed
     ``occ``; (-1, 0, 0, inf) otherwise."""
@@ -34,7 +34,7 @@ def _occupied_mean(table, data, ox, oy, res, shift, msk, xx, yy, occ, wx, wy):
     return t, mx, my, (mx - wx) * (mx - wx) + (my - wy) * (my - wy)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def nearest_two(table, data, geom, wx, wy, radius, occ):
     """The two occupied cell means (log-odds > occ) nearest to world point (wx, wy) within a square
     window of ``radius`` cells around its cell. Returns (count, ax, ay, d2a, bx, by, d2b), count in 0..2,
@@ -70,7 +70,7 @@ def nearest_two(table, data, geom, wx, wy, radius, occ):
     return count, ax, ay, d2a, bx, by, d2b
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def nearest_line(table, data, geom, wx, wy, radius, occ, k, window=0):
     """The line through the ``k`` occupied cell means nearest to (wx, wy) (window as in
     :func:`nearest_two`), as the segment a-b that spans their projections onto it: the total-least-squares
@@ -129,7 +129,7 @@ def nearest_line(table, data, geom, wx, wy, radius, occ, k, window=0):
     return n, ax, ay, bd[0], bx, by, bd[1]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _tls_segment(xs, ys, ws, n, weighted):
     """The total-least-squares line through the first ``n`` points (weighted by ``ws`` if ``weighted``),
     as the segment spanning their projections: (True, ax, ay, bx, by); (False, ...) where the points do
@@ -172,7 +172,7 @@ def _tls_segment(xs, ys, ws, n, weighted):
     return True, cxm + lo * ux, cym + lo * uy, cxm + hi * ux, cym + hi * uy
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _window_line(table, data, geom, nix, niy, window, occ):
     """The total-least-squares line through the occupied cell means within ``window`` cells of cell
     (nix, niy), each weighted by its hits: on a noisy surface spread over two or three rows of cells
@@ -204,7 +204,7 @@ def _window_line(table, data, geom, nix, niy, window, occ):
     return cnt, ax, ay, bx, by
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def correspondences(table, data, geom, world_pts, radius, occ, k=2, window=0):
     """``nearest_line`` (``k`` = 2: ``nearest_two``; ``window`` as there) for every point of float64
     (m, 2). Returns count int64 (m,), a float64 (m, 2), b float64 (m, 2) (NaN where missing)."""
@@ -222,7 +222,7 @@ def correspondences(table, data, geom, world_pts, radius, occ, k=2, window=0):
     return count, a, b
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def trim_threshold(err, n, trim):
     """|error| at or below which the best (1 - trim) of the first n entries lie."""
     if trim <= 0.0 or n == 0:

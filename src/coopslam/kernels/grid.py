@@ -11,7 +11,7 @@ __all__ = ["CHANNELS", "cell_logodds", "cell_mean", "insert_scan", "count_scan"]
 CHANNELS = 4
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def tile_id(table, shift, ix, iy):
     """Tile id of global cell (ix, iy), or -1 outside the table or for an unwritten tile."""
     if ix < 0 or iy < 0:
@@ -23,7 +23,7 @@ def tile_id(table, shift, ix, iy):
     return table[ty, tx]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def occupied_tile(table, data, shift, msk, ix, iy, occ):
     """Tile id of global cell (ix, iy) where the cell's log-odds exceed ``occ``; -1 elsewhere (no tile,
     or not occupied). ``msk``: (1 << shift) - 1."""
@@ -33,7 +33,7 @@ def occupied_tile(table, data, shift, msk, ix, iy, occ):
     return t
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def cell_logodds(table, data, shift, ix, iy):
     """Log-odds of cell (ix, iy); 0.0 (unknown) where nothing was written."""
     t = tile_id(table, shift, ix, iy)
@@ -43,7 +43,7 @@ def cell_logodds(table, data, shift, ix, iy):
     return data[t, iy & m, ix & m, 0]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def cell_mean(table, data, geom, ix, iy):
     """World position of the mean endpoint of cell (ix, iy) (its centre if it was never hit)."""
     shift = int(geom[3])
@@ -58,7 +58,7 @@ def cell_mean(table, data, geom, ix, iy):
     return x, y
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _writable(table, data, stamp, refcount, free_ids, n_free, tx, ty):
     """Tile id at (tx, ty) owned by this map alone: copies a shared tile, allocates a new one; -1 if the
     free stack is empty (the caller sizes it so that this does not happen)."""
@@ -82,7 +82,7 @@ def _writable(table, data, stamp, refcount, free_ids, n_free, tx, ty):
     return new
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _incidence_sine(pts, hit, sensor, i):
     """sin of the angle between beam i and the surface it hit, the surface through the neighbouring hit
     endpoints (i - 1, i + 1, or one of them and i); at least 0.1 (a margin grows at most tenfold)."""
@@ -102,7 +102,7 @@ def _incidence_sine(pts, hit, sensor, i):
     return max(abs(tx * by - ty * bx) / (tn * bn), 0.1)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _laser_cell(geom, pose, sensor):
     """The pose's cos and sin, the laser's world position and its cell: (c, s, sx, sy, x0, y0)."""
     c, s = np.cos(pose[2]), np.sin(pose[2])
@@ -111,7 +111,7 @@ def _laser_cell(geom, pose, sensor):
     return c, s, sx, sy, int(np.floor((sx - geom[0]) / geom[2])), int(np.floor((sy - geom[1]) / geom[2]))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _bresenham_start(x0, y0, x1, y1):
     """Bresenham's line walk from cell (x0, y0) to (x1, y1): (ddx = |dx|, ddy = -|dy|, the signs, the error)."""
     ddx = abs(x1 - x0)
@@ -119,7 +119,7 @@ def _bresenham_start(x0, y0, x1, y1):
     return ddx, ddy, 1 if x0 < x1 else -1, 1 if y0 < y1 else -1, ddx + ddy
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _bresenham_step(x, y, err, ddx, ddy, stx, sty):
     """One step of Bresenham's line walk (ddx = |dx|, ddy = -|dy|, st the signs): the next cell and error."""
     e2 = 2 * err
@@ -132,7 +132,7 @@ def _bresenham_step(x, y, err, ddx, ddy, stx, sty):
     return x, y, err
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _add_endpoint(data, t, cy, cx, wx, wy, cell_x, cell_y):
     """Count an endpoint at (wx, wy) in its cell (channel 3) and move the cell's endpoint mean (1, 2)
     towards it; (cell_x, cell_y): the cell's centre."""
@@ -142,7 +142,7 @@ def _add_endpoint(data, t, cy, cx, wx, wy, cell_x, cell_y):
     data[t, cy, cx, 2] += (wy - cell_y - data[t, cy, cx, 2]) / n
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def insert_scan(table, data, stamp, refcount, free_ids, n_free, geom, pose, sensor, pts, hit, marker,
                 l_occ, l_free, l_min, l_max, margin, free_space=True):
     """Insert one scan into one particle's map (in place), copying shared tiles on first write.
@@ -249,7 +249,7 @@ def insert_scan(table, data, stamp, refcount, free_ids, n_free, geom, pose, sens
     return written
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def count_scan(table, data, stamp, refcount, free_ids, n_free, geom, pose, sensor, pts, hit):
     """Count one scan into one map (in place), GMapping's way (its ``PointAccumulator`` with the matcher's
     generateMap on, as its ROS node draws the published map): channel 0 counts visits, channel 3 hits.
@@ -293,7 +293,7 @@ def count_scan(table, data, stamp, refcount, free_ids, n_free, geom, pose, senso
     return updates
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def scan_tiles_bbox(geom, poses, sensor, pts):
     """Cell bounding box (ix_min, iy_min, ix_max, iy_max) of the sensors and endpoints of one scan seen
     from each of ``poses`` (float64 (N, 3)): what the table must cover before insertion."""

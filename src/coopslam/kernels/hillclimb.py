@@ -17,13 +17,13 @@ from .se2 import wrap_angle
 __all__ = ["hillclimb_match"]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _score(table, data, geom, pose, sensor, pts, prm):
     sc, _, _ = score_with_params(table, data, geom, pose, sensor, pts, prm)
     return sc
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def hillclimb_match(table, data, geom, pose0, sensor, pts, prm, refinements=-1):
     """GMapping's ``ScanMatcher::optimize``: from the pose, try the six moves (+-x, +-y, +-theta) of the
     current step, go to the best if it scores higher, else halve the steps; stop after ``refinements``

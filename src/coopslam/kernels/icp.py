@@ -17,7 +17,7 @@ from .se2 import wrap_angle
 __all__ = ["icp_match"]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def icp_match(table, data, geom, pose0, pts, prm):
     """Point-to-point ICP against the map's cell means: nearest mean per endpoint, closed-form SE(2)
     alignment (centroids + one rotation angle), same outlier rules and radius schedule as plicp_match.

@@ -22,7 +22,7 @@ __all__ = ["KIND_CODES", "coarse_start", "match_one", "match_all", "match_scans"
 KIND_CODES = {"hillclimb": 0, "icp": 1, "plicp": 2}
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def coarse_start(table, data, geom, pose0, sensor, pts, prm):
     """Where PL-ICP starts: pose0, or with ``coarse_refinements`` > 0 the result of GMapping's hill
     climbing from it (that many step halvings), a wider capture range than PL-ICP's own, moved back to
@@ -40,7 +40,7 @@ def coarse_start(table, data, geom, pose0, sensor, pts, prm):
     return start
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _matched_pose(kind, table, data, geom, pose0, sensor, pts, prm, prior):
     """The pose the matcher ``kind`` finds from pose0 (see :func:`match_one`); returns (pose,
     iterations, converged, used_match)."""
@@ -60,7 +60,7 @@ def _matched_pose(kind, table, data, geom, pose0, sensor, pts, prm, prior):
     return pose, it, conv, ok
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def match_one(kind, table, data, geom, pose0, sensor, pts, prm, prior=None):
     """Match one scan with the matcher ``kind`` (KIND_CODES), then score it at the result.
     Falls back to pose0 when the matcher found too little to hold on to. PL-ICP starts from
@@ -72,7 +72,7 @@ def match_one(kind, table, data, geom, pose0, sensor, pts, prm, prior=None):
     return pose, it, conv, ok, sc, ll, nm
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, nogil=True, parallel=True)
 def match_all(kind, tables, data, geom, poses, sensor, pts, prm, priors):
     """``match_one`` for every particle k: its map ``tables[k]``, its predicted pose ``poses[k]``, the
     prior ``priors[k]`` (float64 (N, 3)).
@@ -100,7 +100,7 @@ def match_all(kind, tables, data, geom, poses, sensor, pts, prm, priors):
     return out, iters, conv, used, score, loglik, nmatch
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, nogil=True, parallel=True)
 def match_scans(kind, table, data, geom, poses, sensors, pts, starts, prm):
     """``match_one``'s pose for many scans in one map (parallel over the scans; not scored): scan i has
     the endpoints ``pts[starts[i]:starts[i + 1]]`` (float64 (total, 2); ``starts`` int64 (n + 1,)), its laser at

@@ -17,13 +17,13 @@ from .se2 import wrap_angle
 __all__ = ["plicp_match", "plicp_match_from", "plicp_information"]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def plicp_match(table, data, geom, pose0, pts, prm):
     """PL-ICP from pose0 with the prior at pose0 (see :func:`plicp_match_from`)."""
     return plicp_match_from(table, data, geom, start=pose0, pose0=pose0, pts=pts, prm=prm)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _plicp_pairs(table, data, geom, pose, pts, prm, radius, e, ae, jac):
     """One correspondence pass of PL-ICP at ``pose`` with search radius ``radius`` (cells; the window's
     lines at the final radius): each kept point's signed distance to its line into ``e`` (``ae``: its
@@ -65,7 +65,7 @@ def _plicp_pairs(table, data, geom, pose, pts, prm, radius, e, ae, jac):
     return k
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _normal_equations(e, ae, jac, k, thr):
     """Gauss-Newton's J^T J and J^T e over the first ``k`` pairs whose |residual| is at most ``thr``;
     returns (h, g, n_used, sum of squared residuals)."""
@@ -85,7 +85,7 @@ def _normal_equations(e, ae, jac, k, thr):
     return h, g, n_used, sse
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def plicp_information(table, data, geom, pose, pts, prm):
     """PL-ICP's information about ``pose`` (a match's result): J^T J over the pairs its last iteration
     uses (final search radius, trimmed) plus the prior's diagonal, in units of one pair's residual
@@ -109,7 +109,7 @@ def plicp_information(table, data, geom, pose, pts, prm):
 CYCLE_MAX = 4  # the longest cycle of poses PL-ICP's iterations are checked for
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _period(back, pose, at_final):
     """The shortest period p (2 .. CYCLE_MAX) with ``pose`` equal, bit for bit, to ``back[p - 1]`` (the
     pose p iterations ago), where the last p iterations all ran at the final radius (``at_final``
@@ -120,7 +120,7 @@ def _period(back, pose, at_final):
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def plicp_match_from(table, data, geom, start, pose0, pts, prm):
     """Point-to-line ICP (Censi's PL-ICP metric on the map's cell means), Gauss-Newton on SE(2).
 

@@ -16,7 +16,7 @@ from .se2 import wrap_angle
 __all__ = ["normal_equations"]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def normal_equations(poses, a, b, z, info, weight, slot, n_slots):
     """The normal matrix's nonzeros and the gradient at ``poses`` float64 (n, 3).
 

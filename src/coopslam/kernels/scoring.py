@@ -11,7 +11,7 @@ from .params import Param
 __all__ = ["score_scan", "score_with_params"]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def score_scan(table, data, geom, pose, sensor, pts, kernel, occ, score_sigma, lik_sigma, null_lik, step,
                free_check=True):
     """GMapping's ``likelihoodAndScore`` for one scan at one pose.
@@ -73,7 +73,7 @@ def score_scan(table, data, geom, pose, sensor, pts, kernel, occ, score_sigma, l
     return score, loglik, nmatch
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def score_with_params(table, data, geom, pose, sensor, pts, prm):
     """:func:`score_scan` with the settings of the parameter vector ``prm`` (:mod:`.params`):
     (score, loglik, n_matched)."""
