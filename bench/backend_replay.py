@@ -33,6 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
 import coopslam.mapper as mapper_module  # noqa: E402
+import coopslam.posegraph.background as background_module  # noqa: E402
 import coopslam.posegraph.backend as backend_module  # noqa: E402
 from coopslam.cli.main import main as coopslam_main  # noqa: E402
 from coopslam.config import Config  # noqa: E402
@@ -61,19 +62,19 @@ class _RecordingBackend(backend_module.Backend):
 
 def record(out: Path, map_args: list[str]) -> None:
     _RecordingBackend.record = rec = {}
-    original_backend, original_finish = backend_module.Backend, mapper_module.Mapper.finish
+    original_backend, original_finish = background_module.Backend, mapper_module.Mapper.finish
 
     def finish(mapper, *args, **kwargs):  # the nodes' stamps: the processed scans' of the final lineage
         rec["node_stamps"] = np.asarray(mapper._scans.stamps)[mapper.filter.best_path()[0]]
         return original_finish(mapper, *args, **kwargs)
 
-    backend_module.Backend = _RecordingBackend  # the Mapper imports it when it starts
+    background_module.Backend = _RecordingBackend  # the one the Mapper's back-end thread builds
     mapper_module.Mapper.finish = finish
     try:
         with tempfile.TemporaryDirectory(prefix="coopslam-replay-") as d:
             rc = coopslam_main(["map", *map_args, "--out", d, "--quiet"])
     finally:
-        backend_module.Backend, mapper_module.Mapper.finish = original_backend, original_finish
+        background_module.Backend, mapper_module.Mapper.finish = original_backend, original_finish
     if rc != 0 or "final" not in rec:
         raise SystemExit(f"coopslam map {' '.join(map_args)}: no back end ran (exit {rc})")
     with open(out, "wb") as f:

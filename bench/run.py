@@ -2,6 +2,7 @@
 
     python bench/run.py                     # everything (about 30-40 min on 2 cores)
     python bench/run.py accuracy            # one section: accuracy | cost | memory | determinism | inputs | odometry
+    python bench/run.py backend-cost --datasets intel --seeds 0 1 2   # the back end's share of the wall time
     python bench/run.py accuracy --datasets intel --seeds 0 1 2
     python bench/run.py inputs --seeds 0 1 2 3 4 5 6 7 8 9 --jobs 2   # two runs at a time
     python bench/run.py gmapping-fidelity --seeds 0 1 2 --jobs 2      # the gmapping preset against C++ GMapping
@@ -170,6 +171,40 @@ def accuracy(args, tmp: Path) -> None:
              "filter's per run (median). Marks, Cartographer / "
              f"the C++ GMapping: {marks}.\n") + jobs_note(args)
     write_section(args.section or "accuracy", text)
+
+
+def backend_cost(args, tmp: Path) -> None:
+    """What the back end adds to a run's wall time: per seed the improved preset without and with it, in
+    turn, one run at a time (pairs, so that a drift of the machine's speed hits both alike)."""
+    rows = ["| dataset | seeds | wall, --no-loops (s) | wall, back end on (s) | filter, --no-loops (s) "
+            "| wall added / filter, per seed | median | waited / filter | busy / filter |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for ds in args.datasets:
+        log = DATA / f"{ds}.clf.gz"
+        pairs = []
+        for s in args.seeds:
+            common = ("--preset", "improved", "--seed", str(s), "--particles", str(args.particles))
+            off = map_run(log, tmp / f"bc-{ds}-{s}-off", *common, "--no-loops")
+            on = map_run(log, tmp / f"bc-{ds}-{s}-on", *common)
+            pairs.append((off, on))
+        front = [off["filter_seconds"] + off["tracking_seconds"] for off, _ in pairs]
+        added = [(on["wall_seconds"] - off["wall_seconds"]) / f for (off, on), f in zip(pairs, front)]
+        on_front = [on["filter_seconds"] + on["tracking_seconds"] for _, on in pairs]
+        waited = [on["backend"]["seconds_total"] / f for (_, on), f in zip(pairs, on_front)]
+        busy = [on["backend"].get("seconds_busy", on["backend"]["seconds_total"]) / f for (_, on), f in zip(pairs, on_front)]
+        rows.append(f"| {ds} | {' '.join(map(str, args.seeds))} | {median([o['wall_seconds'] for o, _ in pairs]):.1f} "
+                    f"| {median([n['wall_seconds'] for _, n in pairs]):.1f} | {median(front):.1f} "
+                    f"| {', '.join(f'{100 * a:.0f} %' for a in added)} | {100 * median(added):.0f} % "
+                    f"| {100 * median(waited):.0f} % | {100 * median(busy):.0f} % |")
+        print(rows[-1], flush=True)
+    seeds = " ".join(map(str, args.seeds))
+    text = "\n".join(rows) + stamp(f"python bench/run.py backend-cost --datasets {' '.join(args.datasets)} --seeds {seeds}")
+    text += ("Per seed, `--no-loops` and then the back end on, one run at a time. Wall time: reading, filtering and "
+             "drawing the map, numba's compilation left out. Wall added / filter: the run's wall time with the back end "
+             "less that without it, over the filter's seconds without it (tracking included). Waited / filter: the seconds "
+             "the run waited on the back end (its thread, then relocation and the last solution at the end) over the "
+             "filter's seconds of the same run; busy / filter: the back end's own seconds on either thread, the same way.\n")
+    write_section(args.section or "backend-cost", text)
 
 
 def cost(args, tmp: Path) -> None:
@@ -507,7 +542,7 @@ def main() -> int:
     ap.add_argument("--datasets", nargs="+", default=["intel", "aces", "mit-csail"])
     ap.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS),
                     help="accuracy: the rows (default all)")
-    ap.add_argument("--section", help="accuracy: the docs/RESULTS.md section to write (default accuracy)")
+    ap.add_argument("--section", help="accuracy, backend-cost: the docs/RESULTS.md section to write (default: the section's name)")
     ap.add_argument("--seeds", nargs="+", type=int, default=[0])
     ap.add_argument("--particles", type=int, default=30)
     ap.add_argument("--jobs", type=int, default=1,

@@ -147,11 +147,13 @@ class Mapper:
         noise_scale = self.config.motion.laser_scale if self._laser else None
         self._odoms.append(odom)
         step = np.zeros(3)
+        match_pts = None  # the endpoints the filter matches with: tracking and relocation share them
         if self._k_last >= 0:
             guess = compose(self._rel, relative(self._prev_odom, odom))
             if fc.fill == "matched" and usable:
                 t0 = time.perf_counter()
-                new_rel = f.track(guess, sp.sensor, f.match_points(sp.pts, sp.hit))
+                match_pts = f.match_points(sp.pts, sp.hit)
+                new_rel = f.track(guess, sp.sensor, match_pts)
                 self._t["tracking"] += time.perf_counter() - t0
                 self._n_tracked += 1
             else:
@@ -190,7 +192,9 @@ class Mapper:
             self._t["backend"] += time.perf_counter() - t0
         self._scans.add(scan.stamp, self._k_last, self._rel)
         if self._relocate:
-            pts = f.match_points(sp.pts, sp.hit) if usable else np.zeros((0, 2))
+            if match_pts is None and usable:
+                match_pts = f.match_points(sp.pts, sp.hit)
+            pts = match_pts if usable else np.zeros((0, 2))
             self._match_points.append((sp.sensor, pts.astype(np.float32)))
         if self._k_last < 0:
             return np.zeros(3)
