@@ -124,9 +124,10 @@ class Mapper:
         return len(self._scans)
 
     def add_scan(self, scan: Scan) -> np.ndarray:
-        """Take the next scan (stamps in order); returns its pose estimate now (x, y, theta), map frame,
-        with the back end on corrected as the back end stood two processed scans back (it adds its nodes on
-        a thread of its own: :mod:`coopslam.posegraph.background`). Raises InputError where the scan cannot be used (no odometry where wheel odometry is required)."""
+        """Take the next scan (stamps in order); returns its pose estimate now (x, y, theta), map frame;
+        with the back end on, corrected as the back end stood two processed scans back (it adds its nodes
+        on a thread of its own: :mod:`coopslam.posegraph.background`). Raises InputError where the scan
+        cannot be used (no odometry where wheel odometry is required)."""
         if self._finished:
             raise RuntimeError("Mapper.add_scan after finish()")
         f, fc = self.filter, self.config.filter
