@@ -125,6 +125,17 @@ VARIANTS = {"gmapping": ["--preset", "gmapping"], "improved": ["--preset", "impr
 MARKS = {"intel": (0.0229, 0.0547), "aces": (0.0375, 0.0495), "mit-csail": (0.0319, 0.0541)}
 
 
+def front_seconds(report: dict) -> float:
+    """The filter's seconds of a run, tracking the scans between processed ones included."""
+    return report["filter_seconds"] + report["tracking_seconds"]
+
+
+def busy_seconds(backend: dict) -> float:
+    """The back end's own seconds; a report without them is of code that ran it inline, where they are
+    the seconds the run waited on it."""
+    return backend.get("seconds_busy", backend["seconds_total"])
+
+
 def accuracy(args, tmp: Path) -> None:
     rows = ["| dataset | variant | trans. error (m) | worst seed | rot. error (deg) | matched | wall (s) | filter (s) "
             "| back end (s) | back end busy (s) | back end / filter | loops kept | data / wall | processed | peak RSS (MB) | compile (s) |",
@@ -142,11 +153,11 @@ def accuracy(args, tmp: Path) -> None:
             ros = median([r["rot_std_deg"] for r in rel])
             per_seed = ", ".join(f"{r['trans_mean']:.4f}" for r in rel)
             backs = [r["backend"] for r in reps]
-            front = [r["filter_seconds"] + r["tracking_seconds"] for r in reps]
+            front = [front_seconds(r) for r in reps]
             back = busy = share = "-"
             if backs[0] is not None:
                 back = f"{median([b['seconds_total'] for b in backs]):.1f}"
-                busy = f"{median([b.get('seconds_busy', b['seconds_total']) for b in backs]):.1f}"
+                busy = f"{median([busy_seconds(b) for b in backs]):.1f}"
                 share = f"{100 * median([b['seconds_total'] / f for b, f in zip(backs, front)]):.0f} %"
             kept = "-" if backs[0] is None or backs[0]["loops"] is None else \
                 f"{median([b['loops']['kept'] for b in backs]):.0f}"
@@ -187,11 +198,11 @@ def backend_cost(args, tmp: Path) -> None:
             off = map_run(log, tmp / f"bc-{ds}-{s}-off", *common, "--no-loops")
             on = map_run(log, tmp / f"bc-{ds}-{s}-on", *common)
             pairs.append((off, on))
-        front = [off["filter_seconds"] + off["tracking_seconds"] for off, _ in pairs]
+        front = [front_seconds(off) for off, _ in pairs]
         added = [(on["wall_seconds"] - off["wall_seconds"]) / f for (off, on), f in zip(pairs, front)]
-        on_front = [on["filter_seconds"] + on["tracking_seconds"] for _, on in pairs]
+        on_front = [front_seconds(on) for _, on in pairs]
         waited = [on["backend"]["seconds_total"] / f for (_, on), f in zip(pairs, on_front)]
-        busy = [on["backend"].get("seconds_busy", on["backend"]["seconds_total"]) / f for (_, on), f in zip(pairs, on_front)]
+        busy = [busy_seconds(on["backend"]) / f for (_, on), f in zip(pairs, on_front)]
         rows.append(f"| {ds} | {' '.join(map(str, args.seeds))} | {median([o['wall_seconds'] for o, _ in pairs]):.1f} "
                     f"| {median([n['wall_seconds'] for _, n in pairs]):.1f} | {median(front):.1f} "
                     f"| {', '.join(f'{100 * a:.0f} %' for a in added)} | {100 * median(added):.0f} % "
