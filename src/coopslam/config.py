@@ -270,6 +270,12 @@ class FilterConfig(_Section):
     # then spread the gap between the carried-forward pose and the next processed pose over the scans
     # between, in proportion to the distance travelled (a smoother for the trajectory; the map is the same)
     fill_smoothing: bool = Field(False, description="spread the gap to the next processed pose over the scans between")
+    # where a scan hardly holds the robot along its way (a corridor's far end out of the laser's reach, an
+    # aisle between mesh) the map follows the odometry's scale error; learnt where the scans do hold it
+    # (coopslam.filter.odomscale)
+    odometry_scale: bool = Field(
+        False, description="learn the wheel odometry's scale from the matched steps and correct its translation by it"
+    )
     # a tracked scan's match is rejected (the prediction kept) if it moves the pose farther than this
     track_gate_xy: float = Field(
         0.15, gt=0, description="a tracked scan's match that moves the pose farther is rejected, m"
@@ -464,7 +470,7 @@ PRESETS: dict[str, dict] = {
         "matcher": {"kind": "plicp", "coarse_refinements": 3, "prior_weight_xy": 3.0, "prior_weight_theta": 1.0,
                     "voxel": 0.05, "line_points": 5, "line_window": 2, "line_extension": 1.0},
         "resampler": {"kind": "classified"},
-        "filter": {"fill": "matched", "fill_smoothing": True},
+        "filter": {"fill": "matched", "fill_smoothing": True, "odometry_scale": True},
         # and the loop-closing back end (off: --no-loops, the paper's method alone; docs/RESULTS.md,
         # "Loop closure")
         "backend": {"enabled": True, "relocate_coarse_refinements": 1},

@@ -25,6 +25,7 @@ import numpy as np
 from .config import Config
 from .errors import InputError
 from .filter.laserodom import LaserOdometry
+from .filter.odomscale import OdometryScale
 from .filter.rbpf import RBPF
 from .mapping.image import MapImage
 from .mapping.render import map_image, render_map, renders_export
@@ -110,7 +111,11 @@ class Mapper:
         self.notes: list[str] = []
         self._k_last = -1  # index of the last processed scan
         self._rel = np.zeros(3)  # the current scan's pose relative to the best particle's at k_last
-        self._prev_odom: np.ndarray | None = None
+        self._prev_odom: np.ndarray | None = None  # the odometry the filter was given at the last scan
+        self._prev_raw: np.ndarray | None = None  # ... and the input's
+        # the wheel odometry's scale learnt from the matches, and the input's odometry at the last processed scan
+        self._odometry_scale = OdometryScale() if config.filter.odometry_scale and not self._laser else None
+        self._raw_processed: np.ndarray | None = None
         self._moved = self._turned = 0.0
         self._last_update_stamp = -np.inf
         self._invalid = self._clipped = 0
@@ -141,12 +146,16 @@ class Mapper:
             log.warning("%s: %s", self.name, self.notes[-1])
         sp = scan_points(scan, self.config.input.usable_range, self.config.input.no_return_free)
         usable = sp.hits >= 3
-        odom = self._odometry(scan, sp)
+        raw = self._odometry(scan, sp)
+        odom = raw
         if not self._laser:
-            self._check_odometry(scan, odom)
+            self._check_odometry(scan, raw)
+            if self._odometry_scale is not None:
+                odom = self._odometry_scale.apply(raw)
+        self._prev_raw = raw
         # the motion noise factor: laser odometry's, or the wheel odometry's (1)
         noise_scale = self.config.motion.laser_scale if self._laser else None
-        self._odoms.append(odom)
+        self._odoms.append(raw)
         step = np.zeros(3)
         match_pts = None  # the endpoints the filter matches with: tracking and relocation share them
         if self._k_last >= 0:
@@ -187,6 +196,11 @@ class Mapper:
         elif self._k_last >= 0:
             f.predict(odom=odom, scale=noise_scale)
         self._t["filter"] += time.perf_counter() - t0
+        if self._odometry_scale is not None and self._k_last == i and not self._laser:
+            if self._raw_processed is not None:
+                chain = f.best_path()[1]
+                self._odometry_scale.learn(self._raw_processed, raw, chain[-2], chain[-1])
+            self._raw_processed = raw
         if self._backend is not None and self._k_last == i:
             t0 = time.perf_counter()
             self._backend.add_node(self._kept[i], f.best_path()[1])
@@ -209,9 +223,9 @@ class Mapper:
         if not np.isfinite(odom).all():
             raise InputError(where, f"odometry pose {odom.tolist()} is not finite")
         bound = self.config.input.max_odometry_jump
-        if bound is None or self._prev_odom is None:
+        if bound is None or self._prev_raw is None:
             return
-        jump = float(np.hypot(odom[0] - self._prev_odom[0], odom[1] - self._prev_odom[1]))
+        jump = float(np.hypot(odom[0] - self._prev_raw[0], odom[1] - self._prev_raw[1]))
         if jump > bound:
             raise InputError(where, f"odometry jumps {jump:.6g} m from the previous scan, more than "
                              f"input.max_odometry_jump ({bound:g} m): a corrupted pose?")
@@ -313,6 +327,7 @@ class Mapper:
             "ms_per_processed_scan": 1000.0 * self._t["filter"] / max(f.stats.updates, 1),
             "scans_tracked": self._n_tracked,
             "odometry": "laser" if self._laser else "wheel",
+            "odometry_scale": None if self._odometry_scale is None or self._laser else self._odometry_scale.as_dict(),
             "notes": list(self.notes),
             "tracking_seconds": self._t["tracking"],
             "laser_odometry": None if lo is None else {**vars(lo.stats), "seconds": self._t["laser"]},

@@ -234,3 +234,18 @@ def test_measuring_lines_keep_clear_of_doors_and_openings():
             fwd = world.cast_rays(o, [np.arctan2(u[1], u[0])], 30.0).ranges[0]
             back = world.cast_rays(o, [np.arctan2(-u[1], -u[0])], 30.0).ranges[0]
             assert fwd + back == pytest.approx(building.corridor, abs=1e-9), ln.label
+
+
+def test_the_improved_preset_learns_the_odometrys_scale(tiny):
+    """The tiny floor's odometry reads 2 % long; the scale learnt from the matches takes it out."""
+    from coopslam.config import preset
+    from coopslam.datasets.base import open_dataset
+    from coopslam.pipeline import build_map, dataset_options
+
+    out, _ = tiny
+    cfg = preset("improved")
+    learnt = build_map(open_dataset(out / "building.clf", dataset_options(cfg)), cfg).report["odometry_scale"]
+    true_scale = 1.0 / (1.0 + BuildingParams.preset("tiny").odometry.scale_error)
+    assert learnt["learnt_over_m"] > 20.0
+    assert learnt["scale"] == pytest.approx(true_scale, abs=0.002)
+    assert preset("gmapping").filter.odometry_scale is False  # GMapping takes its odometry as it is
