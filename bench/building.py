@@ -90,6 +90,7 @@ def one(sim: Path, out: Path, map_args: list[str]) -> dict:
         "ate_scaled": ate_s,
         "scale": scale,
         "loops": loops.get("kept"),
+        "odometry_scale": (rep.get("odometry_scale") or {}).get("scale"),
         "odometry": off_at_return(sim),
         "mapped": off_at_return(sim, out / "trajectory.tum"),
         "ate": ev["ate"]["rmse"],
@@ -118,9 +119,9 @@ def main() -> int:
     map_args = shlex.split(args.map_args)
     t0 = time.time()
     rows = ["| plan | seed | loop (m) | scans (processed) | odometry off at the return (m) | mapped: off at the return (m) "
-            "| ATE RMSE (m) | ATE max (m) | ATE RMSE after scale (m), the scale | loops kept "
+            "| ATE RMSE (m) | ATE max (m) | ATE RMSE after scale (m), the scale | odometry scale learnt | loops kept "
             "| corridor widths within 5 cm | building length max err (cm) | wall (s) |",
-            "|" + " --- |" * 13]
+            "|" + " --- |" * 14]
     with tempfile.TemporaryDirectory(prefix="coopslam-building-") as d:
         tmp = Path(d)
         for plan in args.layouts:
@@ -133,6 +134,7 @@ def main() -> int:
                 rows.append(
                     f"| {plan} | {seed} | {loop:.0f} | {r['scans']} ({r['processed']}) | {r['odometry']:.2f} "
                     f"| {r['mapped']:.3f} | {r['ate']:.3f} | {r['ate_max']:.3f} | {r['ate_scaled']:.3f}, {r['scale']:.4f} "
+                    f"| {'-' if r['odometry_scale'] is None else format(r['odometry_scale'], '.4f')} "
                     f"| {'-' if r['loops'] is None else r['loops']} | {r['corridor_ok']}/{r['corridor_lines']} "
                     f"| {cm(r['length'])} | {r['wall']:.0f} |"
                 )

@@ -63,7 +63,7 @@ def one(sim: Path, out: Path, preset: str, resolution: float, export_resolution:
     rep = json.loads((out / "report.json").read_text())
     q = {d["name"]: d for d in ev["quantities"]}
     return {"q": q, "ate": ev["ate"]["rmse"] if ev.get("ate") else float("nan"), "wall": rep["wall_seconds"],
-            "rss": rep["peak_rss_mb"]}
+            "rss": rep["peak_rss_mb"], "odometry_scale": (rep.get("odometry_scale") or {}).get("scale")}
 
 
 def table(results: dict[str, list[dict]], with_paper: bool) -> list[str]:
@@ -149,7 +149,7 @@ def main() -> int:
                         results[variant].append(r)
                         print(title[:12], seed, fseed, variant,
                               {k: round(v["max_abs_error"], 3) for k, v in r["q"].items()}, "ATE", round(r["ate"], 3),
-                              flush=True)
+                              "odometry scale", r["odometry_scale"] and round(r["odometry_scale"], 5), flush=True)
             placed = ("path placed at a random sub-cell offset per seed" if args.start_jitter is None
                       else f"start jitter {args.start_jitter:g} m" if args.start_jitter > 0
                       else "no start jitter: walls at a fixed grid phase")

@@ -470,8 +470,9 @@ PRESETS: dict[str, dict] = {
         "matcher": {"kind": "plicp", "coarse_refinements": 3, "prior_weight_xy": 3.0, "prior_weight_theta": 1.0,
                     "voxel": 0.05, "line_points": 5, "line_window": 2, "line_extension": 1.0},
         "resampler": {"kind": "classified"},
+        # the wheel odometry's scale learnt from the matches (docs/RESULTS.md, "The wheel odometry's scale, learnt")
         "filter": {"fill": "matched", "fill_smoothing": True, "odometry_scale": True},
-        # and the loop-closing back end (off: --no-loops, the paper's method alone; docs/RESULTS.md,
+        # and the loop-closing back end (off: --no-loops, the filter alone; docs/RESULTS.md,
         # "Loop closure")
         "backend": {"enabled": True, "relocate_coarse_refinements": 1},
     },

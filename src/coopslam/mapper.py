@@ -196,14 +196,15 @@ class Mapper:
         elif self._k_last >= 0:
             f.predict(odom=odom, scale=noise_scale)
         self._t["filter"] += time.perf_counter() - t0
-        if self._odometry_scale is not None and self._k_last == i and not self._laser:
+        processed = self._k_last == i
+        chain = f.best_path()[1] if processed and (self._odometry_scale is not None or self._backend is not None) else None
+        if self._odometry_scale is not None and processed and not self._laser:
             if self._raw_processed is not None:
-                chain = f.best_path()[1]
                 self._odometry_scale.learn(self._raw_processed, raw, chain[-2], chain[-1])
             self._raw_processed = raw
-        if self._backend is not None and self._k_last == i:
+        if self._backend is not None and processed:
             t0 = time.perf_counter()
-            self._backend.add_node(self._kept[i], f.best_path()[1])
+            self._backend.add_node(self._kept[i], chain)
             self._t["backend"] += time.perf_counter() - t0
         self._scans.add(scan.stamp, self._k_last, self._rel)
         if self._relocate:

@@ -5,7 +5,7 @@ Output folder::
     sim/                      henhouse.clf, groundtruth.tum, truth.yaml (coopslam.sim.run)
     gmapping/, improved/      each preset's run (coopslam.pipeline outputs: map.pgm/.yaml, trajectory.tum, ...)
     improved-no-loops/        the improved preset's without its loop-closing back end (coopslam map --no-loops):
-                              the paper's method alone
+                              the filter alone
     maps.png                  the maps, with the true outline of the house
     errors_<quantity>.png     measurement errors, one panel per run, in cm (the paper's Figures 13–15)
     path_errors.png           position error along the path after rigid alignment: odometry and each run
@@ -33,7 +33,7 @@ from ..sim.params import MAP_FREE_LOGODDS, MAP_RESOLUTION, NO_RETURN_FREE, Simul
 __all__ = ["DemoResult", "run_demo", "VARIANTS"]
 
 # the demo's runs: name -> (preset, configuration changes). The improved preset closes loops with a pose
-# graph (docs/RESULTS.md, "Loop closure"); the third run is the paper's method alone, without it
+# graph (docs/RESULTS.md, "Loop closure"); the third run is the filter alone, without it
 VARIANTS = {"gmapping": ("gmapping", {}), "improved": ("improved", {}),
             "improved-no-loops": ("improved", {"backend": {"enabled": False}})}
 
