@@ -142,6 +142,7 @@ class Mapper:
                 raise InputError(scan.source or self.name, "scan has no odometry (wheel odometry is required "
                                  "here; --odometry laser maps from the laser alone)")
             self._laser = True
+            self._odometry_scale = None  # laser odometry is the matcher's own: no scale to learn
             self.notes.append("no wheel odometry in the input: laser odometry (scan-to-local-map PL-ICP) used instead")
             log.warning("%s: %s", self.name, self.notes[-1])
         sp = scan_points(scan, self.config.input.usable_range, self.config.input.no_return_free)
@@ -198,7 +199,7 @@ class Mapper:
         self._t["filter"] += time.perf_counter() - t0
         processed = self._k_last == i
         chain = f.best_path()[1] if processed and (self._odometry_scale is not None or self._backend is not None) else None
-        if self._odometry_scale is not None and processed and not self._laser:
+        if self._odometry_scale is not None and processed:
             if self._raw_processed is not None:
                 self._odometry_scale.learn(self._raw_processed, raw, chain[-2], chain[-1])
             self._raw_processed = raw
@@ -328,7 +329,7 @@ class Mapper:
             "ms_per_processed_scan": 1000.0 * self._t["filter"] / max(f.stats.updates, 1),
             "scans_tracked": self._n_tracked,
             "odometry": "laser" if self._laser else "wheel",
-            "odometry_scale": None if self._odometry_scale is None or self._laser else self._odometry_scale.as_dict(),
+            "odometry_scale": None if self._odometry_scale is None else self._odometry_scale.as_dict(),
             "notes": list(self.notes),
             "tracking_seconds": self._t["tracking"],
             "laser_odometry": None if lo is None else {**vars(lo.stats), "seconds": self._t["laser"]},

@@ -6,10 +6,13 @@ from pydantic import ValidationError
 
 from coopslam.cli.main import build_parser, main
 from coopslam.cli.simulate_building import building_params
+from coopslam.config import preset
+from coopslam.datasets.base import open_dataset
 from coopslam.datasets.carmen import CarmenLog
 from coopslam.evaluation.henhouse import evaluate_henhouse
 from coopslam.evaluation.truth import read_truth
 from coopslam.io.tum import read_tum
+from coopslam.pipeline import build_map, dataset_options
 from coopslam.se2 import wrap_angle
 from coopslam.sim.building import Building
 from coopslam.sim.building_params import BuildingLayoutParams, BuildingParams, LaserParams
@@ -238,10 +241,6 @@ def test_measuring_lines_keep_clear_of_doors_and_openings():
 
 def test_the_improved_preset_learns_the_odometrys_scale(tiny):
     """The tiny floor's odometry reads 2 % long; the scale learnt from the matches takes it out."""
-    from coopslam.config import preset
-    from coopslam.datasets.base import open_dataset
-    from coopslam.pipeline import build_map, dataset_options
-
     out, _ = tiny
     cfg = preset("improved")
     learnt = build_map(open_dataset(out / "building.clf", dataset_options(cfg)), cfg).report["odometry_scale"]
