@@ -315,6 +315,12 @@ class BackendConfig(_Section):
         (0.01, 0.005, 0.002),
         description="the filter's step between processed scans, its sigmas: along, across (m), heading (rad)",
     )
+    # the odometry's step between the same two scans, held looser: a filter step that the loops
+    # contradict gives way to it (a jump where the filter found an old part of its map again)
+    odometry_sigma: tuple[float, float, float] = Field(
+        (0.1, 0.05, 0.01),
+        description="the odometry's step between processed scans, its sigmas: along, across (m), heading (rad)",
+    )
     loop_radius: float = Field(
         15.0, gt=0, description="submaps searched lie with their centre within this of the node's estimate, m"
     )
@@ -368,7 +374,9 @@ class BackendConfig(_Section):
     optimize_growth: float = Field(
         0.1, ge=0, description="... and at least this share of the nodes of the last solution"
     )
-    robust_chi2: float = Field(9.0, gt=0, description="a loop edge above this chi-square at the solution is an outlier")
+    robust_chi2: float = Field(
+        9.0, gt=0, description="a loop edge or filter step above this chi-square at the solution is an outlier"
+    )
     iterations: int = Field(15, ge=1, description="Gauss-Newton steps per graduation step")
     # every scan located again (PL-ICP, the filter's matcher) in the map drawn from the processed scans'
     # final poses
@@ -388,8 +396,8 @@ class BackendConfig(_Section):
 
     @model_validator(mode="after")
     def _check(self) -> "BackendConfig":
-        if min(self.step_sigma) <= 0:
-            raise ValueError("step_sigma must be positive")
+        if min(self.step_sigma) <= 0 or min(self.odometry_sigma) <= 0:
+            raise ValueError("step_sigma and odometry_sigma must be positive")
         for name in ("loop_window_xy", "loop_window_theta"):
             lo, rate, hi = getattr(self, name)
             if not (0 < lo <= hi and rate >= 0):

@@ -192,3 +192,44 @@ def test_a_scan_where_the_submap_saw_nothing_is_not_searched():
     pts, hit = scan_at(inside, 360, 1.0)
     _, stats = _search_once(scans_in, poses, inside, (SENSOR, pts.astype(np.float32), hit), cfg)
     assert stats.searched == 1 and stats.not_covered == 0
+
+
+def _jumped(true: np.ndarray, at: int) -> np.ndarray:
+    """The chain of a filter that found the first lap again one step too soon: at step ``at`` of the
+    second lap it jumps 0.25 m sideways and 3 deg, and goes on from there."""
+    steps = relative(true[:-1], true[1:])
+    steps[at, 1] += 0.25
+    steps[at, 2] += np.radians(3.0)
+    chain = [true[0]]
+    for s in steps:
+        chain.append(compose(chain[-1], s))
+    return np.array(chain)
+
+
+def test_a_jump_of_the_filter_gives_way_to_the_loops_and_the_odometry(scans):
+    """Every step of the chain right but one: the loops of the second lap contradict that step. Held by
+    the filter's steps alone, the solution keeps the jump; with the odometry's steps (2 % long, 0.2 deg
+    per step off: worse than the filter's) the jump gives way, at the step where it is."""
+    true = _laps()
+    at = N_LAP + 10
+    chain = _jumped(true, at)
+    steps = relative(true[:-1], true[1:])
+    steps[:, :2] *= 1.02
+    steps[:, 2] += np.radians(0.2)
+    odometry = [true[0]]
+    for s in steps:
+        odometry.append(compose(odometry[-1], s))
+    err = lambda p, s=slice(None): np.hypot(*(p[s, :2] - true[s, :2]).T)  # noqa: E731
+    cfg = _config(step_sigma=(0.01, 0.005, 0.002))
+    results = {}
+    for given in (False, True):
+        be = Backend(cfg)
+        for k in range(len(chain)):
+            be.add_node(scans[k], chain[: k + 1], odometry[k] if given else None)
+        results[given] = be.finish(chain)
+    after = slice(at + 2, None)
+    assert err(chain, after).min() > 0.2
+    assert err(results[False].poses, after).max() > 0.1  # the jump is kept
+    got = results[True]
+    assert err(got.poses).max() < 0.02
+    assert got.report["steps_given_way"] >= 1 and len(got.loops) >= 4

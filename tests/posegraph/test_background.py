@@ -55,7 +55,7 @@ def test_what_the_worker_raises_reaches_the_caller(scans, monkeypatch):  # noqa:
     chain = _drifted(_laps())
     be = BackgroundBackend(_config(), lag=2)
 
-    def boom(self, scan, chain):
+    def boom(self, scan, chain, odometry=None):
         raise RuntimeError("boom")
 
     monkeypatch.setattr(Backend, "add_node", boom)

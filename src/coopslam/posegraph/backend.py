@@ -3,7 +3,10 @@
 A particle filter closes a loop only where a particle that is already right survives to the revisit.
 Here each processed scan becomes a node, tied to the one before by the filter's step (the best
 particle's trajectory, read again at every solution, so the steps follow the lineage the filter
-settles on). Every ``submap_nodes`` nodes form a submap (:mod:`.submaps`). Each new node is searched
+settles on). A step can be wrong: where the filter finds an old part of its map again, its trajectory
+jumps within one step. So the steps are robust edges, like the loops, and each is backed by a looser
+edge of the odometry's step between the same two nodes (``backend.odometry_sigma``): where the loops
+contradict one step, that step gives way, and the odometry says where the jump lies. Every ``submap_nodes`` nodes form a submap (:mod:`.submaps`). Each new node is searched
 in the earlier submaps near its estimate (:mod:`.loops`), and once new loop matches are in, the graph
 is solved every ``optimize_every`` nodes, and not before it has grown by ``optimize_growth`` since the
 last solution (:mod:`.graph`): later searches start from the corrected
@@ -42,6 +45,7 @@ class Backend:
         self.config = config
         self.bc = config.backend
         self.scans: list[tuple] = []  # (sensor, endpoints float32, hit) per node, base frame
+        self.odometry: list[np.ndarray] = []  # the odometry pose of each node (NaN: none given)
         self.chain = np.zeros((0, 3))  # the best particle's poses of the nodes, as last given
         self.submaps: list[Submap] = []
         self.loops: list[LoopMatch] = []  # confirmed loop matches
@@ -56,10 +60,12 @@ class Backend:
     def nodes(self) -> int:
         return len(self.scans)
 
-    def add_node(self, scan: tuple, chain: np.ndarray) -> None:
-        """The next processed scan (``scan``: sensor, endpoints, hit in the base frame) and the best
-        particle's poses of every node so far, this one last (float64 (n + 1, 3))."""
+    def add_node(self, scan: tuple, chain: np.ndarray, odometry: np.ndarray | None = None) -> None:
+        """The next processed scan (``scan``: sensor, endpoints, hit in the base frame), the best
+        particle's poses of every node so far, this one last (float64 (n + 1, 3)), and the odometry's
+        pose of this scan as the filter used it (none: the steps to and from it have no odometry edge)."""
         self.scans.append(scan)
+        self.odometry.append(np.full(3, np.nan) if odometry is None else np.asarray(odometry, dtype=np.float64))
         self._set_chain(chain)
         n = self.nodes - 1
         m = self.bc.submap_nodes
@@ -102,13 +108,15 @@ class Backend:
         self._set_chain(chain)
         t0 = time.perf_counter()
         sol = self._solve(self.chain)
-        kept = [lp for lp, inlier in zip(self.loops, sol.inliers[self.nodes - 1:]) if inlier]
+        k = self.nodes - 1  # steps, then loops, then the odometry's edges
+        kept = [lp for lp, inlier in zip(self.loops, sol.inliers[k:k + len(self.loops)]) if inlier]
         shift = np.hypot(*(sol.poses[:, :2] - self.chain[:, :2]).T)
         report = {
             "nodes": self.nodes,
             "submaps": len(self.submaps),
             "submaps_drawn": self.search.views.drawn,
             "loops": {**self.search.stats.as_dict(), "in_graph": len(self.loops), "kept": len(kept)},
+            "steps_given_way": int(np.count_nonzero(~sol.inliers[:k])),
             "solves_while_mapping": self.solves - 1,
             "largest_correction_m": float(shift.max()) if shift.size else 0.0,
             "seconds": {**self.seconds, "final_solve": time.perf_counter() - t0},
@@ -128,19 +136,24 @@ class Backend:
                                         bc.search_depth, self.search.views))
 
     def _edges(self) -> Edges:
-        """The filter's steps (from the chain) and every confirmed loop."""
+        """The filter's steps (from the chain), every confirmed loop, and the odometry's steps: in that
+        order. The loops are robust, and so are the filter's steps where an odometry step backs them."""
         c = self.chain
         k = len(c)
         step_info = np.diag(1.0 / np.asarray(self.bc.step_sigma) ** 2)
-        steps = Edges(np.arange(k - 1), np.arange(1, k), relative(c[:-1], c[1:]).reshape(-1, 3),
-                      np.repeat(step_info[None], k - 1, axis=0), np.zeros(k - 1, bool))
-        loops = [lp for lp in self.loops if lp.b < k]
-        if not loops:
-            return steps
-        return Edges.concat([steps, Edges(np.array([lp.a for lp in loops], np.int64),
-                                          np.array([lp.b for lp in loops], np.int64),
-                                          np.array([lp.z for lp in loops]), np.array([lp.info for lp in loops]),
-                                          np.ones(len(loops), bool))])
+        a, b = np.arange(k - 1), np.arange(1, k)
+        odo = np.array(self.odometry[:k]).reshape(-1, 3)
+        z = relative(odo[:-1], odo[1:]).reshape(-1, 3)
+        has = np.isfinite(z).all(axis=1)  # a step may give way only where the odometry holds its two nodes
+        steps = Edges(a, b, relative(c[:-1], c[1:]).reshape(-1, 3), np.repeat(step_info[None], k - 1, axis=0), has)
+        found = [lp for lp in self.loops if lp.b < k]
+        loops = Edges.empty() if not found else Edges(
+            np.array([lp.a for lp in found], np.int64), np.array([lp.b for lp in found], np.int64),
+            np.array([lp.z for lp in found]), np.array([lp.info for lp in found]), np.ones(len(found), bool))
+        odo_info = np.diag(1.0 / np.asarray(self.bc.odometry_sigma) ** 2)
+        odometry = Edges(a[has], b[has], z[has], np.repeat(odo_info[None], int(has.sum()), axis=0),
+                         np.zeros(int(has.sum()), bool))
+        return Edges.concat([steps, loops, odometry])
 
     def _initial(self) -> np.ndarray:
         """Every node's estimate (:meth:`estimate`), at once."""
