@@ -315,11 +315,9 @@ class BackendConfig(_Section):
         (0.01, 0.005, 0.002),
         description="the filter's step between processed scans, its sigmas: along, across (m), heading (rad)",
     )
-    # the odometry's step between the same two scans, held looser: a filter step that the loops
-    # contradict gives way to it (a jump where the filter found an old part of its map again)
-    odometry_sigma: tuple[float, float, float] = Field(
-        (0.1, 0.05, 0.01),
-        description="the odometry's step between processed scans, its sigmas: along, across (m), heading (rad)",
+    step_jump_chi2: float = Field(
+        25.0, gt=0,
+        description="a filter step farther from the odometry's (chi-square at its spread over the run) may give way",
     )
     loop_radius: float = Field(
         15.0, gt=0, description="submaps searched lie with their centre within this of the node's estimate, m"
@@ -396,8 +394,8 @@ class BackendConfig(_Section):
 
     @model_validator(mode="after")
     def _check(self) -> "BackendConfig":
-        if min(self.step_sigma) <= 0 or min(self.odometry_sigma) <= 0:
-            raise ValueError("step_sigma and odometry_sigma must be positive")
+        if min(self.step_sigma) <= 0:
+            raise ValueError("step_sigma must be positive")
         for name in ("loop_window_xy", "loop_window_theta"):
             lo, rate, hi = getattr(self, name)
             if not (0 < lo <= hi and rate >= 0):

@@ -4,9 +4,9 @@ A particle filter closes a loop only where a particle that is already right surv
 Here each processed scan becomes a node, tied to the one before by the filter's step (the best
 particle's trajectory, read again at every solution, so the steps follow the lineage the filter
 settles on). A step can be wrong: where the filter finds an old part of its map again, its trajectory
-jumps within one step. So the steps are robust edges, like the loops, and each is backed by a looser
-edge of the odometry's step between the same two nodes (``backend.odometry_sigma``): where the loops
-contradict one step, that step gives way, and the odometry says where the jump lies. Every ``submap_nodes`` nodes form a submap (:mod:`.submaps`). Each new node is searched
+jumps within one step by more than the odometry could have moved. Such a step (:meth:`Backend._jumps`)
+is a robust edge, like the loops, backed by the odometry's step between the same two nodes: where the
+loops contradict it, it gives way, and the odometry holds the two nodes. Every ``submap_nodes`` nodes form a submap (:mod:`.submaps`). Each new node is searched
 in the earlier submaps near its estimate (:mod:`.loops`), and once new loop matches are in, the graph
 is solved every ``optimize_every`` nodes, and not before it has grown by ``optimize_growth`` since the
 last solution (:mod:`.graph`): later searches start from the corrected
@@ -22,12 +22,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..config import Config
-from ..se2 import compose, relative
+from ..se2 import compose, relative, wrap_angle
 from .graph import Edges, optimize
 from .loops import LoopMatch, LoopSearch
 from .submaps import Submap, draw_submap
 
 __all__ = ["Backend", "BackendResult"]
+
+MIN_STEPS_FOR_SPREAD = 20  # the odometry's error is taken from the run once this many steps are known
+MAD_TO_SIGMA = 1.4826  # a normal distribution's sigma over its median absolute deviation
 
 
 @dataclass
@@ -136,24 +139,45 @@ class Backend:
                                         bc.search_depth, self.search.views))
 
     def _edges(self) -> Edges:
-        """The filter's steps (from the chain), every confirmed loop, and the odometry's steps: in that
-        order. The loops are robust, and so are the filter's steps where an odometry step backs them."""
+        """The filter's steps (from the chain), every confirmed loop, and the odometry's steps of the
+        jumps (below): in that order. The loops are robust, and so are the jumps."""
         c = self.chain
         k = len(c)
         step_info = np.diag(1.0 / np.asarray(self.bc.step_sigma) ** 2)
         a, b = np.arange(k - 1), np.arange(1, k)
-        odo = np.array(self.odometry[:k]).reshape(-1, 3)
-        z = relative(odo[:-1], odo[1:]).reshape(-1, 3)
-        has = np.isfinite(z).all(axis=1)  # a step may give way only where the odometry holds its two nodes
-        steps = Edges(a, b, relative(c[:-1], c[1:]).reshape(-1, 3), np.repeat(step_info[None], k - 1, axis=0), has)
+        zc = relative(c[:-1], c[1:]).reshape(-1, 3)
+        jump, z_odo, odo_info = self._jumps(zc)
+        steps = Edges(a, b, zc, np.repeat(step_info[None], k - 1, axis=0), jump)
         found = [lp for lp in self.loops if lp.b < k]
         loops = Edges.empty() if not found else Edges(
             np.array([lp.a for lp in found], np.int64), np.array([lp.b for lp in found], np.int64),
             np.array([lp.z for lp in found]), np.array([lp.info for lp in found]), np.ones(len(found), bool))
-        odo_info = np.diag(1.0 / np.asarray(self.bc.odometry_sigma) ** 2)
-        odometry = Edges(a[has], b[has], z[has], np.repeat(odo_info[None], int(has.sum()), axis=0),
-                         np.zeros(int(has.sum()), bool))
+        n = int(jump.sum())
+        odometry = Edges(a[jump], b[jump], z_odo[jump], np.repeat(odo_info[None], n, axis=0), np.zeros(n, bool))
         return Edges.concat([steps, loops, odometry])
+
+    def _jumps(self, zc: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Which of the filter's steps ``zc`` (k - 1, 3) the odometry could not have made: bool (k - 1,),
+        with the odometry's steps (debiased) and their information (3, 3). The odometry's error is
+        taken from the run itself: the median and the spread (MAD) of how far its steps lie from the
+        filter's, no tighter than ``step_sigma``. A step more than ``step_jump_chi2`` from the odometry's
+        at that spread is a jump: where the filter found an old part of its map again, it moved within
+        one step by more than the odometry could have."""
+        odo = np.array(self.odometry[:len(zc) + 1]).reshape(-1, 3)
+        z = relative(odo[:-1], odo[1:]).reshape(-1, 3)
+        has = np.isfinite(z).all(axis=1)
+        sigma = np.asarray(self.bc.step_sigma, dtype=np.float64)
+        if has.sum() < MIN_STEPS_FOR_SPREAD:
+            return np.zeros(len(zc), bool), z, np.diag(1.0 / sigma**2)
+        d = zc[has] - z[has]
+        d[:, 2] = wrap_angle(d[:, 2])
+        bias = np.median(d, axis=0)
+        sigma = np.maximum(MAD_TO_SIGMA * np.median(np.abs(d - bias), axis=0), sigma)
+        info = np.diag(1.0 / sigma**2)
+        jump = np.zeros(len(zc), bool)
+        jump[has] = np.einsum("ei,ij,ej->e", d - bias, info, d - bias) > self.bc.step_jump_chi2
+        z = z + bias
+        return jump, z, info
 
     def _initial(self) -> np.ndarray:
         """Every node's estimate (:meth:`estimate`), at once."""
