@@ -233,3 +233,24 @@ def test_a_jump_of_the_filter_gives_way_to_the_loops_and_the_odometry(scans):
     got = results[True]
     assert err(got.poses).max() < 0.02
     assert got.report["steps_given_way"] >= 1 and len(got.loops) >= 4
+
+
+def test_a_jump_is_a_step_the_odometry_could_not_have_made():
+    """The odometry's steps off the filter's by noise (its spread learnt from the run) and a bias: no
+    step is a jump but the one 0.25 m off; without odometry, none is."""
+    rng = np.random.default_rng(0)
+    true = _laps()
+    at = N_LAP + 10
+    chain = _jumped(true, at)
+    steps = relative(true[:-1], true[1:]) + rng.normal(0.0, (0.01, 0.005, 0.003), (len(true) - 1, 3))
+    steps[:, 0] += 0.02
+    odometry = [true[0]]
+    for s in steps:
+        odometry.append(compose(odometry[-1], s))
+    be = Backend(_config(step_sigma=(0.01, 0.005, 0.002)))
+    be.odometry = list(np.array(odometry))
+    jump, z, info = be._jumps(relative(chain[:-1], chain[1:]))
+    assert np.flatnonzero(jump).tolist() == [at]
+    np.testing.assert_allclose(z[:, 0].mean(), relative(true[:-1], true[1:])[:, 0].mean(), atol=0.005)  # debiased
+    be.odometry = [np.full(3, np.nan)] * len(chain)
+    assert not be._jumps(relative(chain[:-1], chain[1:]))[0].any()

@@ -12,10 +12,12 @@ from tests.posegraph.test_backend import _config, _drifted, _laps, scans  # noqa
 
 
 def _feed(backend, scans, chain):
-    """Every node fed in turn; returns the live pose of each node's pose after it was added."""
+    """Every node fed in turn, with the true laps as its odometry; returns the live pose of each node's
+    pose after it was added."""
     live = []
+    odometry = _laps()
     for k in range(len(chain)):
-        backend.add_node(scans[k], chain[: k + 1])
+        backend.add_node(scans[k], chain[: k + 1], odometry[k])
         live.append(backend.correct(chain[k]))
     return np.array(live)
 

@@ -152,31 +152,41 @@ class Backend:
         loops = Edges.empty() if not found else Edges(
             np.array([lp.a for lp in found], np.int64), np.array([lp.b for lp in found], np.int64),
             np.array([lp.z for lp in found]), np.array([lp.info for lp in found]), np.ones(len(found), bool))
-        n = int(jump.sum())
-        odometry = Edges(a[jump], b[jump], z_odo[jump], np.repeat(odo_info[None], n, axis=0), np.zeros(n, bool))
+        odometry = Edges(a[jump], b[jump], z_odo[jump], odo_info[jump], np.zeros(int(jump.sum()), bool))
         return Edges.concat([steps, loops, odometry])
 
     def _jumps(self, zc: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Which of the filter's steps ``zc`` (k - 1, 3) the odometry could not have made: bool (k - 1,),
-        with the odometry's steps (debiased) and their information (3, 3). The odometry's error is
-        taken from the run itself: the median and the spread (MAD) of how far its steps lie from the
-        filter's, no tighter than ``step_sigma``. A step more than ``step_jump_chi2`` from the odometry's
-        at that spread is a jump: where the filter found an old part of its map again, it moved within
-        one step by more than the odometry could have."""
+        with the odometry's steps (debiased) and their information (k - 1, 3, 3).
+
+        The odometry's error is taken from the run itself: the median of d (the filter's step less the
+        odometry's) over the steps so far is its bias, and their spread (1.4826 MAD) its size, no
+        tighter than ``step_sigma``. A turn errs by a share of the turn that straight steps do not
+        show, so a step's sigma adds the motion model's noise of its turn (``motion.trans_from_rot``,
+        ``rot_from_rot``). A step whose d lies more than ``step_jump_chi2`` from the bias at its sigma
+        is a jump: where the filter found an old part of its map again, it moved within one step by
+        more than the odometry could have."""
         odo = np.array(self.odometry[:len(zc) + 1]).reshape(-1, 3)
         z = relative(odo[:-1], odo[1:]).reshape(-1, 3)
         has = np.isfinite(z).all(axis=1)
-        sigma = np.asarray(self.bc.step_sigma, dtype=np.float64)
+        floor = np.asarray(self.bc.step_sigma, dtype=np.float64)
+        info = np.repeat(np.diag(1.0 / floor**2)[None], len(zc), axis=0)
+        jump = np.zeros(len(zc), bool)
         if has.sum() < MIN_STEPS_FOR_SPREAD:
-            return np.zeros(len(zc), bool), z, np.diag(1.0 / sigma**2)
+            return jump, z, info
         d = zc[has] - z[has]
         d[:, 2] = wrap_angle(d[:, 2])
         bias = np.median(d, axis=0)
-        sigma = np.maximum(MAD_TO_SIGMA * np.median(np.abs(d - bias), axis=0), sigma)
-        info = np.diag(1.0 / sigma**2)
-        jump = np.zeros(len(zc), bool)
-        jump[has] = np.einsum("ei,ij,ej->e", d - bias, info, d - bias) > self.bc.step_jump_chi2
-        z = z + bias
+        # a turn's odometry errs by a share of the turn that straight steps do not show: it gets the
+        # motion model's noise of the turn on top
+        mc = self.config.motion
+        turn = np.abs(z[has, 2:3]) * np.array([mc.trans_from_rot, mc.trans_from_rot, mc.rot_from_rot])
+        sigma = np.maximum(MAD_TO_SIGMA * np.median(np.abs(d - bias), axis=0), floor) + turn
+        r = (d - bias) / sigma
+        jump[has] = np.einsum("ei,ei->e", r, r) > self.bc.step_jump_chi2
+        z = z.copy()
+        z[has] += bias
+        info[has] = np.einsum("ei,ij->eij", 1.0 / sigma**2, np.eye(3))
         return jump, z, info
 
     def _initial(self) -> np.ndarray:
