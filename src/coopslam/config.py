@@ -373,7 +373,7 @@ class BackendConfig(_Section):
         0.1, ge=0, description="... and at least this share of the nodes of the last solution"
     )
     robust_chi2: float = Field(
-        9.0, gt=0, description="a loop edge or filter step above this chi-square at the solution is an outlier"
+        9.0, gt=0, description="a loop edge (or a jump of the filter's) above this chi-square at a solution is an outlier"
     )
     iterations: int = Field(15, ge=1, description="Gauss-Newton steps per graduation step")
     # every scan located again (PL-ICP, the filter's matcher) in the map drawn from the processed scans'

@@ -6,9 +6,9 @@ particle's trajectory, read again at every solution, so the steps follow the lin
 settles on). A step can be wrong: where the filter finds an old part of its map again, its trajectory
 jumps within one step by more than the odometry could have moved. Such a step (:meth:`Backend._jumps`)
 is a robust edge, like the loops, backed by the odometry's step between the same two nodes: where the
-loops contradict it, it gives way, and the odometry holds the two nodes. Every ``submap_nodes`` nodes form a submap (:mod:`.submaps`). Each new node is searched
-in the earlier submaps near its estimate (:mod:`.loops`), and once new loop matches are in, the graph
-is solved every ``optimize_every`` nodes, and not before it has grown by ``optimize_growth`` since the
+loops contradict it, it gives way, and the odometry holds the two nodes. Every ``submap_nodes`` nodes
+form a submap (:mod:`.submaps`). Each new node is searched in the earlier submaps near its estimate
+(:mod:`.loops`), and once new loop matches are in, the graph is solved every ``optimize_every`` nodes, and not before it has grown by ``optimize_growth`` since the
 last solution (:mod:`.graph`): later searches start from the corrected
 estimates, and :meth:`Backend.correct` gives the corrected pose of the current scan. At the end the
 graph is solved once more over the filter's final trajectory, from it, with every loop found.
@@ -66,7 +66,7 @@ class Backend:
     def add_node(self, scan: tuple, chain: np.ndarray, odometry: np.ndarray | None = None) -> None:
         """The next processed scan (``scan``: sensor, endpoints, hit in the base frame), the best
         particle's poses of every node so far, this one last (float64 (n + 1, 3)), and the odometry's
-        pose of this scan as the filter used it (none: the steps to and from it have no odometry edge)."""
+        pose of this scan as the filter used it (none: the steps to and from it are never jumps)."""
         self.scans.append(scan)
         self.odometry.append(np.full(3, np.nan) if odometry is None else np.asarray(odometry, dtype=np.float64))
         self._set_chain(chain)
