@@ -47,11 +47,10 @@ class _RecordingBackend(backend_module.Backend):
 
     record: dict = {}
 
-    def add_node(self, scan, chain, odometry=None):
+    def add_node(self, scan, chain):
         self.record.setdefault("scans", []).append(scan)
         self.record.setdefault("chains", []).append(np.array(chain, dtype=np.float64))
-        self.record.setdefault("odometry", []).append(None if odometry is None else np.array(odometry, np.float64))
-        super().add_node(scan, chain, odometry)
+        super().add_node(scan, chain)
 
     def finish(self, chain):
         result = super().finish(chain)
@@ -99,9 +98,8 @@ def replay(path: Path, settings: list[str], groundtruth: Path | None) -> None:
         backend_module.warm_up(config)
         be = backend_module.Backend(config)
         t0 = time.perf_counter()
-        # a recording from before the odometry was given to the back end: its nodes without it
-        for scan, chain, odometry in zip(rec["scans"], rec["chains"], rec.get("odometry", [None] * len(rec["scans"]))):
-            be.add_node(scan, chain, odometry)
+        for scan, chain in zip(rec["scans"], rec["chains"]):
+            be.add_node(scan, chain)
         result = be.finish(rec["final"])
         seconds = time.perf_counter() - t0
         rep, loops = result.report, result.report["loops"]

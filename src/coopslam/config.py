@@ -315,10 +315,6 @@ class BackendConfig(_Section):
         (0.01, 0.005, 0.002),
         description="the filter's step between processed scans, its sigmas: along, across (m), heading (rad)",
     )
-    step_jump_chi2: float = Field(
-        25.0, gt=0,
-        description="a filter step farther from the odometry's (chi-square at its spread over the run) may give way",
-    )
     loop_radius: float = Field(
         15.0, gt=0, description="submaps searched lie with their centre within this of the node's estimate, m"
     )
@@ -372,9 +368,7 @@ class BackendConfig(_Section):
     optimize_growth: float = Field(
         0.1, ge=0, description="... and at least this share of the nodes of the last solution"
     )
-    robust_chi2: float = Field(
-        9.0, gt=0, description="a loop edge (or a jump of the filter's) above this chi-square at a solution is an outlier"
-    )
+    robust_chi2: float = Field(9.0, gt=0, description="a loop edge above this chi-square at the solution is an outlier")
     iterations: int = Field(15, ge=1, description="Gauss-Newton steps per graduation step")
     # every scan located again (PL-ICP, the filter's matcher) in the map drawn from the processed scans'
     # final poses

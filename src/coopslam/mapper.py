@@ -205,7 +205,7 @@ class Mapper:
             self._raw_processed = raw
         if self._backend is not None and processed:
             t0 = time.perf_counter()
-            self._backend.add_node(self._kept[i], chain, odom)
+            self._backend.add_node(self._kept[i], chain)
             self._t["backend"] += time.perf_counter() - t0
         self._scans.add(scan.stamp, self._k_last, self._rel)
         if self._relocate:

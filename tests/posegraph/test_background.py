@@ -12,12 +12,10 @@ from tests.posegraph.test_backend import _config, _drifted, _laps, scans  # noqa
 
 
 def _feed(backend, scans, chain):
-    """Every node fed in turn, with the true laps as its odometry; returns the live pose of each node's
-    pose after it was added."""
+    """Every node fed in turn; returns the live pose of each node's pose after it was added."""
     live = []
-    odometry = _laps()
     for k in range(len(chain)):
-        backend.add_node(scans[k], chain[: k + 1], odometry[k])
+        backend.add_node(scans[k], chain[: k + 1])
         live.append(backend.correct(chain[k]))
     return np.array(live)
 
@@ -57,7 +55,7 @@ def test_what_the_worker_raises_reaches_the_caller(scans, monkeypatch):  # noqa:
     chain = _drifted(_laps())
     be = BackgroundBackend(_config(), lag=2)
 
-    def boom(self, scan, chain, odometry=None):
+    def boom(self, scan, chain):
         raise RuntimeError("boom")
 
     monkeypatch.setattr(Backend, "add_node", boom)

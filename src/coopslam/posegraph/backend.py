@@ -3,12 +3,9 @@
 A particle filter closes a loop only where a particle that is already right survives to the revisit.
 Here each processed scan becomes a node, tied to the one before by the filter's step (the best
 particle's trajectory, read again at every solution, so the steps follow the lineage the filter
-settles on). A step can be wrong: where the filter finds an old part of its map again, its trajectory
-jumps within one step by more than the odometry could have moved. Such a step (:meth:`Backend._jumps`)
-is a robust edge, like the loops, backed by the odometry's step between the same two nodes: where the
-loops contradict it, it gives way, and the odometry holds the two nodes. Every ``submap_nodes`` nodes
-form a submap (:mod:`.submaps`). Each new node is searched in the earlier submaps near its estimate
-(:mod:`.loops`), and once new loop matches are in, the graph is solved every ``optimize_every`` nodes, and not before it has grown by ``optimize_growth`` since the
+settles on). Every ``submap_nodes`` nodes form a submap (:mod:`.submaps`). Each new node is searched
+in the earlier submaps near its estimate (:mod:`.loops`), and once new loop matches are in, the graph
+is solved every ``optimize_every`` nodes, and not before it has grown by ``optimize_growth`` since the
 last solution (:mod:`.graph`): later searches start from the corrected
 estimates, and :meth:`Backend.correct` gives the corrected pose of the current scan. At the end the
 graph is solved once more over the filter's final trajectory, from it, with every loop found.
@@ -22,15 +19,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..config import Config
-from ..se2 import compose, relative, wrap_angle
+from ..se2 import compose, relative
 from .graph import Edges, optimize
 from .loops import LoopMatch, LoopSearch
 from .submaps import Submap, draw_submap
 
 __all__ = ["Backend", "BackendResult"]
-
-MIN_STEPS_FOR_SPREAD = 20  # the odometry's error is taken from the run once this many steps are known
-MAD_TO_SIGMA = 1.4826  # a normal distribution's sigma over its median absolute deviation
 
 
 @dataclass
@@ -48,7 +42,6 @@ class Backend:
         self.config = config
         self.bc = config.backend
         self.scans: list[tuple] = []  # (sensor, endpoints float32, hit) per node, base frame
-        self.odometry: list[np.ndarray] = []  # the odometry pose of each node (NaN: none given)
         self.chain = np.zeros((0, 3))  # the best particle's poses of the nodes, as last given
         self.submaps: list[Submap] = []
         self.loops: list[LoopMatch] = []  # confirmed loop matches
@@ -63,12 +56,10 @@ class Backend:
     def nodes(self) -> int:
         return len(self.scans)
 
-    def add_node(self, scan: tuple, chain: np.ndarray, odometry: np.ndarray | None = None) -> None:
-        """The next processed scan (``scan``: sensor, endpoints, hit in the base frame), the best
-        particle's poses of every node so far, this one last (float64 (n + 1, 3)), and the odometry's
-        pose of this scan as the filter used it (none: the steps to and from it are never jumps)."""
+    def add_node(self, scan: tuple, chain: np.ndarray) -> None:
+        """The next processed scan (``scan``: sensor, endpoints, hit in the base frame) and the best
+        particle's poses of every node so far, this one last (float64 (n + 1, 3))."""
         self.scans.append(scan)
-        self.odometry.append(np.full(3, np.nan) if odometry is None else np.asarray(odometry, dtype=np.float64))
         self._set_chain(chain)
         n = self.nodes - 1
         m = self.bc.submap_nodes
@@ -111,15 +102,13 @@ class Backend:
         self._set_chain(chain)
         t0 = time.perf_counter()
         sol = self._solve(self.chain)
-        k = self.nodes - 1  # steps, then loops, then the odometry's edges
-        kept = [lp for lp, inlier in zip(self.loops, sol.inliers[k:k + len(self.loops)]) if inlier]
+        kept = [lp for lp, inlier in zip(self.loops, sol.inliers[self.nodes - 1:]) if inlier]
         shift = np.hypot(*(sol.poses[:, :2] - self.chain[:, :2]).T)
         report = {
             "nodes": self.nodes,
             "submaps": len(self.submaps),
             "submaps_drawn": self.search.views.drawn,
             "loops": {**self.search.stats.as_dict(), "in_graph": len(self.loops), "kept": len(kept)},
-            "steps_given_way": int(np.count_nonzero(~sol.inliers[:k])),
             "solves_while_mapping": self.solves - 1,
             "largest_correction_m": float(shift.max()) if shift.size else 0.0,
             "seconds": {**self.seconds, "final_solve": time.perf_counter() - t0},
@@ -139,55 +128,19 @@ class Backend:
                                         bc.search_depth, self.search.views))
 
     def _edges(self) -> Edges:
-        """The filter's steps (from the chain), every confirmed loop, and the odometry's steps of the
-        jumps (below): in that order. The loops are robust, and so are the jumps."""
+        """The filter's steps (from the chain) and every confirmed loop."""
         c = self.chain
         k = len(c)
         step_info = np.diag(1.0 / np.asarray(self.bc.step_sigma) ** 2)
-        a, b = np.arange(k - 1), np.arange(1, k)
-        zc = relative(c[:-1], c[1:]).reshape(-1, 3)
-        jump, z_odo, odo_info = self._jumps(zc)
-        steps = Edges(a, b, zc, np.repeat(step_info[None], k - 1, axis=0), jump)
-        found = [lp for lp in self.loops if lp.b < k]
-        loops = Edges.empty() if not found else Edges(
-            np.array([lp.a for lp in found], np.int64), np.array([lp.b for lp in found], np.int64),
-            np.array([lp.z for lp in found]), np.array([lp.info for lp in found]), np.ones(len(found), bool))
-        odometry = Edges(a[jump], b[jump], z_odo[jump], odo_info[jump], np.zeros(int(jump.sum()), bool))
-        return Edges.concat([steps, loops, odometry])
-
-    def _jumps(self, zc: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Which of the filter's steps ``zc`` (k - 1, 3) the odometry could not have made: bool (k - 1,),
-        with the odometry's steps (debiased) and their information (k - 1, 3, 3).
-
-        The odometry's error is taken from the run itself: the median of d (the filter's step less the
-        odometry's) over the steps so far is its bias, and their spread (1.4826 MAD) its size, no
-        tighter than ``step_sigma``. A turn errs by a share of the turn that straight steps do not
-        show, so a step's sigma adds the motion model's noise of its turn (``motion.trans_from_rot``,
-        ``rot_from_rot``). A step whose d lies more than ``step_jump_chi2`` from the bias at its sigma
-        is a jump: where the filter found an old part of its map again, it moved within one step by
-        more than the odometry could have."""
-        odo = np.array(self.odometry[:len(zc) + 1]).reshape(-1, 3)
-        z = relative(odo[:-1], odo[1:]).reshape(-1, 3)
-        has = np.isfinite(z).all(axis=1)
-        floor = np.asarray(self.bc.step_sigma, dtype=np.float64)
-        info = np.repeat(np.diag(1.0 / floor**2)[None], len(zc), axis=0)
-        jump = np.zeros(len(zc), bool)
-        if has.sum() < MIN_STEPS_FOR_SPREAD:
-            return jump, z, info
-        d = zc[has] - z[has]
-        d[:, 2] = wrap_angle(d[:, 2])
-        bias = np.median(d, axis=0)
-        # a turn's odometry errs by a share of the turn that straight steps do not show: it gets the
-        # motion model's noise of the turn on top
-        mc = self.config.motion
-        turn = np.abs(z[has, 2:3]) * np.array([mc.trans_from_rot, mc.trans_from_rot, mc.rot_from_rot])
-        sigma = np.maximum(MAD_TO_SIGMA * np.median(np.abs(d - bias), axis=0), floor) + turn
-        r = (d - bias) / sigma
-        jump[has] = np.einsum("ei,ei->e", r, r) > self.bc.step_jump_chi2
-        z = z.copy()
-        z[has] += bias
-        info[has] = np.einsum("ei,ij->eij", 1.0 / sigma**2, np.eye(3))
-        return jump, z, info
+        steps = Edges(np.arange(k - 1), np.arange(1, k), relative(c[:-1], c[1:]).reshape(-1, 3),
+                      np.repeat(step_info[None], k - 1, axis=0), np.zeros(k - 1, bool))
+        loops = [lp for lp in self.loops if lp.b < k]
+        if not loops:
+            return steps
+        return Edges.concat([steps, Edges(np.array([lp.a for lp in loops], np.int64),
+                                          np.array([lp.b for lp in loops], np.int64),
+                                          np.array([lp.z for lp in loops]), np.array([lp.info for lp in loops]),
+                                          np.ones(len(loops), bool))])
 
     def _initial(self) -> np.ndarray:
         """Every node's estimate (:meth:`estimate`), at once."""

@@ -59,12 +59,11 @@ class BackgroundBackend:
         self._chain = np.zeros((0, 3))  # the chain given with the last node
         self._anchor: tuple[int, np.ndarray] | None = None  # (j, pose): the last solution's last node then
 
-    def add_node(self, scan: tuple, chain: np.ndarray, odometry: np.ndarray | None = None) -> None:
+    def add_node(self, scan: tuple, chain: np.ndarray) -> None:
         """As :meth:`.Backend.add_node`; returns once the node ``lag`` back is in. Raises what the
         worker raised."""
         self._chain = np.array(chain, dtype=np.float64).reshape(-1, 3)  # the worker reads its own copy later
-        odometry = None if odometry is None else np.array(odometry, dtype=np.float64)
-        self._pending.append(_worker().submit(self._add, scan, self._chain, odometry))
+        self._pending.append(_worker().submit(self._add, scan, self._chain))
         while len(self._pending) > self.lag:
             self._anchor = self._pending.popleft().result()
 
@@ -82,10 +81,10 @@ class BackgroundBackend:
             self._pending.popleft().result()
         return self.backend.finish(chain)
 
-    def _add(self, scan: tuple, chain: np.ndarray, odometry: np.ndarray | None) -> tuple[int, np.ndarray] | None:
+    def _add(self, scan: tuple, chain: np.ndarray) -> tuple[int, np.ndarray] | None:
         t0 = time.perf_counter()
         be = self.backend
-        be.add_node(scan, chain, odometry)
+        be.add_node(scan, chain)
         last = len(be.solution) - 1
         self.busy_seconds += time.perf_counter() - t0
         return None if last < 0 else (last, be.solution[last].copy())
