@@ -1,6 +1,8 @@
 """The back end replayed over a recorded run: a change to the loop search or the graph judged in seconds.
 
 The back end only reads what the filter gives it, so a run's back end can be run again on its own.
+(Where the filter went on from a solution, ``backend.reanchor_xy``, the recorded chains hold that; a
+replay does not feed a changed back end's solutions back to the filter.)
 ``record`` maps a log with ``coopslam map`` (its input and options after ``--``) and saves what the back
 end was given: each processed scan, with the best particle's trajectory *as it stood at that scan* (the
 lineage the filter had then, not the final one), and the final trajectory. ``replay`` feeds those to a

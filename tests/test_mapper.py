@@ -59,3 +59,21 @@ def test_no_scan_after_finish():
     mapper.finish()
     with pytest.raises(RuntimeError):
         mapper.add_scan(scans[30])
+
+
+def test_going_on_from_the_back_ends_solutions_is_counted_and_deterministic():
+    # thresholds below every correction: the filter goes on from each new solution that scores higher
+    cfg = CFG.updated({"backend": {"reanchor_xy": 1e-6, "reanchor_theta": 1e-6, "reanchor_evidence": 1.0}})
+    runs = []
+    for _ in range(2):
+        mapper = Mapper(cfg)
+        live = np.array([mapper.add_scan(s) for s in _scans(cfg)])
+        runs.append((mapper.finish(), live))
+    (a, live_a), (b, live_b) = runs
+    assert a.report["backend"]["reanchors"] > 0
+    np.testing.assert_array_equal(a.trajectory.poses, b.trajectory.poses)
+    np.testing.assert_array_equal(live_a, live_b)
+    np.testing.assert_array_equal(np.nan_to_num(a.map.occupancy, nan=-1), np.nan_to_num(b.map.occupancy, nan=-1))
+    # the live pose stays with the trajectory through each re-anchoring
+    d = relative(a.trajectory.poses, live_a)
+    assert np.hypot(d[:, 0], d[:, 1]).max() < 0.5

@@ -379,6 +379,17 @@ class BackendConfig(_Section):
         1.0, gt=0, description="a scan's match in the final map that moves it farther is not taken, m"
     )
     relocate_gate_theta: float = Field(0.5, gt=0, description="... or that turns it more, rad")
+    # where a solution while mapping moves the filter's current pose farther than this, and explains the
+    # current scan far better than the filter's own trajectory (posegraph/reanchor.py), the filter goes on
+    # from it: one map drawn at the solved poses, every particle moved with the best. Then the filter
+    # meets a loop's first pass where the loops put it, instead of jumping onto it
+    reanchor_xy: float | None = Field(
+        None, gt=0, description="the filter goes on from a solution that moves its pose farther, m (none: never)"
+    )
+    reanchor_theta: float = Field(0.02, gt=0, description="... or turns it more, rad")
+    reanchor_evidence: float = Field(
+        2.0, ge=1, description="... and whose map of the older nodes scores the scan this many times the filter's"
+    )
     # a scan starts relocation where the run put it, most within a centimetre of its match: it needs a
     # narrower coarse start than the filter's sampled particles
     relocate_coarse_refinements: int | None = Field(
@@ -474,7 +485,7 @@ PRESETS: dict[str, dict] = {
         "filter": {"fill": "matched", "fill_smoothing": True, "odometry_scale": True},
         # and the loop-closing back end (off: --no-loops, the filter alone; docs/RESULTS.md,
         # "Loop closure")
-        "backend": {"enabled": True, "relocate_coarse_refinements": 1},
+        "backend": {"enabled": True, "relocate_coarse_refinements": 1, "reanchor_xy": 0.1},
     },
 }
 

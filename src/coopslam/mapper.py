@@ -29,6 +29,7 @@ from .filter.odomscale import OdometryScale
 from .filter.rbpf import RBPF
 from .mapping.image import MapImage
 from .mapping.render import map_image, render_map, renders_export
+from .posegraph.reanchor import solution_explains_better
 from .scanpoints import scan_points
 from .scanposes import ScanPoses
 from .se2 import compose, relative
@@ -120,7 +121,9 @@ class Mapper:
         self._last_update_stamp = -np.inf
         self._invalid = self._clipped = 0
         self._n_tracked = 0
-        self._t = {"filter": 0.0, "tracking": 0.0, "laser": 0.0, "backend": 0.0}
+        self._t = {"filter": 0.0, "tracking": 0.0, "laser": 0.0, "backend": 0.0, "reanchor": 0.0}
+        self._reanchors = 0  # times the filter went on from the back end's solution
+        self._reanchors_declined = 0  # ... and solutions that did not explain the scan better
         self._finished = False
         self._t_start = time.perf_counter()
 
@@ -207,6 +210,8 @@ class Mapper:
             t0 = time.perf_counter()
             self._backend.add_node(self._kept[i], chain)
             self._t["backend"] += time.perf_counter() - t0
+            if self.config.backend.reanchor_xy is not None:
+                self._reanchor(chain)
         self._scans.add(scan.stamp, self._k_last, self._rel)
         if self._relocate:
             if match_pts is None and usable:
@@ -217,6 +222,30 @@ class Mapper:
             return np.zeros(3)
         pose = compose(f.anchor[f.best], self._rel)
         return pose if self._backend is None else self._backend.correct(pose)
+
+    def _reanchor(self, chain: np.ndarray) -> None:
+        """Where the back end's latest solution moves the filter's current pose by more than
+        ``backend.reanchor_xy`` or ``reanchor_theta``, the filter goes on from that solution: then it
+        meets the places it has mapped where the loops put them, not where its own trajectory had them."""
+        bc = self.config.backend
+        solved = self._backend.solved_chain(chain)
+        if solved is None:
+            return
+        d = relative(chain[-1], solved[-1])
+        if np.hypot(d[0], d[1]) <= bc.reanchor_xy and abs(d[2]) <= bc.reanchor_theta:
+            return
+        t0 = time.perf_counter()
+        idx = self.filter.best_path()[0]
+        scans = [self._kept[int(k)] for k in idx]
+        sensor, pts, hit = scans[-1]
+        points = self.filter.match_points(pts, hit)
+        if solution_explains_better(scans, chain, solved, sensor, points, self.config, self.filter.matcher.params):
+            self.filter.reanchor(idx, solved, scans)
+            self._backend.moved_to(solved)
+            self._reanchors += 1
+        else:
+            self._reanchors_declined += 1
+        self._t["reanchor"] += time.perf_counter() - t0
 
     def _check_odometry(self, scan: Scan, odom: np.ndarray) -> None:
         """InputError, naming the scan's file and line, for a wheel odometry pose that is not finite or
@@ -285,6 +314,9 @@ class Mapper:
             # what the run spent waiting on the back end, and the back end's own work (on its thread too)
             backend["seconds_total"] = self._t["backend"] + t_end
             backend["seconds_busy"] = self._backend.busy_seconds + t_end
+            backend["reanchors"] = self._reanchors
+            backend["reanchors_declined"] = self._reanchors_declined
+            backend["reanchor_seconds"] = self._t["reanchor"]
         best_tiles = int((f.maps.tables[f.best] >= 0).sum())
         tiles_peak, tile_bytes = f.maps.peak_tiles, f.maps.tile_bytes
         t0 = time.perf_counter()

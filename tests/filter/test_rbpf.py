@@ -131,3 +131,41 @@ def test_voxel_thins_dense_near_hits_and_keeps_sparse_far_ones():
     assert (rng_thin > far).sum() > 0.9 * (rng_full > far).sum()
     cells = np.floor(thin / 0.05).astype(int)
     assert len(np.unique(cells, axis=0)) == len(thin)  # one per voxel
+
+
+def test_reanchor_goes_on_from_the_given_history():
+    pf = run_filter("improved", steps=6)
+    idx, before = pf.best_path()
+    odom, scans = drive()
+    # the history moved as a loop closure would: a turn and a shift growing along it
+    grow = np.linspace(0.0, 1.0, len(before))[:, None] * [0.04, -0.03, 0.02]
+    history = before + grow
+    poses = pf.poses.copy()
+    best = pf.best
+    kept = [(SENSOR, scans[i][0].astype(np.float32), scans[i][1]) for i in range(6)]
+    pf.reanchor(idx, history, kept)
+    # every particle on one map, the one drawn at the history with the filter's own settings
+    ref = RBPF(pf.config, np.random.default_rng(0))
+    for i, pose in enumerate(history):
+        ref.maps.prepare(pose[None], SENSOR, kept[i][1].astype(np.float64))
+        mc = pf.config.map
+        ref.maps.insert(0, pose, SENSOR, kept[i][1].astype(np.float64), kept[i][2], mc.l_occ, mc.l_free, mc.l_min,
+                        mc.l_max, mc.free_margin, mc.filter_free_space)
+    want, origin = ref.maps.dense(0)
+    for k in range(pf.n):
+        got, o = pf.maps.dense(k)
+        assert o == origin
+        np.testing.assert_array_equal(got, want)
+    # the best particle is at the history's end, every other moved by the same correction
+    np.testing.assert_allclose(pf.poses[best], history[-1], atol=1e-12)
+    correction = compose(history[-1], relative(poses[best], np.zeros(3)))
+    np.testing.assert_allclose(pf.poses, compose(correction, poses).reshape(-1, 3), atol=1e-9)
+    np.testing.assert_array_equal(pf.anchor, pf.poses)
+    for node in pf.nodes:  # one shared history, each particle's own newest node
+        i2, p2 = chain(node)
+        assert list(i2) == list(idx)
+        np.testing.assert_array_equal(p2[:-1], history[:-1])
+    # and it goes on from there: the next scan matches near the truth moved by the correction
+    pf.process(INDICES[6], odom[6], SENSOR, *scans[6])
+    want_pose = compose(correction, TRUTH[6])
+    assert np.hypot(*(pf.poses[pf.best, :2] - want_pose[:2])) < 0.05

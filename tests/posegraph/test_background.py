@@ -8,6 +8,7 @@ import pytest
 
 from coopslam.posegraph.background import BackgroundBackend
 from coopslam.posegraph.backend import Backend
+from coopslam.se2 import relative
 from tests.posegraph.test_backend import _config, _drifted, _laps, scans  # noqa: F401 (a fixture)
 
 
@@ -63,3 +64,29 @@ def test_what_the_worker_raises_reaches_the_caller(scans, monkeypatch):  # noqa:
     with pytest.raises(RuntimeError, match="boom"):
         for k in range(1, 4):
             be.add_node(scans[k], chain[: k + 1])
+
+
+def test_the_solved_chain_is_the_plain_back_ends_of_lag_nodes_back_and_given_once(scans):  # noqa: F811
+    chain = _drifted(_laps())
+    lag = 2
+    threaded = BackgroundBackend(_config(), lag=lag)
+    plain = Backend(_config())
+    given = 0
+    for k in range(len(chain)):
+        threaded.add_node(scans[k], chain[: k + 1])
+        if k >= lag:
+            plain.add_node(scans[k - lag], chain[: k - lag + 1])
+        solved = threaded.solved_chain(chain[: k + 1])
+        if solved is None:
+            continue
+        given += 1
+        assert threaded.solved_chain(chain[: k + 1]) is None  # one solution is given once
+        want = np.array([plain.estimate(i) for i in range(k - lag + 1)])
+        np.testing.assert_allclose(solved[: k - lag + 1], want, rtol=0, atol=1e-9)
+        # the nodes after that solution's are carried on by the chain's own steps
+        np.testing.assert_allclose(relative(solved[-lag - 1], solved[-1]), relative(chain[k - lag], chain[k]), atol=1e-9)
+        # once the filter goes on from it, the live pose in that frame is left where it is
+        threaded.moved_to(solved)
+        np.testing.assert_allclose(threaded.correct(solved[-1]), solved[-1], atol=1e-9)
+        break
+    assert given == 1

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..config import Config, MatcherConfig
 from ..mapping.grid import MapSet
-from ..se2 import compose, relative
+from ..se2 import compose, inverse, relative
 from ..matching.base import ScanMatcher, make_matcher
 from .motion import OdometryMotionModel
 from .resampling import Resampler, make_resampler, neff
@@ -156,6 +156,32 @@ class RBPF:
         self.anchor = self.poses.copy()
         self._since = np.zeros(3)
         self.stats.updates += 1
+
+    def reanchor(self, indices: np.ndarray, history: np.ndarray, scans: list) -> None:
+        """Go on from a corrected trajectory: ``history`` (n, 3), the best particle's poses of its processed
+        scans ``indices`` (n,), moved, with those scans (``scans``: (sensor, endpoints, hit), base frame).
+        Every particle's map becomes the one map drawn at ``history``; every particle is moved by the
+        best particle's correction (so their spread stays) and shares that history."""
+        mc = self.config.map
+        history = np.asarray(history, dtype=np.float64)
+        correction = compose(history[-1], inverse(self.poses[self.best]))
+        maps = MapSet(self.n, mc.resolution, mc.tile_size)
+        for (sensor, pts, hit), pose in zip(scans, history):
+            sensor = np.asarray(sensor, dtype=np.float64)
+            pts = np.ascontiguousarray(pts, dtype=np.float64)
+            maps.prepare(pose[None, :], sensor, pts)
+            maps.insert(0, pose, sensor, pts, hit, mc.l_occ, mc.l_free, mc.l_min, mc.l_max, mc.free_margin,
+                        mc.filter_free_space)
+        maps.resample(np.zeros(self.n, np.int64))
+        self.maps = maps
+        best = self.best
+        self.poses = compose(correction, self.poses).reshape(-1, 3)
+        self.poses[best] = history[-1]
+        node = None
+        for k, pose in zip(indices[:-1], history[:-1]):
+            node = TrajectoryNode(pose.copy(), int(k), node)
+        self.nodes = [TrajectoryNode(self.poses[k].copy(), int(indices[-1]), node) for k in range(self.n)]
+        self.anchor = self.poses.copy()
 
     def release_maps(self) -> None:
         """Free the particles' maps (an empty map set takes their place): for after the last scan."""
