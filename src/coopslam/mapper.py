@@ -8,7 +8,8 @@ or turned ``filter.angular_update`` since the last one (GMapping's rule), and ev
 the particles by its odometry (and, with ``filter.fill: matched``, is located against the best map).
 With the back end on (``backend.enabled``, :mod:`coopslam.posegraph`), every processed scan also
 becomes a node of a pose graph that closes the loops the filter missed, while mapping (on a thread beside
-the filter) and at the end.
+the filter) and at the end; where a solution while mapping explains the current scan far better than the
+filter's own trajectory, the filter goes on from it (``backend.reanchor_xy``).
 At the end every scan gets its pose (:mod:`.scanposes`), is located again in the final map
 (``backend.relocate``), and the exported map is drawn (:mod:`coopslam.mapping.render`).
 """
