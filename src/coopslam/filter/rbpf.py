@@ -13,6 +13,7 @@ import numpy as np
 
 from ..config import Config, MatcherConfig
 from ..mapping.grid import MapSet
+from ..mapping.render import draw_scans
 from ..se2 import compose, inverse, relative
 from ..matching.base import ScanMatcher, make_matcher
 from .motion import OdometryMotionModel
@@ -164,17 +165,10 @@ class RBPF:
         best particle's correction (so their spread stays) and shares that history."""
         mc = self.config.map
         history = np.asarray(history, dtype=np.float64)
-        correction = compose(history[-1], inverse(self.poses[self.best]))
-        maps = MapSet(self.n, mc.resolution, mc.tile_size)
-        for (sensor, pts, hit), pose in zip(scans, history):
-            sensor = np.asarray(sensor, dtype=np.float64)
-            pts = np.ascontiguousarray(pts, dtype=np.float64)
-            maps.prepare(pose[None, :], sensor, pts)
-            maps.insert(0, pose, sensor, pts, hit, mc.l_occ, mc.l_free, mc.l_min, mc.l_max, mc.free_margin,
-                        mc.filter_free_space)
-        maps.resample(np.zeros(self.n, np.int64))
-        self.maps = maps
         best = self.best
+        correction = compose(history[-1], inverse(self.poses[best]))
+        self.maps = draw_scans(scans, history, mc, free_space=mc.filter_free_space, n_maps=self.n)
+        self.maps.resample(np.zeros(self.n, np.int64))  # every particle on map 0's tiles
         self.poses = compose(correction, self.poses).reshape(-1, 3)
         self.poses[best] = history[-1]
         node = None

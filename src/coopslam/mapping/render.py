@@ -60,15 +60,17 @@ def render_map(scans, poses: np.ndarray, mc: MapConfig) -> MapImage:
 
 
 def draw_scans(scans, poses: np.ndarray, mc: MapConfig, resolution: float | None = None,
-               l_free: float | None = None, free_margin: float | None = None) -> MapSet:
+               l_free: float | None = None, free_margin: float | None = None, free_space: bool = True,
+               n_maps: int = 1) -> MapSet:
     """One map of ``scans`` ((sensor, endpoints, hit) in the base frame) drawn at ``poses`` (k, 3), with
-    the map settings ``mc``; ``resolution``, ``l_free`` and ``free_margin`` replace the filter's own."""
+    the map settings ``mc``; ``resolution``, ``l_free`` and ``free_margin`` replace the filter's own, and
+    ``free_space`` False writes the hits only. Drawn into map 0 of a set of ``n_maps`` (the rest empty)."""
     res = mc.resolution if resolution is None else resolution
     lf = mc.l_free if l_free is None else l_free
     margin = mc.free_margin if free_margin is None else free_margin
-    maps = MapSet(1, res, mc.tile_size)
+    maps = MapSet(n_maps, res, mc.tile_size)
     for pose, sensor, pts, hit in _prepared(maps, scans, poses):
-        maps.insert(0, pose, sensor, pts, hit, mc.l_occ, lf, mc.l_min, mc.l_max, margin)
+        maps.insert(0, pose, sensor, pts, hit, mc.l_occ, lf, mc.l_min, mc.l_max, margin, free_space)
     return maps
 
 

@@ -1,7 +1,8 @@
 """The back end on a thread beside the filter: its work overlaps the filter's, its answers stay the same.
 
 The back end's nodes are added on another thread while the filter goes on to the next scans: one
-worker thread for the whole process takes the nodes in the order given. Every numba kernel releases the GIL (``nogil``), so the two run at once where a core is free.
+worker thread for the whole process takes the nodes in the order given. Every numba kernel releases
+the GIL (``nogil``), so the two run at once where a core is free.
 The poses the back end ends with are those of :class:`~.backend.Backend` fed on the caller's thread:
 it gets the same nodes in the same order, and nothing it does depends on when.
 
